@@ -1,0 +1,260 @@
+"""The project's base PythonFMU slave.
+
+PythonFMU 0.7.0 writes a model description that fmpy's validator rejects (no
+InitialUnknowns, Integer/Boolean variables without variability) and leaves out units,
+min/max and output dependencies. Every cranesim unit derives from :class:`CranesimSlave`,
+declares its variables through :meth:`CranesimSlave.declare`, and gets a complete,
+valid ``modelDescription.xml`` from :meth:`CranesimSlave.to_xml`.
+
+Python exceptions must never escape an FMI call (the PythonFMU wrapper turns them into
+fmi2Fatal and a later call may crash the host), so ``do_step`` catches everything,
+logs it through the FMI logger and returns False (fmi2Error).
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from dataclasses import dataclass
+from typing import Any
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+from units.common.si_units import UNIT_EXPONENTS
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_CAUSALITY = {c.name: c for c in Fmi2Causality}
+_VARIABILITY = {v.name: v for v in Fmi2Variability}
+
+
+@dataclass(frozen=True)
+class VariableSpec:
+    """What the model description says about one variable."""
+
+    name: str
+    attribute: str
+    type_name: str
+    causality: str
+    variability: str
+    unit: str | None
+    description: str
+    minimum: float | None
+    maximum: float | None
+    depends_on: tuple[str, ...]
+
+
+def attribute_name(variable_name: str) -> str:
+    """Python attribute that holds a variable's value (``slew.torque`` -> ``slew_torque``)."""
+    return variable_name.replace(".", "_").replace("[", "_").replace("]", "")
+
+
+class CranesimSlave(Fmi2Slave):
+    """Base class of every cranesim FMU slave.
+
+    Subclasses call :meth:`declare` in ``__init__`` and implement :meth:`step`.
+    """
+
+    author = "cranesim developers"
+    license = "MIT"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self._specs: dict[str, VariableSpec] = {}
+        self._real_attr: dict[int, str] = {}
+        self._int_attr: dict[int, str] = {}
+        self._bool_attr: dict[int, str] = {}
+        self._str_attr: dict[int, str] = {}
+
+    # ------------------------------------------------------------------ declaring
+    def declare(
+        self,
+        name: str,
+        causality: str,
+        start: Any,
+        *,
+        unit: str | None = None,
+        description: str = "",
+        type_name: str | None = None,
+        variability: str | None = None,
+        minimum: float | None = None,
+        maximum: float | None = None,
+        depends_on: tuple[str, ...] = (),
+    ) -> None:
+        """Register a variable and give it its start value.
+
+        ``depends_on`` lists the inputs an output depends on *directly* within a step
+        (direct feedthrough). Co-simulation outputs of a stateful unit usually depend on
+        nothing directly, which is the default.
+        """
+        if type_name is None:
+            type_name = {bool: "Boolean", int: "Integer", str: "String"}.get(type(start), "Real")
+        if type_name not in _TYPES:
+            raise ValueError(f"variable {name!r}: type {type_name!r} is not one of {sorted(_TYPES)}")
+        if unit is not None and unit not in UNIT_EXPONENTS:
+            raise ValueError(f"variable {name!r}: unit {unit!r} is not in units.common.si_units")
+        if variability is None:
+            if causality == "parameter":
+                variability = "fixed"
+            elif type_name == "Real":
+                variability = "continuous"
+            else:
+                variability = "discrete"
+        attr = attribute_name(name)
+        if attr in self.__dict__ and name not in self._specs:
+            raise ValueError(f"variable {name!r}: attribute {attr!r} already used")
+        if type_name == "Real":
+            start = float(start)
+        elif type_name == "Integer":
+            start = int(start)
+        elif type_name == "Boolean":
+            start = bool(start)
+        setattr(self, attr, start)
+        initial = Fmi2Initial.exact if causality in ("parameter",) else None
+        var_cls = _TYPES[type_name]
+        var = var_cls(
+            name,
+            causality=_CAUSALITY[causality],
+            variability=_VARIABILITY[variability],
+            description=description or None,
+            initial=initial,
+            getter=lambda a=attr: getattr(self, a),
+            setter=None if causality == "output" else (lambda v, a=attr: setattr(self, a, v)),
+        )
+        self.register_variable(var, nested=False)
+        vr = var.value_reference
+        {"Real": self._real_attr, "Integer": self._int_attr, "Boolean": self._bool_attr,
+         "String": self._str_attr}[type_name][vr] = attr
+        self._specs[name] = VariableSpec(name, attr, type_name, causality, variability, unit,
+                                         description, minimum, maximum, tuple(depends_on))
+
+    def specs(self) -> dict[str, VariableSpec]:
+        return dict(self._specs)
+
+    # ------------------------------------------------------------------ FMI calls
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        try:
+            if not (step_size > 0.0) or not math.isfinite(step_size):
+                self.log(f"step size {step_size!r} must be positive and finite", Fmi2Status.error)
+                return False
+            ok = self.step(current_time, step_size)
+            return ok is not False
+        except Exception:  # noqa: BLE001 - an escaping exception would become fmi2Fatal
+            self.log(f"{type(self).__name__}.step failed at t={current_time}:\n{traceback.format_exc()}",
+                     Fmi2Status.error)
+            return False
+
+    def step(self, current_time: float, step_size: float) -> bool | None:
+        raise NotImplementedError
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        table = self._real_attr
+        return [getattr(self, table[vr]) for vr in vrs]
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        table = self._real_attr
+        for vr, value in zip(vrs, values, strict=True):
+            if self.vars[vr].setter is None:
+                raise TypeError(f"valueReference {vr} is an output and cannot be set")
+            setattr(self, table[vr], value)
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        table = self._int_attr
+        return [int(getattr(self, table[vr])) for vr in vrs]
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        table = self._int_attr
+        for vr, value in zip(vrs, values, strict=True):
+            if self.vars[vr].setter is None:
+                raise TypeError(f"valueReference {vr} is an output and cannot be set")
+            setattr(self, table[vr], int(value))
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        table = self._bool_attr
+        return [bool(getattr(self, table[vr])) for vr in vrs]
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        table = self._bool_attr
+        for vr, value in zip(vrs, values, strict=True):
+            if self.vars[vr].setter is None:
+                raise TypeError(f"valueReference {vr} is an output and cannot be set")
+            setattr(self, table[vr], bool(value))
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        table = self._str_attr
+        return [str(getattr(self, table[vr])) for vr in vrs]
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        table = self._str_attr
+        for vr, value in zip(vrs, values, strict=True):
+            if self.vars[vr].setter is None:
+                raise TypeError(f"valueReference {vr} is an output and cannot be set")
+            setattr(self, table[vr], str(value))
+
+    # ------------------------------------------------------------------ FMU state
+    def internal_state(self) -> dict[str, Any]:
+        """Unit state beyond its registered variables, JSON-serialisable (override)."""
+        return {}
+
+    def restore_internal_state(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`internal_state` (override)."""
+
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return {"variables": {s.attribute: getattr(self, s.attribute) for s in self._specs.values()},
+                "internal": self.internal_state()}
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        for attr, value in state["variables"].items():
+            setattr(self, attr, value)
+        self.restore_internal_state(state["internal"])
+
+    # ------------------------------------------------------------------ description
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
+        root = super().to_xml(model_options or {})
+        used_units = sorted({s.unit for s in self._specs.values() if s.unit})
+        if used_units:
+            unit_defs = Element("UnitDefinitions")
+            for unit in used_units:
+                unit_el = SubElement(unit_defs, "Unit", name=unit)
+                exponents = {k: str(v) for k, v in UNIT_EXPONENTS[unit].items() if v}
+                SubElement(unit_el, "BaseUnit", exponents)
+            cosim_index = list(root).index(root.find("CoSimulation"))
+            root.insert(cosim_index + 1, unit_defs)
+
+        index_of: dict[str, int] = {}
+        for position, scalar in enumerate(root.find("ModelVariables"), start=1):
+            name = scalar.get("name")
+            index_of[name] = position
+            spec = self._specs.get(name)
+            if spec is None:
+                continue
+            type_el = scalar[0]
+            if spec.unit:
+                type_el.set("unit", spec.unit)
+            if spec.minimum is not None:
+                type_el.set("min", repr(float(spec.minimum)))
+            if spec.maximum is not None:
+                type_el.set("max", repr(float(spec.maximum)))
+            if spec.type_name == "Boolean" and "start" in type_el.attrib:
+                type_el.set("start", "true" if type_el.get("start") in ("True", "true", "1") else "false")
+
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs = [s for s in self._specs.values() if s.causality == "output"]
+        if outputs:
+            outputs_el = SubElement(structure, "Outputs")
+            initial_el = Element("InitialUnknowns")
+            for spec in outputs:
+                for dep in spec.depends_on:
+                    if self._specs.get(dep) is None or self._specs[dep].causality != "input":
+                        raise ValueError(f"output {spec.name!r} depends on {dep!r}, which is not an input")
+                deps = " ".join(str(index_of[d]) for d in spec.depends_on)
+                SubElement(outputs_el, "Unknown", index=str(index_of[spec.name]), dependencies=deps)
+                # No dependencies attribute: initial outputs may depend on any start value.
+                SubElement(initial_el, "Unknown", index=str(index_of[spec.name]))
+            structure.append(initial_el)
+        return root
