@@ -1,0 +1,175 @@
+"""Low-level FMI 2.0 co-simulation calls for the master's hot loop.
+
+fmpy loads the shared library and handles the rare lifecycle calls. The per-step calls
+(doStep, batched get/set) go straight to the raw ctypes functions on preallocated
+buffers: fmpy's convenience wrappers rebuild arrays on every call (8-11 us each here).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import calloc, free
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.model_description import ModelDescription
+
+STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = 0, 1, 2, 3, 4
+
+_CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
+
+
+@dataclass
+class LogRecord:
+    instance: str
+    status: int
+    category: str
+    message: str
+
+
+@dataclass
+class Buffer:
+    """Value references and values of one type, passed to one batched FMI call."""
+
+    type_name: str
+    vrs: list[int]
+    vr_array: ctypes.Array = field(init=False)
+    values: ctypes.Array = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.vrs)
+        self.vr_array = (ctypes.c_uint * n)(*self.vrs)
+        self.values = (_CTYPES[self.type_name] * n)()
+
+
+class FmiCallError(Exception):
+    def __init__(self, function: str, status: int) -> None:
+        self.function = function
+        self.status = status
+        super().__init__(f"{function} returned {STATUS_NAMES.get(status, status)}")
+
+
+class SlaveInstance:
+    """One instantiated FMI 2.0 co-simulation slave."""
+
+    def __init__(self, model_description: ModelDescription, unzip_dir: Path, instance_name: str,
+                 log_sink: Callable[[LogRecord], None] | None = None) -> None:
+        self.md = model_description
+        self.name = instance_name
+        self.unzip_dir = unzip_dir
+        self._log_sink = log_sink
+        self.log: list[LogRecord] = []
+        self._fmu = FMU2Slave(guid=model_description.guid, unzipDirectory=str(unzip_dir),
+                              modelIdentifier=model_description.coSimulation.modelIdentifier,
+                              instanceName=instance_name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            # The C logger is variadic; fmpy's proxy formats the arguments into the message.
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        except Exception:  # noqa: BLE001 - without the proxy messages arrive unformatted
+            pass
+        self._instantiated = False
+        functions = self._fmu._functions
+        self._do_step = functions["fmi2DoStep"]
+        self._get = {"Real": functions["fmi2GetReal"], "Integer": functions["fmi2GetInteger"],
+                     "Boolean": functions["fmi2GetBoolean"]}
+        self._set = {"Real": functions["fmi2SetReal"], "Integer": functions["fmi2SetInteger"],
+                     "Boolean": functions["fmi2SetBoolean"]}
+        self.component: ctypes.c_void_p | None = None
+
+    def _on_log(self, env, instance, status, category, message) -> None:  # noqa: ANN001 - C callback
+        record = LogRecord(self.name, int(status), (category or b"").decode(errors="replace"),
+                           (message or b"").decode(errors="replace"))
+        self.log.append(record)
+        if len(self.log) > 1000:
+            del self.log[:500]
+        if self._log_sink is not None:
+            self._log_sink(record)
+
+    def last_error_message(self) -> str:
+        for record in reversed(self.log):
+            if record.status >= FMI_WARNING:
+                return record.message
+        return ""
+
+    # -------------------------------------------------------------- lifecycle (rare calls)
+    def instantiate(self) -> None:
+        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self._instantiated = True
+        self.component = self._fmu.component
+
+    def _check(self, function: str, status: int) -> None:
+        if status > FMI_WARNING:
+            raise FmiCallError(function, status)
+
+    def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        self._check("fmi2SetupExperiment", self._fmu.setupExperiment(startTime=start_time, stopTime=stop_time))
+
+    def enter_initialization_mode(self) -> None:
+        self._check("fmi2EnterInitializationMode", self._fmu.enterInitializationMode())
+
+    def exit_initialization_mode(self) -> None:
+        self._check("fmi2ExitInitializationMode", self._fmu.exitInitializationMode())
+
+    def terminate(self) -> None:
+        self._fmu.terminate()
+
+    def free(self) -> None:
+        if self._instantiated:
+            self._instantiated = False
+            self._fmu.freeInstance()
+
+    def get_state(self) -> object:
+        return self._fmu.getFMUstate()
+
+    def set_state(self, state: object) -> None:
+        self._fmu.setFMUstate(state)
+
+    def free_state(self, state: object) -> None:
+        self._fmu.freeFMUstate(state)
+
+    # -------------------------------------------------------------- hot path
+    def bind_get(self, buffer: Buffer) -> Callable[[], int]:
+        """A zero-argument call filling ``buffer.values`` in one batched fmi2Get*."""
+        fn, comp, vrs, n, values = self._get[buffer.type_name], self.component, buffer.vr_array, len(buffer.vrs), \
+            buffer.values
+        return lambda: fn(comp, vrs, n, values)
+
+    def bind_set(self, buffer: Buffer) -> Callable[[], int]:
+        """A zero-argument call passing ``buffer.values`` in one batched fmi2Set*."""
+        fn, comp, vrs, n, values = self._set[buffer.type_name], self.component, buffer.vr_array, len(buffer.vrs), \
+            buffer.values
+        return lambda: fn(comp, vrs, n, values)
+
+    def bind_do_step(self) -> Callable[[float, float], int]:
+        fn, comp = self._do_step, self.component
+        return lambda t, h: fn(comp, t, h, 1)
+
+    def set_values(self, type_name: str, vrs: list[int], values: list) -> None:
+        buffer = Buffer(type_name, vrs)
+        for i, v in enumerate(values):
+            buffer.values[i] = v
+        self._check(f"fmi2Set{type_name}", self.bind_set(buffer)())
+
+    def get_values(self, type_name: str, vrs: list[int]) -> list:
+        buffer = Buffer(type_name, vrs)
+        self._check(f"fmi2Get{type_name}", self.bind_get(buffer)())
+        return list(buffer.values)
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._fmu.setString(vrs, [v.encode() if isinstance(v, str) else v for v in values])
+

@@ -1,0 +1,495 @@
+"""The co-simulation master: execution, algorithms, observers and manipulators apart.
+
+As in libcosim, the :class:`Execution` owns the unit instances and the clock; an
+:class:`Algorithm` decides which unit steps when and how values move; observers
+(recording) and manipulators (scenario events) plug in without touching either.
+
+Time is an integer count of base steps, so a unit's step boundaries are exact.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from orchestrator.errors import SimulationError
+from orchestrator.fmi import FMI_WARNING, STATUS_NAMES, Buffer, FmiCallError, SlaveInstance
+from orchestrator.system import LoadedSystem, ResolvedConnection, UnitInstance
+
+_FMI_TYPES = ("Real", "Integer", "Boolean")
+
+
+class Observer(Protocol):
+    def start(self, execution: Execution) -> None: ...
+    def observe(self, execution: Execution, step_index: int, time: float) -> None: ...
+    def finish(self, execution: Execution) -> None: ...
+
+
+class Manipulator(Protocol):
+    def before_step(self, execution: Execution, step_index: int, time: float) -> None: ...
+
+
+@dataclass
+class UnitStats:
+    steps: int = 0
+    seconds: float = 0.0
+    max_step_seconds: float = 0.0
+
+
+class UnitRuntime:
+    """One unit in a running execution: its slave, value buffers and bound FMI calls."""
+
+    def __init__(self, unit: UnitInstance, slave: SlaveInstance) -> None:
+        self.unit = unit
+        self.name = unit.name
+        self.slave = slave
+        self.decimation = unit.decimation
+        self.stats = UnitStats()
+        self.outputs: dict[str, Buffer] = {}
+        self.inputs: dict[str, Buffer] = {}
+        self.out_index: dict[str, tuple[Buffer, int]] = {}
+        self.in_index: dict[str, tuple[Buffer, int]] = {}
+        for type_name in _FMI_TYPES:
+            outs = [v for v in unit.variables.values() if v.causality == "output" and v.type_name == type_name]
+            ins = [v for v in unit.variables.values() if v.causality == "input" and v.type_name == type_name]
+            if outs:
+                buf = Buffer(type_name, [v.vr for v in outs])
+                self.outputs[type_name] = buf
+                for i, v in enumerate(outs):
+                    self.out_index[v.name] = (buf, i)
+            if ins:
+                buf = Buffer(type_name, [v.vr for v in ins])
+                self.inputs[type_name] = buf
+                for i, v in enumerate(ins):
+                    self.in_index[v.name] = (buf, i)
+                    value = unit.start_values.get(v.name, v.start)
+                    buf.values[i] = _as_c_value(type_name, value)
+        self.real_out = self.outputs.get("Real")
+        self._get_calls: list = []
+        self._set_calls: list = []
+        self._do_step = None
+
+    def bind(self) -> None:
+        """Bind the hot-path FMI calls (after instantiation, when the component pointer exists)."""
+        self._get_calls = [self.slave.bind_get(b) for b in self.outputs.values()]
+        self._set_calls = [self.slave.bind_set(b) for b in self.inputs.values()]
+        self._do_step = self.slave.bind_do_step()
+
+    def set_inputs(self) -> None:
+        for call in self._set_calls:
+            status = call()
+            if status > FMI_WARNING:
+                raise FmiCallError("fmi2Set*", status)
+
+    def get_outputs(self) -> None:
+        for call in self._get_calls:
+            status = call()
+            if status > FMI_WARNING:
+                raise FmiCallError("fmi2Get*", status)
+
+    def step(self, t: float, h: float) -> int:
+        """Set inputs, step, get outputs; returns the doStep status."""
+        start = _time.perf_counter()
+        for call in self._set_calls:
+            if call() > FMI_WARNING:
+                return -1
+        status = self._do_step(t, h)
+        if status <= FMI_WARNING:
+            for call in self._get_calls:
+                if call() > FMI_WARNING:
+                    return -2
+        spent = _time.perf_counter() - start
+        stats = self.stats
+        stats.steps += 1
+        stats.seconds += spent
+        if spent > stats.max_step_seconds:
+            stats.max_step_seconds = spent
+        return status
+
+    def first_non_finite_output(self) -> str | None:
+        buf = self.real_out
+        if buf is None:
+            return None
+        total = sum(buf.values)
+        if total - total == 0.0:
+            return None
+        names = [v.name for v in self.unit.variables.values() if v.causality == "output" and v.type_name == "Real"]
+        for name, value in zip(names, buf.values, strict=True):
+            if not math.isfinite(value):
+                return name
+        return None
+
+
+def _as_c_value(type_name: str, value: Any) -> Any:
+    if value is None:
+        return 0
+    if type_name == "Real":
+        return float(value)
+    if type_name == "Boolean":
+        return 1 if value in (True, 1, "true", "1") else 0
+    return int(value)
+
+
+@dataclass
+class Transfer:
+    """One connection compiled onto buffers: target[ti] = factor * source[si] + offset."""
+
+    source: UnitRuntime
+    source_buffer: Any
+    source_index: int
+    target: UnitRuntime
+    target_buffer: Any
+    target_index: int
+    factor: float
+    offset: float
+    period: int  # transfer when the step counter is a multiple of this (libcosim: lcm of decimations)
+    linear: bool
+    connection: ResolvedConnection
+    history: list[tuple[int, float]] = field(default_factory=list)
+
+    def apply(self) -> None:
+        value = self.source_buffer[self.source_index]
+        self.target_buffer[self.target_index] = value * self.factor + self.offset if self.linear else value
+
+
+class Algorithm(Protocol):
+    name: str
+
+    def prepare(self, execution: Execution) -> None: ...
+    def step(self, execution: Execution) -> None: ...
+
+
+class JacobiAlgorithm:
+    """libcosim's fixed-step algorithm: every due unit steps from the same held inputs; a unit's
+    outputs pass on when source and target have both completed a step (lcm of their decimations).
+
+    With ``extrapolate`` the held value is replaced by a linear extrapolation of the last two
+    transferred samples to the midpoint of the target's coming step.
+    """
+
+    name = "jacobi"
+
+    def __init__(self, extrapolate: bool = False) -> None:
+        self.extrapolate = extrapolate
+        if extrapolate:
+            self.name = "jacobi-extrapolated"
+
+    def prepare(self, execution: Execution) -> None:
+        self._by_period: dict[int, list[Transfer]] = {}
+        for tr in execution.transfers:
+            self._by_period.setdefault(tr.period, []).append(tr)
+        self._periods = sorted(self._by_period)
+        self._extrapolated = [tr for tr in execution.transfers if tr.connection.type_name == "Real"] \
+            if self.extrapolate else []
+
+    def step(self, execution: Execution) -> None:
+        k = execution.step_index
+        base = execution.base_step
+        t = execution.start_time + k * base
+        for unit in execution.runtimes:
+            if k % unit.decimation == 0:
+                if self._extrapolated:
+                    self._extrapolate_into(unit, k, unit.decimation)
+                status = unit.step(t, unit.decimation * base)
+                if status > FMI_WARNING or status < 0:
+                    execution.fail_step(unit, status, t)
+        k += 1
+        execution.step_index = k
+        for period in self._periods:
+            if k % period == 0:
+                for tr in self._by_period[period]:
+                    tr.apply()
+                    if self._extrapolated:
+                        tr.history.append((k, tr.target_buffer[tr.target_index]))
+                        if len(tr.history) > 2:
+                            del tr.history[0]
+
+    def _extrapolate_into(self, unit: UnitRuntime, k: int, decimation: int) -> None:
+        for tr in self._extrapolated:
+            if tr.target is not unit or len(tr.history) < 2:
+                continue
+            (k0, v0), (k1, v1) = tr.history
+            midpoint = k + 0.5 * decimation
+            tr.target_buffer[tr.target_index] = v1 + (v1 - v0) * (midpoint - k1) / (k1 - k0)
+
+
+class GaussSeidelAlgorithm:
+    """Units step one after another in dependency order; each takes the newest outputs of the
+    units before it (already at the end of this macro step)."""
+
+    name = "gauss-seidel"
+
+    def prepare(self, execution: Execution) -> None:
+        order = _dependency_order(execution.runtimes, execution.transfers)
+        execution.runtimes = order
+        self._incoming = {id(u): [tr for tr in execution.transfers if tr.target is u] for u in order}
+
+    def step(self, execution: Execution) -> None:
+        k = execution.step_index
+        base = execution.base_step
+        t = execution.start_time + k * base
+        for unit in execution.runtimes:
+            if k % unit.decimation == 0:
+                for tr in self._incoming[id(unit)]:
+                    tr.apply()
+                execution.apply_manipulations_for(unit)
+                status = unit.step(t, unit.decimation * base)
+                if status > FMI_WARNING or status < 0:
+                    execution.fail_step(unit, status, t)
+        execution.step_index = k + 1
+
+
+def _dependency_order(runtimes: list[UnitRuntime], transfers: list[Transfer]) -> list[UnitRuntime]:
+    """Topological order of the connection graph; cycles are broken in declaration order."""
+    remaining = list(runtimes)
+    feeds: dict[int, set[int]] = {id(u): set() for u in runtimes}
+    for tr in transfers:
+        if tr.source is not tr.target:
+            feeds[id(tr.target)].add(id(tr.source))
+    order: list[UnitRuntime] = []
+    placed: set[int] = set()
+    while remaining:
+        ready = [u for u in remaining if feeds[id(u)] <= placed]
+        pick = ready[0] if ready else remaining[0]
+        order.append(pick)
+        placed.add(id(pick))
+        remaining.remove(pick)
+    return order
+
+
+@dataclass
+class InitReport:
+    iterations: int
+    converged: bool
+    max_change: float
+    worst: str | None
+
+
+class Execution:
+    """A running system: instances, clock, algorithm, observers, manipulators."""
+
+    def __init__(self, system: LoadedSystem, algorithm: Algorithm | None = None,
+                 observers: Iterable[Observer] = (), manipulators: Iterable[Manipulator] = (),
+                 start_time: float | None = None, stop_time: float | None = None,
+                 init_max_iterations: int = 50, init_tolerance: float = 1e-12) -> None:
+        self.system = system
+        self.algorithm = algorithm or JacobiAlgorithm()
+        self.observers = list(observers)
+        self.manipulators = list(manipulators)
+        self.base_step = system.base_step
+        self.start_time = system.structure.start_time if start_time is None else start_time
+        self.stop_time = stop_time if stop_time is not None else system.structure.stop_time
+        self.step_index = 0
+        self.init_max_iterations = init_max_iterations
+        self.init_tolerance = init_tolerance
+        self.runtimes: list[UnitRuntime] = []
+        self.by_name: dict[str, UnitRuntime] = {}
+        self.transfers: list[Transfer] = []
+        self.init_report: InitReport | None = None
+        self.pending_overrides: dict[int, list[tuple[Any, int, Any]]] = {}
+        self.wall_seconds = 0.0
+        self._initialized = False
+
+    @property
+    def time(self) -> float:
+        return self.start_time + self.step_index * self.base_step
+
+    # ------------------------------------------------------------------ set-up
+    def instantiate(self) -> None:
+        for unit in self.system.units.values():
+            slave = SlaveInstance(unit.model_description, unit.unzip_dir, unit.name)
+            runtime = UnitRuntime(unit, slave)
+            self.runtimes.append(runtime)
+            self.by_name[unit.name] = runtime
+        for unit_rt in self.runtimes:
+            try:
+                unit_rt.slave.instantiate()
+            except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception
+                raise SimulationError(f"could not instantiate: {exc}", instance=unit_rt.name, time=self.start_time,
+                                      ) from None
+            unit_rt.bind()
+            self._apply_start_values(unit_rt)
+        for conn in self.system.connections:
+            src, dst = self.by_name[conn.source], self.by_name[conn.target]
+            sbuf, si = src.out_index[conn.source_variable]
+            dbuf, di = dst.in_index[conn.target_variable]
+            period = math.lcm(src.decimation, dst.decimation)
+            linear = conn.factor != 1.0 or conn.offset != 0.0
+            self.transfers.append(Transfer(src, sbuf.values, si, dst, dbuf.values, di, conn.factor, conn.offset,
+                                           period, linear, conn))
+
+    def _apply_start_values(self, rt: UnitRuntime) -> None:
+        by_type: dict[str, tuple[list[int], list[Any]]] = {}
+        strings: tuple[list[int], list[str]] = ([], [])
+        for name, value in rt.unit.start_values.items():
+            var = rt.unit.variables[name]
+            if var.type_name == "String":
+                strings[0].append(var.vr)
+                strings[1].append(str(value))
+                continue
+            vrs, vals = by_type.setdefault(var.type_name, ([], []))
+            vrs.append(var.vr)
+            vals.append(_as_c_value(var.type_name, value))
+        try:
+            for type_name, (vrs, vals) in by_type.items():
+                rt.slave.set_values(type_name, vrs, vals)
+            if strings[0]:
+                rt.slave.set_string(*strings)
+        except FmiCallError as exc:
+            raise SimulationError(f"setting start values failed: {exc}; {rt.slave.last_error_message()}",
+                                  instance=rt.name, time=self.start_time) from None
+
+    def initialize(self) -> None:
+        """Instantiate, set start values, propagate outputs to inputs until consistent, exit init."""
+        if not self.runtimes:
+            self.instantiate()
+        for rt in self.runtimes:
+            self._guard(rt, lambda rt=rt: rt.slave.setup_experiment(self.start_time, self.stop_time))
+            self._guard(rt, rt.slave.enter_initialization_mode)
+        self.init_report = self._propagate_initial_values()
+        for rt in self.runtimes:
+            self._guard(rt, rt.set_inputs)
+            self._guard(rt, rt.slave.exit_initialization_mode)
+            self._guard(rt, rt.get_outputs)
+        for tr in self.transfers:
+            tr.apply()
+            tr.history.append((0, tr.target_buffer[tr.target_index]))
+        self.algorithm.prepare(self)
+        self._initialized = True
+        for obs in self.observers:
+            obs.start(self)
+        for obs in self.observers:
+            obs.observe(self, 0, self.start_time)
+
+    def _propagate_initial_values(self) -> InitReport:
+        previous: dict[tuple[str, int], float] = {}
+        max_change, worst = 0.0, None
+        for iteration in range(1, self.init_max_iterations + 1):
+            for rt in self.runtimes:
+                self._guard(rt, rt.set_inputs)
+            for rt in self.runtimes:
+                self._guard(rt, rt.get_outputs)
+            for tr in self.transfers:
+                tr.apply()
+            max_change, worst = 0.0, None
+            for tr in self.transfers:
+                key = (tr.target.name, tr.target_index, id(tr.target_buffer))
+                value = float(tr.target_buffer[tr.target_index])
+                old = previous.get(key)
+                change = math.inf if old is None else abs(value - old)
+                if change > max_change and (old is not None or iteration > 1):
+                    max_change, worst = change, f"{tr.target.name}.{tr.connection.target_variable}"
+                previous[key] = value
+            if iteration > 1 and max_change <= self.init_tolerance:
+                return InitReport(iteration, True, max_change, None)
+            if not self.transfers:
+                return InitReport(iteration, True, 0.0, None)
+        return InitReport(self.init_max_iterations, False, max_change, worst)
+
+    def _guard(self, rt: UnitRuntime, call) -> None:  # noqa: ANN001
+        try:
+            call()
+        except FmiCallError as exc:
+            raise SimulationError(f"{exc}: {rt.slave.last_error_message()}".rstrip(": "), instance=rt.name,
+                                  time=self.time) from None
+
+    # ------------------------------------------------------------------ stepping
+    def fail_step(self, rt: UnitRuntime, status: int, t: float) -> None:
+        what = {-1: "setting inputs failed", -2: "getting outputs failed"}.get(
+            status, f"doStep returned {STATUS_NAMES.get(status, status)}")
+        detail = rt.slave.last_error_message()
+        raise SimulationError(f"{what} at t={t:g} s" + (f": {detail}" if detail else ""), instance=rt.name,
+                              time=t)
+
+    def apply_manipulations_for(self, unit: UnitRuntime) -> None:
+        """Re-apply overrides after transfers (used by algorithms that transfer lazily)."""
+        for buffer, index, value in self.pending_overrides.get(id(unit), ()):
+            buffer[index] = value
+
+    def override_input(self, instance: str, variable: str, value: Any | None) -> None:
+        """Hold an input at ``value`` regardless of its connection (None releases it)."""
+        rt = self.by_name[instance]
+        buf, index = rt.in_index[variable]
+        overrides = self.pending_overrides.setdefault(id(rt), [])
+        overrides[:] = [o for o in overrides if not (o[0] is buf.values and o[1] == index)]
+        if value is not None:
+            value = _as_c_value(buf.type_name, value)
+            overrides.append((buf.values, index, value))
+            buf.values[index] = value
+
+    def set_input(self, instance: str, variable: str, value: Any) -> None:
+        """Write an input once; the next transfer on its connection replaces it."""
+        buf, index = self.by_name[instance].in_index[variable]
+        buf.values[index] = _as_c_value(buf.type_name, value)
+
+    def value(self, instance: str, variable: str) -> Any:
+        rt = self.by_name[instance]
+        if variable in rt.out_index:
+            buf, index = rt.out_index[variable]
+        else:
+            buf, index = rt.in_index[variable]
+        return buf.values[index]
+
+    def step(self) -> None:
+        k = self.step_index
+        t = self.start_time + k * self.base_step
+        for manipulator in self.manipulators:
+            manipulator.before_step(self, k, t)
+        for overrides in self.pending_overrides.values():
+            for buffer, index, value in overrides:
+                buffer[index] = value
+        self.algorithm.step(self)
+        for rt in self.runtimes:
+            if self.step_index % rt.decimation == 0:
+                bad = rt.first_non_finite_output()
+                if bad is not None:
+                    raise SimulationError(f"output {bad} is not finite at t={self.time:g} s", instance=rt.name,
+                                          variable=bad, time=self.time)
+        t_now = self.time
+        for obs in self.observers:
+            obs.observe(self, self.step_index, t_now)
+
+    def simulate_until(self, stop_time: float) -> None:
+        if not self._initialized:
+            self.initialize()
+        n_total = int(round((stop_time - self.start_time) / self.base_step))
+        started = _time.perf_counter()
+        try:
+            while self.step_index < n_total:
+                self.step()
+        finally:
+            self.wall_seconds += _time.perf_counter() - started
+
+    def terminate(self) -> None:
+        for obs in self.observers:
+            try:
+                obs.finish(self)
+            except Exception:  # noqa: BLE001 - one observer must not stop the others from closing
+                pass
+        for rt in self.runtimes:
+            try:
+                if self._initialized:
+                    rt.slave.terminate()
+            except Exception:  # noqa: BLE001 - the slave may already be in an error state
+                pass
+            try:
+                rt.slave.free()
+            except Exception:  # noqa: BLE001
+                pass
+
+    def unit_statistics(self) -> dict[str, dict[str, Any]]:
+        out = {}
+        for rt in self.runtimes:
+            s = rt.stats
+            out[rt.name] = {
+                "model": rt.unit.model_name,
+                "step_size": rt.unit.step_size,
+                "steps": s.steps,
+                "seconds": s.seconds,
+                "mean_step_us": 1e6 * s.seconds / s.steps if s.steps else 0.0,
+                "max_step_us": 1e6 * s.max_step_seconds,
+            }
+        return out

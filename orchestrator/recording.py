@@ -1,0 +1,145 @@
+"""Observers that record a run: a streamed CSV file and in-memory arrays."""
+
+from __future__ import annotations
+
+import fnmatch
+import io
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from orchestrator.errors import InputError
+
+if TYPE_CHECKING:
+    from orchestrator.master import Execution
+
+
+def select_columns(execution: Execution, patterns: list[str] | None) -> list[tuple[str, Any, int]]:
+    """(column name, value buffer, index) for every variable matching one of the glob patterns.
+
+    Patterns match ``instance.variable``; with no patterns every output is recorded.
+    Inputs are recorded when a pattern names them.
+    """
+    columns: list[tuple[str, Any, int]] = []
+    for rt in execution.runtimes:
+        for name, (buf, index) in rt.out_index.items():
+            columns.append((f"{rt.name}.{name}", buf.values, index))
+        for name, (buf, index) in rt.in_index.items():
+            columns.append((f"{rt.name}.{name}", buf.values, index))
+    outputs = {f"{rt.name}.{n}" for rt in execution.runtimes for n in rt.out_index}
+    if not patterns:
+        return [c for c in columns if c[0] in outputs]
+    chosen = []
+    for pattern in patterns:
+        hits = [c for c in columns if fnmatch.fnmatchcase(c[0], pattern) and c not in chosen]
+        if not hits and not any(fnmatch.fnmatchcase(c[0], pattern) for c in columns):
+            raise InputError(f"output pattern {pattern!r} matches no variable", place="outputs",
+                             expected="a glob over instance.variable, e.g. 'crane.load.*'")
+        chosen.extend(hits)
+    return chosen
+
+
+class _Sampler:
+    def __init__(self, patterns: list[str] | None, interval: float | None) -> None:
+        self.patterns = patterns
+        self.interval = interval
+        self.every = 1
+        self.columns: list[tuple[str, Any, int]] = []
+
+    def _setup(self, execution: Execution) -> None:
+        self.columns = select_columns(execution, self.patterns)
+        if self.interval:
+            ratio = self.interval / execution.base_step
+            self.every = max(1, round(ratio))
+            if abs(ratio - self.every) > 1e-9 * max(1.0, ratio):
+                raise InputError(f"output interval {self.interval} is not a multiple of the base step "
+                                 f"{execution.base_step}", place="outputs.interval",
+                                 expected=f"a multiple of {execution.base_step} s")
+
+
+class CsvRecorder(_Sampler):
+    """Streams rows to ``results.csv`` as the run goes; every written line is complete."""
+
+    def __init__(self, path: Path, patterns: list[str] | None = None, interval: float | None = None,
+                 flush_rows: int = 200) -> None:
+        super().__init__(patterns, interval)
+        self.path = Path(path)
+        self.flush_rows = flush_rows
+        self._file: io.TextIOBase | None = None
+        self._pending: list[str] = []
+        self.rows = 0
+        self.last_time: float | None = None
+
+    def start(self, execution: Execution) -> None:
+        self._setup(execution)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115 - held open for the run
+        self._file.write(",".join(["time"] + [c[0] for c in self.columns]) + "\n")
+        self._file.flush()
+
+    def observe(self, execution: Execution, step_index: int, time: float) -> None:
+        if step_index % self.every:
+            return
+        row = [repr(time)]
+        row.extend([repr(float(buf[i])) for _, buf, i in self.columns])
+        self._pending.append(",".join(row) + "\n")
+        self.rows += 1
+        self.last_time = time
+        if len(self._pending) >= self.flush_rows:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        if self._file is not None and self._pending:
+            # One write of whole lines, then flush: a reader (or a crash) never sees half a row.
+            self._file.write("".join(self._pending))
+            self._file.flush()
+            self._pending.clear()
+
+    def finish(self, execution: Execution) -> None:
+        self._write_pending()
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+class MemoryRecorder(_Sampler):
+    """Keeps the recorded values as numpy arrays (the Python API's view of a run)."""
+
+    def __init__(self, patterns: list[str] | None = None, interval: float | None = None) -> None:
+        super().__init__(patterns, interval)
+        self._rows: list[list[float]] = []
+
+    def start(self, execution: Execution) -> None:
+        self._setup(execution)
+
+    def observe(self, execution: Execution, step_index: int, time: float) -> None:
+        if step_index % self.every == 0:
+            self._rows.append([time] + [float(buf[i]) for _, buf, i in self.columns])
+
+    def finish(self, execution: Execution) -> None:
+        pass
+
+    @property
+    def names(self) -> list[str]:
+        return ["time"] + [c[0] for c in self.columns]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        data = np.array(self._rows, dtype=float).reshape(-1, len(self.columns) + 1)
+        return {name: data[:, i] for i, name in enumerate(self.names)}
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """Read a results.csv back into arrays by column name."""
+    path = Path(path)
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.size == 0:
+        return {name: np.zeros(0) for name in header}
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def finite_or_none(x: float) -> float | None:
+    return x if isinstance(x, float) and math.isfinite(x) else None

@@ -1,0 +1,212 @@
+"""The Python API: load a system, run it, get results and a summary.
+
+    from orchestrator.simulation import Simulation
+    result = Simulation.from_ssd("scenarios/systems/ideal.ssd").run(stop_time=10, out_dir="out")
+    result.arrays["crane.load.z"]
+
+Whatever ends a run (its stop time, a unit's error, a NaN, Ctrl-C, SIGTERM), the results
+recorded so far stay on disk and ``summary.json`` says why it ended.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import signal
+import time as _time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orchestrator import __version__
+from orchestrator.errors import InputError, SimulationError
+from orchestrator.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm, Manipulator, Observer
+from orchestrator.recording import CsvRecorder, MemoryRecorder
+from orchestrator.system import LoadedSystem, load_system
+
+ALGORITHMS = ("jacobi", "gauss-seidel")
+
+
+class RunInterrupted(Exception):
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(reason)
+
+
+@dataclass
+class RunResult:
+    status: str
+    summary: dict[str, Any]
+    out_dir: Path | None
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "completed"
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+class Simulation:
+    """A checked system plus how to run it (algorithm, step sizes)."""
+
+    def __init__(self, system: LoadedSystem, algorithm: str = "jacobi", extrapolate: bool = False) -> None:
+        if algorithm not in ALGORITHMS:
+            raise InputError(f"unknown algorithm {algorithm!r}", expected="one of " + ", ".join(ALGORITHMS))
+        if extrapolate and algorithm != "jacobi":
+            raise InputError("input extrapolation is available with the jacobi algorithm only",
+                             expected="--algorithm jacobi with --extrapolate")
+        self.system = system
+        self.algorithm = algorithm
+        self.extrapolate = extrapolate
+
+    @classmethod
+    def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
+                 step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
+                 extrapolate: bool = False, parameter_source: str = "--set") -> Simulation:
+        system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
+                             override_source=parameter_source)
+        return cls(system, algorithm, extrapolate)
+
+    def _make_algorithm(self):  # noqa: ANN202
+        if self.algorithm == "gauss-seidel":
+            return GaussSeidelAlgorithm()
+        return JacobiAlgorithm(extrapolate=self.extrapolate)
+
+    def run(self, stop_time: float | None = None, out_dir: str | Path | None = None,
+            outputs: list[str] | None = None, output_interval: float | None = None,
+            manipulators: Iterable[Manipulator] = (), observers: Iterable[Observer] = (),
+            keep_in_memory: bool = True, extra_summary: dict[str, Any] | None = None,
+            progress: Any = None) -> RunResult:
+        """Run to ``stop_time`` (default: the system's DefaultExperiment stopTime)."""
+        stop = stop_time if stop_time is not None else self.system.structure.stop_time
+        if stop is None:
+            raise InputError("no stop time given and the system has no DefaultExperiment stopTime",
+                             file=self.system.file, expected="--stop-time SECONDS")
+        if not stop > self.system.structure.start_time:
+            raise InputError(f"stop time {stop} is not after the start time {self.system.structure.start_time}",
+                             expected="a stop time > start time")
+        out_path = Path(out_dir) if out_dir is not None else None
+        all_observers: list[Observer] = []
+        csv = None
+        if out_path is not None:
+            out_path.mkdir(parents=True, exist_ok=True)
+            csv = CsvRecorder(out_path / "results.csv", outputs, output_interval)
+            all_observers.append(csv)
+        memory = MemoryRecorder(outputs, output_interval) if keep_in_memory else None
+        if memory is not None:
+            all_observers.append(memory)
+        all_observers.extend(observers)
+        if progress is not None:
+            all_observers.append(progress)
+        execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
+                              stop_time=stop)
+        status, error = "completed", None
+        previous_handler = _install_sigterm()
+        started = _time.perf_counter()
+        try:
+            execution.initialize()
+            execution.simulate_until(stop)
+        except SimulationError as exc:
+            status = "failed"
+            error = {"message": exc.message, "instance": exc.instance, "variable": exc.variable,
+                     "time": exc.time}
+        except KeyboardInterrupt:
+            status, error = "interrupted", {"message": "interrupted by SIGINT (Ctrl-C)", "time": execution.time}
+        except RunInterrupted as exc:
+            status, error = "interrupted", {"message": f"interrupted by {exc.reason}", "time": execution.time}
+        finally:
+            wall = _time.perf_counter() - started
+            execution.terminate()
+            _restore_sigterm(previous_handler)
+        summary = self._summary(execution, status, error, stop, wall, csv)
+        if extra_summary:
+            summary.update(extra_summary)
+        arrays = memory.arrays() if memory is not None else {}
+        result = RunResult(status, summary, out_path, arrays)
+        if out_path is not None:
+            write_summary(out_path, summary)
+        return result
+
+    def _summary(self, execution: Execution, status: str, error: dict | None, stop: float, wall: float,
+                 csv: CsvRecorder | None) -> dict[str, Any]:
+        reached = execution.time
+        simulated = reached - execution.start_time
+        units = execution.unit_statistics()
+        for name, unit in self.system.units.items():
+            units.setdefault(name, {"model": unit.model_name, "step_size": unit.step_size, "steps": 0,
+                                    "seconds": 0.0})
+            units[name]["fmu"] = str(unit.fmu_path)
+            units[name]["fmu_sha256"] = _sha256(unit.fmu_path)
+        in_units = sum(u["seconds"] for u in units.values())
+        init = execution.init_report
+        return {
+            "status": status,
+            "error": error,
+            "system": self.system.file,
+            "algorithm": execution.algorithm.name,
+            "start_time": execution.start_time,
+            "stop_time": stop,
+            "end_time": reached,
+            "base_step": execution.base_step,
+            "wall_time_s": wall,
+            "loop_wall_time_s": execution.wall_seconds,
+            "real_time_factor": simulated / execution.wall_seconds if execution.wall_seconds > 0 else None,
+            "master_overhead_share": (1.0 - in_units / execution.wall_seconds) if execution.wall_seconds > 0
+            else None,
+            "units": units,
+            "initialization": None if init is None else {"iterations": init.iterations, "converged": init.converged,
+                                                         "max_change": init.max_change, "worst": init.worst},
+            "parameters": {f"{u.name}.{k}": v for u in self.system.units.values() for k, v in u.start_values.items()},
+            "results_rows": csv.rows if csv is not None else None,
+            "last_recorded_time": csv.last_time if csv is not None else None,
+            "warnings": list(self.system.warnings) + (
+                [f"initialization did not converge after {init.iterations} iterations (largest change "
+                 f"{init.max_change:g} at {init.worst})"] if init is not None and not init.converged else []),
+            "cranesim_version": __version__,
+            "python": platform.python_version(),
+        }
+
+
+def write_summary(out_dir: Path, summary: dict[str, Any]) -> None:
+    path = Path(out_dir) / "summary.json"
+    tmp = path.with_suffix(".json.partial")
+    tmp.write_text(json.dumps(summary, indent=2, default=_json_default), encoding="utf-8")
+    tmp.replace(path)
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    return str(obj)
+
+
+def _on_sigterm(signum, frame) -> None:  # noqa: ANN001 - signal handler signature
+    raise RunInterrupted("SIGTERM")
+
+
+def _install_sigterm():  # noqa: ANN202
+    try:
+        return signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signal handling to the caller
+        return None
+
+
+def _restore_sigterm(previous) -> None:  # noqa: ANN001
+    if previous is not None:
+        try:
+            signal.signal(signal.SIGTERM, previous)
+        except ValueError:
+            pass

@@ -1,0 +1,329 @@
+"""A system ready to run: SSD read, FMUs resolved, every connection and value checked."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fmpy import read_model_description
+from fmpy.model_description import ModelDescription
+
+from orchestrator.catalog import project_units
+from orchestrator.errors import InputError
+from orchestrator.ssp import Component, Connection, SystemStructure, safe_extract, read_ssd
+from units.common.si_units import UNIT_EXPONENTS
+
+
+@dataclass(frozen=True)
+class VariableInfo:
+    name: str
+    vr: int
+    type_name: str
+    causality: str
+    variability: str
+    unit: str | None
+    start: Any
+
+
+@dataclass
+class UnitInstance:
+    """A component of the system with its FMU's description."""
+
+    name: str
+    fmu_path: Path
+    model_description: ModelDescription
+    unzip_dir: Path
+    variables: dict[str, VariableInfo]
+    step_size: float
+    decimation: int
+    start_values: dict[str, Any] = field(default_factory=dict)  # name -> value set before initialization
+
+    @property
+    def model_name(self) -> str:
+        return self.model_description.modelName
+
+
+@dataclass
+class ResolvedConnection:
+    source: str
+    source_variable: str
+    target: str
+    target_variable: str
+    type_name: str
+    factor: float
+    offset: float
+    line: int | None
+
+
+@dataclass
+class LoadedSystem:
+    structure: SystemStructure
+    units: dict[str, UnitInstance]
+    connections: list[ResolvedConnection]
+    base_step: float
+    file: str
+    warnings: list[str] = field(default_factory=list)
+
+
+_UNPACKED: dict[Path, tuple[ModelDescription, Path]] = {}
+
+
+def _unit_of(md: ModelDescription, var) -> str | None:  # noqa: ANN001 - fmpy ScalarVariable
+    if var.unit:
+        return var.unit
+    if var.declaredType is not None and getattr(var.declaredType, "unit", None):
+        return var.declaredType.unit
+    return None
+
+
+def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
+    """Model description and unpacked folder of an FMU (unpacked once per process)."""
+    fmu_path = Path(fmu_path).resolve()
+    if fmu_path not in _UNPACKED:
+        if not fmu_path.is_file():
+            raise InputError("FMU file not found", file=str(fmu_path))
+        unzip = Path(tempfile.mkdtemp(prefix=f"cranesim_{fmu_path.stem}_"))
+        safe_extract(fmu_path, unzip)
+        try:
+            md = read_model_description(str(unzip / "modelDescription.xml"), validate=False)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad files
+            raise InputError(f"cannot read its modelDescription.xml: {exc}", file=str(fmu_path)) from None
+        if md.fmiVersion != "2.0" or md.coSimulation is None:
+            raise InputError(f"is FMI {md.fmiVersion} {'co-simulation' if md.coSimulation else 'model exchange'}",
+                             file=str(fmu_path), expected="an FMI 2.0 co-simulation FMU")
+        _UNPACKED[fmu_path] = (md, unzip)
+    return _UNPACKED[fmu_path]
+
+
+def variables_of(md: ModelDescription) -> dict[str, VariableInfo]:
+    out = {}
+    for v in md.modelVariables:
+        if v.type not in ("Real", "Integer", "Boolean", "String", "Enumeration"):
+            continue
+        type_name = "Integer" if v.type == "Enumeration" else v.type
+        out[v.name] = VariableInfo(v.name, v.valueReference, type_name, v.causality, v.variability,
+                                   _unit_of(md, v), v.start)
+    return out
+
+
+def resolve_source(comp: Component, base_dir: Path, file: str) -> Path:
+    """The FMU a component names: a file beside the SSD, else the project's unit of that name."""
+    source = comp.source or ""
+    if source.startswith("file:"):
+        source = source[5:].lstrip("/") if source.startswith("file:///") is False else source[7:]
+    if "://" in source:
+        raise InputError(f"component {comp.name!r} source {comp.source!r} is a URL", file=file, line=comp.line,
+                         expected="a relative path to an .fmu file")
+    candidate = (base_dir / source) if not Path(source).is_absolute() else Path(source)
+    if candidate.is_file():
+        return candidate
+    stem = Path(source).stem
+    units = project_units()
+    if Path(source).suffix.lower() == ".fmu" and stem in units:
+        from orchestrator.build import ensure_fmu
+
+        return ensure_fmu(stem)
+    raise InputError(f"component {comp.name!r}: FMU {comp.source!r} not found next to the system file",
+                     file=file, line=comp.line,
+                     expected="an existing .fmu path or one of the project units: " + ", ".join(sorted(units)))
+
+
+def _coerce(value: Any, var: VariableInfo, where: str, file: str, line: int | None) -> Any:
+    try:
+        if var.type_name == "Real":
+            if isinstance(value, bool):
+                raise ValueError
+            out = float(value)
+            if not math.isfinite(out):
+                raise ValueError
+            return out
+        if var.type_name == "Integer":
+            if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+                raise ValueError
+            return int(value)
+        if var.type_name == "Boolean":
+            if isinstance(value, str):
+                if value.lower() in ("true", "1"):
+                    return True
+                if value.lower() in ("false", "0"):
+                    return False
+                raise ValueError
+            if value not in (0, 1, True, False):
+                raise ValueError
+            return bool(value)
+        return str(value)
+    except (TypeError, ValueError):
+        expected = {"Real": "a finite number", "Integer": "an integer", "Boolean": "true or false"}.get(
+            var.type_name, "text")
+        raise InputError(f"{where}: value {value!r} does not fit {var.type_name} variable {var.name!r}",
+                         file=file, line=line, expected=expected) from None
+
+
+def _is_multiple(step: float, base: float) -> int | None:
+    ratio = step / base
+    n = round(ratio)
+    if n >= 1 and abs(ratio - n) <= 1e-9 * max(1.0, ratio):
+        return n
+    return None
+
+
+def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
+                base_step: float | None = None, step_sizes: dict[str, float] | None = None,
+                override_source: str = "--set") -> LoadedSystem:
+    """Read and check a system; ``overrides`` maps ``instance.variable`` to a value."""
+    structure = read_ssd(path)
+    file = str(structure.path)
+    base_dir = structure.path.parent
+    units: dict[str, UnitInstance] = {}
+    step_sizes = dict(step_sizes or {})
+    for name in step_sizes:
+        if structure.component(name) is None:
+            raise InputError(f"step size given for unknown instance {name!r}", file=override_source,
+                             expected="one of " + ", ".join(c.name for c in structure.components))
+    hinted = [step_sizes.get(c.name, c.step_size) for c in structure.components]
+    base = base_step or structure.base_step or min((h for h in hinted if h), default=None)
+    if base is None or not (base > 0 and math.isfinite(base)):
+        raise InputError("no base step: neither osp:FixedStepAlgorithm baseStepSize nor step size hints",
+                         file=file, expected="a baseStepSize annotation in DefaultExperiment")
+    for comp in structure.components:
+        fmu_path = resolve_source(comp, base_dir, file)
+        md, unzip = describe_fmu(fmu_path)
+        variables = variables_of(md)
+        step = step_sizes.get(comp.name, comp.step_size) or base
+        decimation = _is_multiple(step, base)
+        if decimation is None:
+            raise InputError(f"step size {step} of {comp.name!r} is not an integer multiple of the base step "
+                             f"{base}", file=file, line=comp.line,
+                             expected=f"a multiple of {base} s")
+        unit = UnitInstance(comp.name, fmu_path, md, unzip, variables, step, decimation)
+        for c in comp.connectors:
+            var = variables.get(c.name)
+            if var is None:
+                raise InputError(f"connector {comp.name}.{c.name} is not a variable of {fmu_path.name}",
+                                 file=file, line=c.line, expected=_close_names(c.name, variables))
+            if c.type_name != var.type_name:
+                raise InputError(f"connector {comp.name}.{c.name} is declared {c.type_name} but the FMU has "
+                                 f"{var.type_name}", file=file, line=c.line, expected=var.type_name)
+            if c.unit and var.unit and not _same_unit(c.unit, var.unit):
+                raise InputError(f"connector {comp.name}.{c.name} has unit {c.unit!r} but the FMU says "
+                                 f"{var.unit!r}", file=file, line=c.line, expected=repr(var.unit))
+        for pname, param in comp.parameter_values().items():
+            var = variables.get(pname)
+            if var is None:
+                raise InputError(f"parameter binding for {comp.name}.{pname}: no such variable in {fmu_path.name}",
+                                 file=file, line=param.line, expected=_close_names(pname, variables))
+            if var.causality not in ("parameter", "input") or var.variability == "constant":
+                raise InputError(f"parameter binding for {comp.name}.{pname}: it is a {var.variability} "
+                                 f"{var.causality} and cannot be set", file=file, line=param.line,
+                                 expected="a parameter or an input")
+            if param.type_name != var.type_name:
+                raise InputError(f"parameter binding for {comp.name}.{pname} is {param.type_name} but the "
+                                 f"variable is {var.type_name}", file=file, line=param.line, expected=var.type_name)
+            if param.unit and var.unit and not _same_unit(param.unit, var.unit):
+                raise InputError(f"parameter binding for {comp.name}.{pname} has unit {param.unit!r}, the "
+                                 f"variable {var.unit!r}", file=file, line=param.line, expected=repr(var.unit))
+            unit.start_values[pname] = _coerce(param.value, var, f"parameter {comp.name}.{pname}", file, param.line)
+        units[comp.name] = unit
+
+    for key, value in (overrides or {}).items():
+        instance, _, var_name = key.partition(".")
+        if instance not in units or not var_name:
+            raise InputError(f"{key!r} does not name instance.variable", file=override_source,
+                             expected="one of the instances " + ", ".join(units))
+        var = units[instance].variables.get(var_name)
+        if var is None:
+            raise InputError(f"{instance!r} has no variable {var_name!r}", file=override_source,
+                             expected=_close_names(var_name, units[instance].variables))
+        if var.causality not in ("parameter", "input"):
+            raise InputError(f"{key} is a {var.causality} and cannot be set", file=override_source,
+                             expected="a parameter or an input")
+        units[instance].start_values[var_name] = _coerce(value, var, key, override_source, None)
+    connections = _check_connections(structure, units, file)
+    _check_inputs_fed(structure, units, connections, file)
+    return LoadedSystem(structure, units, connections, base, file)
+
+
+def _same_unit(a: str, b: str) -> bool:
+    if a == b:
+        return True
+    ea, eb = UNIT_EXPONENTS.get(a), UNIT_EXPONENTS.get(b)
+    return ea is not None and ea == eb
+
+
+def _close_names(name: str, variables: dict[str, Any]) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(variables), n=3)
+    return ("one of " + ", ".join(close)) if close else "a variable of the FMU (see `cranesim inspect`)"
+
+
+def _check_connections(structure: SystemStructure, units: dict[str, UnitInstance],
+                       file: str) -> list[ResolvedConnection]:
+    fed: dict[tuple[str, str], int | None] = {}
+    out: list[ResolvedConnection] = []
+    for c in structure.connections:
+        src, dst = _end(c, "start", structure, units, file), _end(c, "end", structure, units, file)
+        (src_unit, src_var, src_conn), (dst_unit, dst_var, dst_conn) = src, dst
+        if src_var.causality not in ("output",) or (src_conn and src_conn.kind not in ("output",)):
+            raise InputError(f"connection starts at {c.start_element}.{c.start_connector}, a "
+                             f"{src_var.causality}", file=file, line=c.line, expected="an output at the start")
+        if dst_var.causality != "input" or (dst_conn and dst_conn.kind != "input"):
+            raise InputError(f"connection ends at {c.end_element}.{c.end_connector}, a {dst_var.causality}",
+                             file=file, line=c.line, expected="an input at the end")
+        if src_var.type_name != dst_var.type_name:
+            raise InputError(f"connection {c.start_element}.{c.start_connector} -> {c.end_element}."
+                             f"{c.end_connector} joins {src_var.type_name} to {dst_var.type_name}", file=file,
+                             line=c.line, expected="the same type at both ends")
+        if c.has_transformation and src_var.type_name != "Real":
+            raise InputError("ssc:LinearTransformation on a non-Real connection", file=file, line=c.line,
+                             expected="LinearTransformation only between Real connectors")
+        src_unit_name = (src_conn.unit if src_conn and src_conn.unit else src_var.unit)
+        dst_unit_name = (dst_conn.unit if dst_conn and dst_conn.unit else dst_var.unit)
+        if src_unit_name and dst_unit_name and not _same_unit(src_unit_name, dst_unit_name) \
+                and not c.has_transformation:
+            raise InputError(f"connection {c.start_element}.{c.start_connector} [{src_unit_name}] -> "
+                             f"{c.end_element}.{c.end_connector} [{dst_unit_name}] joins different units",
+                             file=file, line=c.line,
+                             expected="matching units, or an ssc:LinearTransformation that converts them")
+        key = (c.end_element, c.end_connector)
+        if key in fed:
+            raise InputError(f"input {c.end_element}.{c.end_connector} is connected twice (first at line "
+                             f"{fed[key]})", file=file, line=c.line, expected="one connection per input")
+        fed[key] = c.line
+        out.append(ResolvedConnection(c.start_element, c.start_connector, c.end_element, c.end_connector,
+                                      src_var.type_name, c.factor, c.offset, c.line))
+    return out
+
+
+def _end(c: Connection, which: str, structure: SystemStructure, units: dict[str, UnitInstance], file: str):
+    element = c.start_element if which == "start" else c.end_element
+    connector = c.start_connector if which == "start" else c.end_connector
+    if not element:
+        raise InputError(f"connection {which}s at the system boundary ({connector!r}); system connectors are "
+                         "not supported", file=file, line=c.line, expected="startElement and endElement")
+    comp = structure.component(element)
+    if comp is None:
+        raise InputError(f"connection {which}Element {element!r} is not a component", file=file, line=c.line,
+                         expected="one of " + ", ".join(x.name for x in structure.components))
+    conn = comp.connector(connector)
+    if conn is None:
+        raise InputError(f"connection {which}Connector {element}.{connector} is not a connector of the "
+                         "component", file=file, line=c.line,
+                         expected=_close_names(connector, {x.name: x for x in comp.connectors}))
+    return units[element], units[element].variables[connector], conn
+
+
+def _check_inputs_fed(structure: SystemStructure, units: dict[str, UnitInstance],
+                      connections: list[ResolvedConnection], file: str) -> None:
+    fed = {(c.target, c.target_variable) for c in connections}
+    for comp in structure.components:
+        for conn in comp.connectors:
+            if conn.kind != "input":
+                continue
+            if (comp.name, conn.name) not in fed and conn.name not in units[comp.name].start_values:
+                raise InputError(f"input {comp.name}.{conn.name} is neither connected nor given a value",
+                                 file=file, line=conn.line,
+                                 expected="a connection ending at it or a parameter binding")
