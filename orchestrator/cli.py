@@ -1,0 +1,278 @@
+"""The ``cranesim`` command line.
+
+Every mistake in what the user gave (a file, a name, a type, a value) ends with one clear
+line on stderr and exit code 2; a run that fails after starting exits 1 with its
+results on disk and the reason in ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from orchestrator.errors import CranesimError, InputError
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse exits 2 already; keep its one-line form
+        self.print_usage(sys.stderr)
+        self.exit(2, f"cranesim: error: {message}\n")
+
+
+def _parse_assignment(text: str) -> tuple[str, Any]:
+    if "=" not in text:
+        raise InputError(f"--set {text!r} is not instance.variable=value", place="command line",
+                         expected="--set crane.load.mass=20000")
+    key, _, raw = text.partition("=")
+    key = key.strip()
+    raw = raw.strip()
+    value: Any
+    if raw.lower() in ("true", "false"):
+        value = raw.lower() == "true"
+    else:
+        try:
+            value = int(raw)
+        except ValueError:
+            try:
+                value = float(raw)
+            except ValueError:
+                value = raw
+    return key, value
+
+
+def _default_out_dir(name: str) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("results") / f"{name}-{stamp}"
+
+
+class _Progress:
+    """Progress on a terminal: simulated time, real-time factor, remaining wall time."""
+
+    def __init__(self, stop_time: float, stream=sys.stderr) -> None:  # noqa: ANN001
+        import time
+
+        self._clock = time.perf_counter
+        self.stop_time = stop_time
+        self.stream = stream
+        self._started = 0.0
+        self._last = 0.0
+
+    def start(self, execution) -> None:  # noqa: ANN001
+        self._started = self._last = self._clock()
+
+    def observe(self, execution, step_index: int, time: float) -> None:  # noqa: ANN001
+        now = self._clock()
+        if now - self._last < 0.25:
+            return
+        self._last = now
+        self._draw(execution, time, now)
+
+    def _draw(self, execution, time: float, now: float) -> None:  # noqa: ANN001
+        elapsed = max(now - self._started, 1e-9)
+        simulated = time - execution.start_time
+        total = self.stop_time - execution.start_time
+        rtf = simulated / elapsed
+        remaining = (total - simulated) / rtf if rtf > 0 else float("inf")
+        frac = simulated / total if total > 0 else 1.0
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r[{bar:<30}] t={time:8.2f}/{self.stop_time:g} s  RTF {rtf:6.1f}x  "
+                          f"left {remaining:5.1f} s ")
+        self.stream.flush()
+
+    def finish(self, execution) -> None:  # noqa: ANN001
+        self._draw(execution, execution.time, self._clock())
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    target = Path(args.target)
+    overrides = dict(_parse_assignment(s) for s in args.set or [])
+    if target.suffix.lower() in (".yaml", ".yml"):
+        try:
+            from orchestrator.scenario import run_scenario_file
+        except ImportError:
+            raise InputError("scenario files are not supported by this version", file=str(target),
+                             expected="an .ssd or .ssp system file") from None
+        return run_scenario_file(target, args, overrides)
+    if target.suffix.lower() not in (".ssd", ".ssp", ".xml") and not target.is_dir():
+        raise InputError("is not a system or scenario file", file=str(target),
+                         expected="a .ssd, .ssp or scenario .yaml file")
+    from orchestrator.simulation import Simulation
+
+    sim = Simulation.from_ssd(target, overrides, base_step=args.base_step, algorithm=args.algorithm,
+                              extrapolate=args.extrapolate)
+    stop = args.stop_time if args.stop_time is not None else sim.system.structure.stop_time
+    if stop is None:
+        raise InputError("the system has no DefaultExperiment stopTime", file=str(target),
+                         expected="--stop-time SECONDS")
+    out_dir = Path(args.out) if args.out else _default_out_dir(target.stem)
+    progress = _Progress(stop) if (sys.stderr.isatty() and not args.quiet) else None
+    result = sim.run(stop_time=stop, out_dir=out_dir, outputs=args.output or None,
+                     output_interval=args.output_interval, keep_in_memory=False, progress=progress)
+    return _report(result)
+
+
+def _report(result) -> int:  # noqa: ANN001
+    s = result.summary
+    if result.ok:
+        rtf = s.get("real_time_factor")
+        print(f"completed: {s['end_time']:g} s simulated in {s['wall_time_s']:.2f} s"
+              + (f" (real-time factor {rtf:.1f})" if rtf else "") + f"; results in {result.out_dir}")
+        return 0
+    err = s.get("error") or {}
+    where = ", ".join(f"{k}={err[k]}" for k in ("instance", "variable", "time") if err.get(k) is not None)
+    print(f"cranesim: run {result.status}: {err.get('message')}" + (f" ({where})" if where else "")
+          + f"; results so far in {result.out_dir}", file=sys.stderr)
+    return 1 if result.status == "failed" else 130
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from orchestrator.build import build_all, ensure_fmu
+
+    built = {name: ensure_fmu(name) for name in args.units} if args.units else build_all()
+    for name, path in built.items():
+        print(f"{name}: {path}")
+    return 0
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    target = Path(args.target)
+    if target.suffix.lower() == ".fmu" or (not target.exists() and not target.suffix):
+        from orchestrator.system import describe_fmu, variables_of
+
+        fmu = _fmu_path(target)
+        md, _ = describe_fmu(fmu)
+        print(f"{md.modelName} (FMI {md.fmiVersion} co-simulation, {md.generationTool})")
+        if md.description:
+            print(f"  {md.description}")
+        for v in variables_of(md).values():
+            print(f"  {v.causality:<12} {v.type_name:<8} {v.name:<28} [{v.unit or '-'}] start={v.start}")
+        return 0
+    from orchestrator.system import load_system
+
+    system = load_system(target)
+    print(f"system {system.structure.system_name}: base step {system.base_step} s, "
+          f"{len(system.units)} units, {len(system.connections)} connections")
+    for unit in system.units.values():
+        print(f"  {unit.name:<12} {unit.model_name:<18} step {unit.step_size} s  {unit.fmu_path}")
+        for k, v in unit.start_values.items():
+            print(f"      {k} = {v}")
+    for c in system.connections:
+        extra = f"  (x{c.factor:g} {c.offset:+g})" if (c.factor != 1.0 or c.offset != 0.0) else ""
+        print(f"  {c.source}.{c.source_variable} -> {c.target}.{c.target_variable}{extra}")
+    return 0
+
+
+def _fmu_path(target: Path) -> Path:
+    if target.suffix.lower() == ".fmu":
+        if not target.is_file():
+            from orchestrator.catalog import project_units
+
+            if target.stem in project_units() and not target.parent.parts:
+                from orchestrator.build import ensure_fmu
+
+                return ensure_fmu(target.stem)
+            raise InputError("FMU file not found", file=str(target))
+        return target
+    from orchestrator.build import ensure_fmu
+
+    return ensure_fmu(str(target))
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    target = Path(args.target)
+    if target.suffix.lower() == ".fmu" or (not target.exists() and not target.suffix):
+        from orchestrator.compliance import check_fmu
+
+        fmu = _fmu_path(target)
+        problems = check_fmu(fmu) if args.full else _validate_only(fmu)
+        for p in problems:
+            print(f"{fmu}: {p}", file=sys.stderr)
+        if problems:
+            return 2
+        print(f"{fmu}: valid")
+        return 0
+    from orchestrator.system import load_system
+
+    system = load_system(target)
+    print(f"{system.file}: valid ({len(system.units)} units, {len(system.connections)} connections)")
+    return 0
+
+
+def _validate_only(fmu: Path) -> list[str]:
+    from fmpy.validation import validate_fmu
+
+    return validate_fmu(str(fmu))
+
+
+def cmd_bondgraph(args: argparse.Namespace) -> int:
+    try:
+        from units.bondgraph.catalog import GRAPHS
+    except ImportError:
+        raise InputError("the bond graph kernel is not available in this checkout") from None
+    if args.unit not in GRAPHS:
+        raise InputError(f"no bond graph named {args.unit!r}", place="command line",
+                         expected="one of " + ", ".join(sorted(GRAPHS)))
+    print(GRAPHS[args.unit]().to_dot())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _ArgumentParser(prog="cranesim", description="Offshore crane operations as FMI co-simulation")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
+
+    run = sub.add_parser("run", help="run a system (.ssd/.ssp) or a scenario (.yaml)")
+    run.add_argument("target")
+    run.add_argument("--out", help="results folder (default results/<name>-<time>/)")
+    run.add_argument("--stop-time", type=float)
+    run.add_argument("--base-step", type=float)
+    run.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="set a parameter (repeatable)")
+    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"], default="jacobi")
+    run.add_argument("--extrapolate", action="store_true", help="linear extrapolation of held inputs")
+    run.add_argument("--output", action="append", metavar="PATTERN", help="glob of variables to record")
+    run.add_argument("--output-interval", type=float)
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+    build = sub.add_parser("build", help="build the units' FMUs into the cache")
+    build.add_argument("units", nargs="*", help="unit names (default: all)")
+    build.set_defaults(func=cmd_build)
+
+    inspect = sub.add_parser("inspect", help="variables of an FMU, or the units and connections of a system")
+    inspect.add_argument("target")
+    inspect.set_defaults(func=cmd_inspect)
+
+    validate = sub.add_parser("validate", help="check an FMU or a system file")
+    validate.add_argument("target")
+    validate.add_argument("--full", action="store_true", help="FMU: also run it in fmpy and libcosim")
+    validate.set_defaults(func=cmd_validate)
+
+    bondgraph = sub.add_parser("bondgraph", help="print a unit's bond graph as Graphviz DOT")
+    bondgraph.add_argument("unit")
+    bondgraph.set_defaults(func=cmd_bondgraph)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CranesimError as exc:
+        print(f"cranesim: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("cranesim: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
