@@ -46,7 +46,8 @@ class SimulationError(CranesimError):
     exit_code = 1
 
     def __init__(self, message: str, *, instance: str | None = None, variable: str | None = None,
-                 time: float | None = None, **kwargs) -> None:
+                 time: float | None = None, detail: str | None = None, **kwargs) -> None:
+        self.detail = detail
         self.instance = instance
         self.variable = variable
         self.time = time

@@ -108,7 +108,7 @@ class SlaveInstance:
 
     # -------------------------------------------------------------- lifecycle (rare calls)
     def instantiate(self) -> None:
-        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self._instantiated = True
         self.component = self._fmu.component
 

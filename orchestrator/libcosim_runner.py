@@ -49,7 +49,7 @@ def _child(ssp_path: str, stop_time: float, variables: list[str] | None, out: st
     execution = CosimExecution.from_ssp_file(str(path.parent if path.suffix == ".ssd" else path))
     observer = CosimObserver.create_time_series(buffer_size=2_000_000)
     execution.add_observer(observer)
-    wanted = set(variables) if variables else None
+    wanted = set(variables) if variables is not None else None
     series: list[tuple[str, int, int]] = []
     for info in execution.slave_infos():
         name = info.name.decode()
@@ -58,7 +58,8 @@ def _child(ssp_path: str, stop_time: float, variables: list[str] | None, out: st
             full = f"{name}.{vname}"
             if v.type != CosimVariableType.REAL.value:
                 continue
-            if (wanted is None and v.causality == CosimVariableCausality.OUTPUT.value) or (wanted and full in wanted):
+            if (wanted is None and v.causality == CosimVariableCausality.OUTPUT.value) or (wanted is not None
+                                                                                  and full in wanted):
                 observer.start_time_series(info.index, v.reference, CosimVariableType.REAL)
                 series.append((full, info.index, v.reference))
     started = time.perf_counter()

@@ -68,13 +68,19 @@ class UnitRuntime:
                     value = unit.start_values.get(v.name, v.start)
                     buf.values[i] = _as_c_value(type_name, value)
         self.real_out = self.outputs.get("Real")
+        self.used_output_types: set[str] = set()
         self._get_calls: list = []
         self._set_calls: list = []
         self._do_step = None
 
-    def bind(self) -> None:
-        """Bind the hot-path FMI calls (after instantiation, when the component pointer exists)."""
-        self._get_calls = [self.slave.bind_get(b) for b in self.outputs.values()]
+    def bind(self, used_output_types: set[str] | None = None) -> None:
+        """Bind the hot-path FMI calls (after instantiation, when the component pointer exists).
+
+        With ``used_output_types``, only output buffers something reads (a connection, a
+        recorder, an event) are fetched each step: every batched get costs a PythonFMU call.
+        """
+        self._get_calls = [self.slave.bind_get(b) for t, b in self.outputs.items()
+                           if used_output_types is None or t in used_output_types]
         self._set_calls = [self.slave.bind_set(b) for b in self.inputs.values()]
         self._do_step = self.slave.bind_do_step()
 
@@ -291,6 +297,7 @@ class Execution:
         self.init_report: InitReport | None = None
         self.pending_overrides: dict[int, list[tuple[Any, int, Any]]] = {}
         self.wall_seconds = 0.0
+        self.stop_reason: str | None = None
         self._initialized = False
 
     @property
@@ -359,8 +366,13 @@ class Execution:
             tr.history.append((0, tr.target_buffer[tr.target_index]))
         self.algorithm.prepare(self)
         self._initialized = True
+        for tr in self.transfers:
+            tr.source.used_output_types.add(tr.connection.type_name)
         for obs in self.observers:
             obs.start(self)
+        for rt in self.runtimes:
+            rt.used_output_types.add("Real")  # always fetched: the NaN/Inf check reads them
+            rt.bind(rt.used_output_types)
         for obs in self.observers:
             obs.observe(self, 0, self.start_time)
 
@@ -401,8 +413,9 @@ class Execution:
         what = {-1: "setting inputs failed", -2: "getting outputs failed"}.get(
             status, f"doStep returned {STATUS_NAMES.get(status, status)}")
         detail = rt.slave.last_error_message()
-        raise SimulationError(f"{what} at t={t:g} s" + (f": {detail}" if detail else ""), instance=rt.name,
-                              time=t)
+        first_line = detail.strip().splitlines()[0] if detail.strip() else ""
+        raise SimulationError(f"{what} at t={t:g} s" + (f": {first_line}" if first_line else ""), instance=rt.name,
+                              time=t, detail=detail or None)
 
     def apply_manipulations_for(self, unit: UnitRuntime) -> None:
         """Re-apply overrides after transfers (used by algorithms that transfer lazily)."""
@@ -424,6 +437,16 @@ class Execution:
         """Write an input once; the next transfer on its connection replaces it."""
         buf, index = self.by_name[instance].in_index[variable]
         buf.values[index] = _as_c_value(buf.type_name, value)
+
+    def expose(self, instance: str, variable: str) -> None:
+        """Make sure an output is fetched every step (observers and events call this)."""
+        rt = self.by_name[instance]
+        if variable in rt.out_index:
+            type_name = rt.out_index[variable][0].type_name
+            if type_name not in rt.used_output_types:
+                rt.used_output_types.add(type_name)
+                if self._initialized:
+                    rt.bind(rt.used_output_types)
 
     def value(self, instance: str, variable: str) -> Any:
         rt = self.by_name[instance]
@@ -458,10 +481,14 @@ class Execution:
         n_total = int(round((stop_time - self.start_time) / self.base_step))
         started = _time.perf_counter()
         try:
-            while self.step_index < n_total:
+            while self.step_index < n_total and self.stop_reason is None:
                 self.step()
         finally:
             self.wall_seconds += _time.perf_counter() - started
+
+    def request_stop(self, reason: str) -> None:
+        """Stop after the current step (safe to call from a signal handler)."""
+        self.stop_reason = reason
 
     def terminate(self) -> None:
         for obs in self.observers:

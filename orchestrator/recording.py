@@ -50,6 +50,9 @@ class _Sampler:
 
     def _setup(self, execution: Execution) -> None:
         self.columns = select_columns(execution, self.patterns)
+        for name, _, _ in self.columns:
+            instance, _, variable = name.partition(".")
+            execution.expose(instance, variable)
         if self.interval:
             ratio = self.interval / execution.base_step
             self.every = max(1, round(ratio))

@@ -31,12 +31,6 @@ from orchestrator.system import LoadedSystem, load_system
 ALGORITHMS = ("jacobi", "gauss-seidel")
 
 
-class RunInterrupted(Exception):
-    def __init__(self, reason: str) -> None:
-        self.reason = reason
-        super().__init__(reason)
-
-
 @dataclass
 class RunResult:
     status: str
@@ -112,23 +106,26 @@ class Simulation:
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
                               stop_time=stop)
         status, error = "completed", None
-        previous_handler = _install_sigterm()
+        # Signals only set a flag: raising from a handler could land inside a unit's Python code
+        # (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
+        previous_handlers = _install_stop_handlers(execution)
         started = _time.perf_counter()
         try:
             execution.initialize()
             execution.simulate_until(stop)
+            if execution.stop_reason is not None:
+                status = "interrupted"
+                error = {"message": f"interrupted by {execution.stop_reason}", "time": execution.time}
         except SimulationError as exc:
             status = "failed"
             error = {"message": exc.message, "instance": exc.instance, "variable": exc.variable,
-                     "time": exc.time}
+                     "time": exc.time, "detail": exc.detail}
         except KeyboardInterrupt:
             status, error = "interrupted", {"message": "interrupted by SIGINT (Ctrl-C)", "time": execution.time}
-        except RunInterrupted as exc:
-            status, error = "interrupted", {"message": f"interrupted by {exc.reason}", "time": execution.time}
         finally:
             wall = _time.perf_counter() - started
             execution.terminate()
-            _restore_sigterm(previous_handler)
+            _restore_handlers(previous_handlers)
         summary = self._summary(execution, status, error, stop, wall, csv)
         if extra_summary:
             summary.update(extra_summary)
@@ -193,20 +190,22 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-def _on_sigterm(signum, frame) -> None:  # noqa: ANN001 - signal handler signature
-    raise RunInterrupted("SIGTERM")
+_SIGNAL_NAMES = {signal.SIGINT: "SIGINT (Ctrl-C)", signal.SIGTERM: "SIGTERM"}
 
 
-def _install_sigterm():  # noqa: ANN202
-    try:
-        return signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:  # not the main thread: leave signal handling to the caller
-        return None
-
-
-def _restore_sigterm(previous) -> None:  # noqa: ANN001
-    if previous is not None:
+def _install_stop_handlers(execution: Execution) -> dict:
+    previous = {}
+    for sig, name in _SIGNAL_NAMES.items():
         try:
-            signal.signal(signal.SIGTERM, previous)
+            previous[sig] = signal.signal(sig, lambda signum, frame, name=name: execution.request_stop(name))
+        except ValueError:  # not the main thread: the caller handles signals
+            pass
+    return previous
+
+
+def _restore_handlers(previous: dict) -> None:
+    for sig, handler in previous.items():
+        try:
+            signal.signal(sig, handler)
         except ValueError:
             pass

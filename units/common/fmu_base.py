@@ -142,9 +142,9 @@ class CranesimSlave(Fmi2Slave):
                 return False
             ok = self.step(current_time, step_size)
             return ok is not False
-        except Exception:  # noqa: BLE001 - an escaping exception would become fmi2Fatal
-            self.log(f"{type(self).__name__}.step failed at t={current_time}:\n{traceback.format_exc()}",
-                     Fmi2Status.error)
+        except Exception as exc:  # noqa: BLE001 - an escaping exception would become fmi2Fatal
+            self.log(f"{type(exc).__name__}: {exc} (in {type(self).__name__}.step at t={current_time})\n"
+                     f"{traceback.format_exc()}", Fmi2Status.error)
             return False
 
     def step(self, current_time: float, step_size: float) -> bool | None:
