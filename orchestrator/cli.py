@@ -222,6 +222,23 @@ def cmd_bondgraph(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plot(args: argparse.Namespace) -> int:
+    from orchestrator.plots import make_plots
+    from orchestrator.recording import read_csv
+
+    folder = Path(args.folder)
+    csv = folder / "results.csv"
+    if not csv.is_file():
+        raise InputError("no results.csv in this folder", file=str(folder), expected="a run's results folder")
+    try:
+        arrays = read_csv(csv)
+    except ValueError as exc:
+        raise InputError(f"results.csv cannot be read: {exc}", file=str(csv)) from None
+    for path in make_plots(arrays, folder, folder.name):
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="cranesim", description="Offshore crane operations as FMI co-simulation")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
@@ -251,6 +268,10 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("target")
     validate.add_argument("--full", action="store_true", help="FMU: also run it in fmpy and libcosim")
     validate.set_defaults(func=cmd_validate)
+
+    plot = sub.add_parser("plot", help="redraw the plots of a results folder")
+    plot.add_argument("folder")
+    plot.set_defaults(func=cmd_plot)
 
     bondgraph = sub.add_parser("bondgraph", help="print a unit's bond graph as Graphviz DOT")
     bondgraph.add_argument("unit")

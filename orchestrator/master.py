@@ -155,10 +155,17 @@ class Transfer:
     linear: bool
     connection: ResolvedConnection
     history: list[tuple[int, float]] = field(default_factory=list)
+    bias: float = 0.0  # a scenario's "bias" action on the target input
 
     def apply(self) -> None:
         value = self.source_buffer[self.source_index]
-        self.target_buffer[self.target_index] = value * self.factor + self.offset if self.linear else value
+        if self.linear:
+            value = value * self.factor + self.offset + self.bias
+        self.target_buffer[self.target_index] = value
+
+    def set_bias(self, bias: float) -> None:
+        self.bias = bias
+        self.linear = self.factor != 1.0 or self.offset != 0.0 or bias != 0.0
 
 
 class Algorithm(Protocol):
@@ -295,7 +302,9 @@ class Execution:
         self.by_name: dict[str, UnitRuntime] = {}
         self.transfers: list[Transfer] = []
         self.init_report: InitReport | None = None
-        self.pending_overrides: dict[int, list[tuple[Any, int, Any]]] = {}
+        # Overrides per unit: (instance, variable) -> [buffer, index, value]; re-applied before every step.
+        self.overrides: dict[int, dict[tuple[str, str], list]] = {}
+        self._biases: dict[tuple[str, str], float] = {}
         self.wall_seconds = 0.0
         self.stop_reason: str | None = None
         self._initialized = False
@@ -419,19 +428,58 @@ class Execution:
 
     def apply_manipulations_for(self, unit: UnitRuntime) -> None:
         """Re-apply overrides after transfers (used by algorithms that transfer lazily)."""
-        for buffer, index, value in self.pending_overrides.get(id(unit), ()):
+        for buffer, index, value in self.overrides.get(id(unit), {}).values():
             buffer[index] = value
+
+    def _input_slot(self, instance: str, variable: str) -> tuple[UnitRuntime, Buffer, int]:
+        rt = self.by_name.get(instance)
+        if rt is None or variable not in rt.in_index:
+            from orchestrator.errors import InputError
+
+            raise InputError(f"{instance}.{variable} is not an input of the system",
+                             expected="an instance.variable with causality input")
+        buf, index = rt.in_index[variable]
+        return rt, buf, index
 
     def override_input(self, instance: str, variable: str, value: Any | None) -> None:
         """Hold an input at ``value`` regardless of its connection (None releases it)."""
-        rt = self.by_name[instance]
-        buf, index = rt.in_index[variable]
-        overrides = self.pending_overrides.setdefault(id(rt), [])
-        overrides[:] = [o for o in overrides if not (o[0] is buf.values and o[1] == index)]
-        if value is not None:
-            value = _as_c_value(buf.type_name, value)
-            overrides.append((buf.values, index, value))
-            buf.values[index] = value
+        rt, buf, index = self._input_slot(instance, variable)
+        per_unit = self.overrides.setdefault(id(rt), {})
+        if value is None:
+            per_unit.pop((instance, variable), None)
+            return
+        value = _as_c_value(buf.type_name, value)
+        slot = per_unit.get((instance, variable))
+        if slot is None:
+            per_unit[(instance, variable)] = [buf.values, index, value]
+        else:
+            slot[2] = value
+        buf.values[index] = value
+
+    def bias_input(self, instance: str, variable: str, bias: float) -> None:
+        """Add ``bias`` to an input on top of what its connection (or its start value) gives."""
+        rt, buf, index = self._input_slot(instance, variable)
+        for tr in self.transfers:
+            if tr.target is rt and tr.target_index == index and tr.target_buffer is buf.values:
+                tr.set_bias(float(bias))
+                tr.apply()
+                return
+        start = rt.unit.start_values.get(variable, rt.unit.variables[variable].start) or 0.0
+        self._biases[(instance, variable)] = float(bias)
+        buf.values[index] = _as_c_value(buf.type_name, float(start) + float(bias))
+
+    def reset_input(self, instance: str, variable: str) -> None:
+        """Undo overrides and biases on an input (libcosim's "reset")."""
+        rt, buf, index = self._input_slot(instance, variable)
+        self.override_input(instance, variable, None)
+        for tr in self.transfers:
+            if tr.target is rt and tr.target_index == index and tr.target_buffer is buf.values:
+                tr.set_bias(0.0)
+                tr.apply()
+                return
+        self._biases.pop((instance, variable), None)
+        start = rt.unit.start_values.get(variable, rt.unit.variables[variable].start)
+        buf.values[index] = _as_c_value(buf.type_name, start)
 
     def set_input(self, instance: str, variable: str, value: Any) -> None:
         """Write an input once; the next transfer on its connection replaces it."""
@@ -461,10 +509,11 @@ class Execution:
         t = self.start_time + k * self.base_step
         for manipulator in self.manipulators:
             manipulator.before_step(self, k, t)
-        for overrides in self.pending_overrides.values():
-            for buffer, index, value in overrides:
-                buffer[index] = value
         self.algorithm.step(self)
+        # Overrides win over the transfers just made, so recorders see what the units will see.
+        for per_unit in self.overrides.values():
+            for buffer, index, value in per_unit.values():
+                buffer[index] = value
         for rt in self.runtimes:
             if self.step_index % rt.decimation == 0:
                 bad = rt.first_non_finite_output()

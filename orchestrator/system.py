@@ -13,7 +13,7 @@ from fmpy.model_description import ModelDescription
 
 from orchestrator.catalog import project_units
 from orchestrator.errors import InputError
-from orchestrator.ssp import Component, Connection, SystemStructure, safe_extract, read_ssd
+from orchestrator.ssp import Component, Connection, SystemStructure, read_ssd, safe_extract
 from units.common.si_units import UNIT_EXPONENTS
 
 
@@ -266,7 +266,7 @@ def _check_connections(structure: SystemStructure, units: dict[str, UnitInstance
     out: list[ResolvedConnection] = []
     for c in structure.connections:
         src, dst = _end(c, "start", structure, units, file), _end(c, "end", structure, units, file)
-        (src_unit, src_var, src_conn), (dst_unit, dst_var, dst_conn) = src, dst
+        (_, src_var, src_conn), (_, dst_var, dst_conn) = src, dst
         if src_var.causality not in ("output",) or (src_conn and src_conn.kind not in ("output",)):
             raise InputError(f"connection starts at {c.start_element}.{c.start_connector}, a "
                              f"{src_var.causality}", file=file, line=c.line, expected="an output at the start")

@@ -135,7 +135,21 @@ class CranesimSlave(Fmi2Slave):
         return dict(self._specs)
 
     # ------------------------------------------------------------------ FMI calls
+    def exit_initialization_mode(self) -> None:
+        # An exception here would become fmi2Fatal: log it and fail the first step instead.
+        try:
+            self.initialize()
+        except Exception as exc:  # noqa: BLE001
+            self._init_error = f"{type(exc).__name__}: {exc} (in {type(self).__name__}.initialize)"
+            self.log(f"{self._init_error}\n{traceback.format_exc()}", Fmi2Status.error)
+
+    def initialize(self) -> None:
+        """Set up from parameters when initialization ends (override; outputs valid at t=0)."""
+
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if getattr(self, "_init_error", None):
+            self.log(f"initialization had failed: {self._init_error}", Fmi2Status.error)
+            return False
         try:
             if not (step_size > 0.0) or not math.isfinite(step_size):
                 self.log(f"step size {step_size!r} must be positive and finite", Fmi2Status.error)
@@ -234,10 +248,12 @@ class CranesimSlave(Fmi2Slave):
             type_el = scalar[0]
             if spec.unit:
                 type_el.set("unit", spec.unit)
+            # FMI writes Integer bounds as integers; a "0.0" fails schema validation.
+            as_text = (lambda x: str(int(x))) if spec.type_name == "Integer" else (lambda x: repr(float(x)))
             if spec.minimum is not None:
-                type_el.set("min", repr(float(spec.minimum)))
+                type_el.set("min", as_text(spec.minimum))
             if spec.maximum is not None:
-                type_el.set("max", repr(float(spec.maximum)))
+                type_el.set("max", as_text(spec.maximum))
             if spec.type_name == "Boolean" and "start" in type_el.attrib:
                 type_el.set("start", "true" if type_el.get("start") in ("True", "true", "1") else "false")
 

@@ -1,0 +1,133 @@
+"""Manipulators: the operator's timelines and scenario events acting on a running execution.
+
+Time events use libcosim's vocabulary (override / bias / reset an input at a time);
+condition events fire once when an expression over the system's signals becomes true.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from orchestrator.expressions import Expression
+
+if TYPE_CHECKING:
+    from orchestrator.master import Execution
+
+ACTIONS = ("override", "bias", "reset")
+_EPS = 1e-9
+
+
+@dataclass
+class Timeline:
+    """Piecewise-linear input over time (held constant before the first and after the last
+    point); Integer and Boolean inputs step at each point instead of ramping."""
+
+    instance: str
+    variable: str
+    times: list[float]
+    values: list[float]
+    stepwise: bool = False
+
+    def value_at(self, t: float) -> float:
+        i = bisect.bisect_right(self.times, t)
+        if i == 0:
+            return self.values[0]
+        if i >= len(self.times) or self.stepwise:
+            return self.values[i - 1]
+        t0, t1 = self.times[i - 1], self.times[i]
+        v0, v1 = self.values[i - 1], self.values[i]
+        return v0 + (v1 - v0) * (t - t0) / (t1 - t0) if t1 > t0 else v1
+
+
+class TimelineManipulator:
+    """Drives operator inputs (joystick, modes) along their timelines, as overrides."""
+
+    def __init__(self, timelines: list[Timeline]) -> None:
+        self.timelines = timelines
+
+    def before_step(self, execution: Execution, step_index: int, time: float) -> None:
+        for tl in self.timelines:
+            execution.override_input(tl.instance, tl.variable, tl.value_at(time))
+
+
+@dataclass
+class Action:
+    instance: str
+    variable: str
+    action: str
+    value: Any = None
+    line: int | None = None
+
+    def apply(self, execution: Execution) -> None:
+        if self.action == "override":
+            execution.override_input(self.instance, self.variable, self.value)
+        elif self.action == "bias":
+            execution.bias_input(self.instance, self.variable, float(self.value))
+        else:
+            execution.reset_input(self.instance, self.variable)
+
+
+@dataclass
+class TimeEvent:
+    time: float
+    action: Action
+
+
+@dataclass
+class ConditionEvent:
+    when: Expression
+    actions: list[Action]
+    fired_at: float | None = None
+
+
+@dataclass
+class EventLog:
+    fired: list[dict[str, Any]] = field(default_factory=list)
+
+
+class EventManipulator:
+    """Applies time events when their time comes and condition events when they first hold."""
+
+    def __init__(self, time_events: list[TimeEvent], condition_events: list[ConditionEvent],
+                 log: EventLog | None = None) -> None:
+        self.time_events = sorted(time_events, key=lambda e: e.time)
+        self.condition_events = condition_events
+        self.log = log or EventLog()
+        self._next = 0
+        self._slots: dict[str, tuple[Any, int]] | None = None
+        self._values: dict[str, float] = {}
+
+    def _bind(self, execution: Execution) -> None:
+        self._slots = {}
+        for ev in self.condition_events:
+            for name in ev.when.names:
+                instance, _, variable = name.partition(".")
+                rt = execution.by_name[instance]
+                execution.expose(instance, variable)
+                buf, index = rt.out_index[variable] if variable in rt.out_index else rt.in_index[variable]
+                self._slots[name] = (buf.values, index)
+
+    def before_step(self, execution: Execution, step_index: int, time: float) -> None:
+        while self._next < len(self.time_events) and self.time_events[self._next].time <= time + _EPS:
+            event = self.time_events[self._next]
+            event.action.apply(execution)
+            self.log.fired.append({"time": time, "kind": "time", "instance": event.action.instance,
+                                   "variable": event.action.variable, "action": event.action.action,
+                                   "value": event.action.value})
+            self._next += 1
+        if not self.condition_events:
+            return
+        if self._slots is None:
+            self._bind(execution)
+        values = self._values
+        for name, (buf, index) in self._slots.items():
+            values[name] = buf[index]
+        for ev in self.condition_events:
+            if ev.fired_at is None and ev.when(values):
+                ev.fired_at = time
+                for action in ev.actions:
+                    action.apply(execution)
+                self.log.fired.append({"time": time, "kind": "condition", "when": ev.when.source,
+                                       "actions": [(a.instance, a.variable, a.action, a.value) for a in ev.actions]})

@@ -1,0 +1,106 @@
+"""PNG plots of a run, the figures a crane engineer looks at (the paper's Figs. 10-12)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+G = 9.81
+
+
+def _series(arrays: dict[str, np.ndarray], suffix: str) -> list[str]:
+    return sorted(k for k in arrays if k.endswith("." + suffix))
+
+
+def make_plots(arrays: dict[str, np.ndarray], out_dir: Path, title: str = "") -> list[Path]:
+    """Write every plot the recorded signals allow; returns the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = arrays.get("time")
+    if t is None or len(t) < 2:
+        return []
+    out_dir = Path(out_dir)
+    written: list[Path] = []
+
+    def save(fig, name: str, heading: str) -> None:  # noqa: ANN001
+        fig.suptitle(f"{title}: {heading}" if title else heading)
+        fig.tight_layout()
+        path = out_dir / name
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+    positions = [(s, lbl) for s, lbl in (("tip.z", "crane tip z"), ("load.z", "payload z"), ("base.z", "crane base z"))
+                 if _series(arrays, s)]
+    if positions:
+        fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        for suffix, label in positions:
+            for key in _series(arrays, suffix):
+                axes[0].plot(t, arrays[key], label=label)
+        for suffix, label in (("tip.y", "crane tip y"), ("load.y", "payload y")):
+            for key in _series(arrays, suffix):
+                axes[1].plot(t, arrays[key], label=label)
+        axes[0].set_ylabel("height [m]")
+        axes[1].set_ylabel("transverse y [m]")
+        axes[1].set_xlabel("time [s]")
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize=8)
+        save(fig, "positions.png", "Crane tip and payload position (cf. paper Fig. 10)")
+
+    sway = _series(arrays, "sway.x") + _series(arrays, "sway.y")
+    if sway:
+        fig, ax = plt.subplots(figsize=(9, 3.5))
+        for key in sway:
+            ax.plot(t, np.degrees(arrays[key]), label=key)
+        ax.axhline(1.0, color="grey", lw=0.8, ls="--")
+        ax.axhline(-1.0, color="grey", lw=0.8, ls="--")
+        ax.set_ylabel("sway [deg]")
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        save(fig, "sway.png", "Payload sway")
+
+    tension = _series(arrays, "wire.tension")
+    if tension:
+        fig, ax = plt.subplots(figsize=(9, 3.5))
+        for key in tension:
+            ax.plot(t, arrays[key] / (1000 * G), label=key)
+        ax.set_ylabel("wire tension [t]")
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        save(fig, "tension.png", "Wire tension")
+
+    pressures = sorted(k for k in arrays if k.endswith((".p_a", ".p_b", ".pump.pressure")))
+    if pressures:
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for key in pressures:
+            ax.plot(t, arrays[key] / 1e5, label=key)
+        ax.axhline(350, color="red", lw=0.8, ls="--", label="350 bar limit")
+        ax.set_ylabel("pressure [bar]")
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+        save(fig, "pressures.png", "Hydraulic pressures (cf. paper Fig. 11)")
+
+    forces = _series(arrays, "boom_cyl.force") + _series(arrays, "jib_cyl.force")
+    torques = _series(arrays, "slew.torque") + _series(arrays, "motor.torque")
+    if forces or torques:
+        fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        for key in forces:
+            axes[0].plot(t, arrays[key] / (1000 * G), label=key)
+        for key in torques:
+            axes[1].plot(t, arrays[key] / 1000, label=key)
+        axes[0].set_ylabel("cylinder force [t]")
+        axes[1].set_ylabel("torque [kN m]")
+        axes[1].set_xlabel("time [s]")
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8)
+        save(fig, "forces.png", "Cylinder forces and motor torque (cf. paper Fig. 12)")
+    return written

@@ -1,0 +1,425 @@
+"""Scenario files: a system, the operator's inputs over time, events, outputs, KPIs, assertions.
+
+    system: systems/ideal/SystemStructure.ssd   # relative to this file
+    stop_time: 60
+    base_step: 0.001                             # optional
+    step_sizes: {control: 0.01}                  # optional, per instance
+    parameters: {ship.heave.amplitude: 1.0}
+    initial: {crane.boom.angle0: 0.6}            # initial conditions (start values)
+    operator:                                    # piecewise-linear [time, value] points
+      control.cmd.vz: [[0, 0], [5, 0.3], [20, 0.3], [22, 0]]
+    events:
+      - {time: 10, model: control, variable: mode.ahc, action: override, value: 2}
+      - {when: "crane.load.z < 0.5", model: control, variable: cmd.vz, action: override, value: 0}
+    outputs: {interval: 0.01, variables: ["crane.*", "control.*"]}
+    kpis: {window: [20, 60]}
+    assert: ["heave_compensation_efficiency > 0.95"]
+
+Every mistake is an :class:`InputError` naming the file, the line and the field.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from orchestrator.errors import InputError
+from orchestrator.events import (
+    ACTIONS,
+    Action,
+    ConditionEvent,
+    EventLog,
+    EventManipulator,
+    TimeEvent,
+    Timeline,
+    TimelineManipulator,
+)
+from orchestrator.expressions import ExpressionError, compile_expression
+from orchestrator.kpis import KPI_NAMES, compute_kpis, signals_needed
+from orchestrator.yaml_lines import LineDict, LineList, load_yaml
+
+_FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "parameters",
+           "initial", "operator", "events", "outputs", "kpis", "assert")
+
+
+@dataclass
+class Assertion:
+    source: str
+    line: int | None
+
+
+@dataclass
+class Scenario:
+    path: Path
+    name: str
+    description: str
+    system: Path
+    stop_time: float
+    base_step: float | None = None
+    step_sizes: dict[str, float] = field(default_factory=dict)
+    algorithm: str = "jacobi"
+    parameters: dict[str, Any] = field(default_factory=dict)
+    timelines: list[Timeline] = field(default_factory=list)
+    time_events: list[TimeEvent] = field(default_factory=list)
+    condition_events: list[ConditionEvent] = field(default_factory=list)
+    output_interval: float | None = None
+    output_patterns: list[str] | None = None
+    kpi_window: tuple[float, float | None] = (0.0, None)
+    kpi_names: list[str] | None = None
+    assertions: list[Assertion] = field(default_factory=list)
+    lines: dict[str, int] = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(cls, path: str | Path) -> Scenario:
+        path = Path(path)
+        doc = load_yaml(path)
+        file = str(path)
+        if not isinstance(doc, LineDict):
+            raise InputError("a scenario is a YAML mapping", file=file, line=getattr(doc, "line", 1),
+                             expected="keys such as system:, stop_time:, operator:")
+        for key in doc:
+            if key not in _FIELDS:
+                raise InputError(f"unknown field {key!r}", file=file, line=doc.lines[key],
+                                 expected="one of " + ", ".join(_FIELDS))
+        for required in ("system", "stop_time"):
+            if required not in doc:
+                raise InputError(f"missing field {required!r}", file=file, line=doc.line,
+                                 expected=f"{required}: ..." )
+        v = _Validator(file, doc)
+        system = path.parent / v.text("system")
+        if not system.exists():
+            raise InputError(f"system {doc['system']!r} not found (looked in {path.parent})", file=file,
+                             line=doc.lines["system"], expected="an .ssd/.ssp path relative to the scenario")
+        sc = cls(path=path, name=str(doc.get("name", path.stem)), description=str(doc.get("description", "")),
+                 system=system, stop_time=v.positive("stop_time"), lines=dict(doc.lines))
+        if "base_step" in doc:
+            sc.base_step = v.positive("base_step")
+        if "step_sizes" in doc:
+            sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
+        if "algorithm" in doc:
+            sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel"))
+        for section in ("parameters", "initial"):
+            if section in doc:
+                params = v.mapping(section)
+                for key, value in params.items():
+                    v.dotted(key, section, params.lines[key])
+                    if isinstance(value, (dict, list)) or value is None:
+                        raise InputError(f"{section}.{key} must be a number, true/false or text", file=file,
+                                         line=params.lines[key], expected="a scalar value")
+                    if isinstance(value, float) and not math.isfinite(value):
+                        raise InputError(f"{section}.{key} is {value}", file=file, line=params.lines[key],
+                                         expected="a finite number")
+                    sc.parameters[key] = value
+        if "operator" in doc:
+            sc.timelines = [_timeline(v, k, doc["operator"]) for k in v.mapping("operator")]
+        if "events" in doc:
+            _events(v, sc)
+        if "outputs" in doc:
+            outputs = v.mapping("outputs")
+            for key in outputs:
+                if key not in ("interval", "variables"):
+                    raise InputError(f"unknown field outputs.{key}", file=file, line=outputs.lines[key],
+                                     expected="interval or variables")
+            if "interval" in outputs:
+                sc.output_interval = v.positive_in(outputs, "interval", "outputs")
+            if "variables" in outputs:
+                patterns = outputs["variables"]
+                if not isinstance(patterns, list) or not all(isinstance(p, str) for p in patterns):
+                    raise InputError("outputs.variables must be a list of patterns", file=file,
+                                     line=outputs.lines["variables"], expected="e.g. ['crane.*', 'control.mode.*']")
+                sc.output_patterns = list(patterns)
+        if "kpis" in doc:
+            kpis = v.mapping("kpis")
+            for key in kpis:
+                if key not in ("window", "compute"):
+                    raise InputError(f"unknown field kpis.{key}", file=file, line=kpis.lines[key],
+                                     expected="window or compute")
+            if "window" in kpis:
+                window = kpis["window"]
+                ok = isinstance(window, list) and len(window) == 2 and _is_number(window[0]) and \
+                    (window[1] is None or _is_number(window[1]))
+                if not ok or (window[1] is not None and window[1] <= window[0]):
+                    raise InputError("kpis.window must be [start, end] seconds with end > start", file=file,
+                                     line=kpis.lines["window"], expected="e.g. [20, 60] or [20, null]")
+                sc.kpi_window = (float(window[0]), None if window[1] is None else float(window[1]))
+            if "compute" in kpis:
+                names = kpis["compute"]
+                if not isinstance(names, list) or any(n not in KPI_NAMES for n in names):
+                    raise InputError(f"kpis.compute has unknown KPI names: {names}", file=file,
+                                     line=kpis.lines["compute"], expected="names from " + ", ".join(KPI_NAMES))
+                sc.kpi_names = list(names)
+        if "assert" in doc:
+            items = doc["assert"]
+            if not isinstance(items, LineList):
+                raise InputError("assert must be a list of expressions", file=file, line=doc.lines["assert"],
+                                 expected="e.g. ['peak_sway_deg < 5']")
+            for expr, line in zip(items, items.lines, strict=True):
+                if not isinstance(expr, str):
+                    raise InputError(f"assertion {expr!r} is not text", file=file, line=line,
+                                     expected="an expression such as 'peak_sway_deg < 5'")
+                try:
+                    compiled = compile_expression(expr)
+                except ExpressionError as exc:
+                    raise InputError(f"assertion {expr!r}: {exc}", file=file, line=line) from None
+                unknown = [n for n in compiled.names if n not in KPI_NAMES]
+                if unknown:
+                    raise InputError(f"assertion {expr!r} names {', '.join(unknown)}, not KPIs", file=file,
+                                     line=line, expected="KPI names: " + ", ".join(KPI_NAMES))
+                sc.assertions.append(Assertion(expr, line))
+        return sc
+
+    # ------------------------------------------------------------------ running
+    def simulation(self, overrides: dict[str, Any] | None = None):  # noqa: ANN201
+        from orchestrator.simulation import Simulation
+
+        params = dict(self.parameters)
+        params.update(overrides or {})
+        sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
+                                  algorithm=self.algorithm, parameter_source=str(self.path))
+        self._check_against(sim.system)
+        return sim
+
+    def _check_against(self, system) -> None:  # noqa: ANN001
+        file = str(self.path)
+        if self.output_interval is not None:
+            ratio = self.output_interval / system.base_step
+            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+                raise InputError(f"outputs.interval {self.output_interval} is not a multiple of the base step "
+                                 f"{system.base_step}", file=file, line=self.lines.get("outputs"),
+                                 expected=f"a multiple of {system.base_step} s")
+        for tl in self.timelines:
+            _check_input(system, tl.instance, tl.variable, file, self.lines.get("operator"))
+        for ev in self.time_events:
+            _check_input(system, ev.action.instance, ev.action.variable, file, ev.action.line)
+        for ev in self.condition_events:
+            for a in ev.actions:
+                _check_input(system, a.instance, a.variable, file, a.line)
+            for name in ev.when.names:
+                inst, _, var = name.partition(".")
+                if inst not in system.units or var not in system.units[inst].variables:
+                    raise InputError(f"condition {ev.when.source!r} names {name}, not a variable of the system",
+                                     file=file, line=ev.actions[0].line, expected="instance.variable")
+
+    def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
+            progress: Any = None, plots: bool = True):  # noqa: ANN201
+        from orchestrator.simulation import write_summary
+
+        sim = self.simulation(overrides)
+        stop = stop_time if stop_time is not None else self.stop_time
+        for tl in self.timelines:
+            var = sim.system.units[tl.instance].variables[tl.variable]
+            tl.stepwise = var.type_name in ("Integer", "Boolean")
+        log = EventLog()
+        manipulators = [TimelineManipulator(self.timelines),
+                        EventManipulator(self.time_events, self.condition_events, log)]
+        patterns = None
+        if self.output_patterns is not None:
+            patterns = list(self.output_patterns) + [p for p in signals_needed() if _matches_any(sim.system, p)]
+        result = sim.run(stop_time=stop, out_dir=out_dir, outputs=patterns, output_interval=self.output_interval,
+                         manipulators=manipulators, keep_in_memory=False, progress=progress)
+        from orchestrator.recording import read_csv
+
+        arrays = read_csv(Path(out_dir) / "results.csv")
+        load_mass = _load_mass(sim.system)
+        kpis = compute_kpis(arrays, self.kpi_window, load_mass)
+        if self.kpi_names is not None:
+            kpis = {k: v for k, v in kpis.items() if k in self.kpi_names}
+        assertions = []
+        for a in self.assertions:
+            expr = compile_expression(a.source)
+            missing = [n for n in expr.names if n not in kpis]
+            if missing:
+                assertions.append({"assert": a.source, "passed": False,
+                                   "reason": f"KPI {', '.join(missing)} not available for this system"})
+                continue
+            passed = bool(expr(kpis))
+            assertions.append({"assert": a.source, "passed": passed,
+                               "values": {n: kpis[n] for n in expr.names}})
+        summary = result.summary
+        summary.update({"scenario": str(self.path), "scenario_name": self.name, "kpis": kpis,
+                        "kpi_window": list(self.kpi_window), "assertions": assertions, "events": log.fired})
+        if plots:
+            from orchestrator.plots import make_plots
+
+            summary["plots"] = [p.name for p in make_plots(arrays, Path(out_dir), self.name)]
+        write_summary(Path(out_dir), summary)
+        return result, kpis, assertions
+
+
+def _matches_any(system, pattern: str) -> bool:  # noqa: ANN001
+    import fnmatch
+
+    return any(fnmatch.fnmatchcase(f"{u}.{v}", pattern) for u, unit in system.units.items()
+               for v, info in unit.variables.items() if info.causality == "output")
+
+
+def _load_mass(system) -> float | None:  # noqa: ANN001
+    for unit in system.units.values():
+        if "load.mass" in unit.variables:
+            value = unit.start_values.get("load.mass", unit.variables["load.mass"].start)
+            return float(value) if value is not None else None
+    return None
+
+
+def _check_input(system, instance: str, variable: str, file: str, line: int | None) -> None:  # noqa: ANN001
+    if instance not in system.units:
+        raise InputError(f"instance {instance!r} is not in the system", file=file, line=line,
+                         expected="one of " + ", ".join(system.units))
+    var = system.units[instance].variables.get(variable)
+    if var is None:
+        raise InputError(f"{instance} has no variable {variable!r}", file=file, line=line,
+                         expected="an input of " + system.units[instance].model_name)
+    if var.causality != "input":
+        raise InputError(f"{instance}.{variable} is a {var.causality}; timelines and events act on inputs",
+                         file=file, line=line, expected="an input")
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+class _Validator:
+    def __init__(self, file: str, doc: LineDict) -> None:
+        self.file = file
+        self.doc = doc
+
+    def text(self, key: str) -> str:
+        value = self.doc[key]
+        if not isinstance(value, str) or not value:
+            raise InputError(f"{key} must be text", file=self.file, line=self.doc.lines[key],
+                             expected="a relative path")
+        return value
+
+    def positive(self, key: str) -> float:
+        return self.positive_in(self.doc, key, None)
+
+    def positive_in(self, mapping: LineDict, key: str, section: str | None) -> float:
+        value = mapping[key]
+        name = f"{section}.{key}" if section else key
+        if not _is_number(value) or value <= 0:
+            raise InputError(f"{name} is {value!r}", file=self.file, line=mapping.lines[key],
+                             expected="a positive number of seconds")
+        return float(value)
+
+    def mapping(self, key: str) -> LineDict:
+        value = self.doc[key]
+        if not isinstance(value, LineDict):
+            raise InputError(f"{key} must be a mapping", file=self.file, line=self.doc.lines[key],
+                             expected=f"{key}: {{name: value, ...}}")
+        return value
+
+    def choice(self, key: str, options: tuple[str, ...]) -> str:
+        value = self.doc[key]
+        if value not in options:
+            raise InputError(f"{key} is {value!r}", file=self.file, line=self.doc.lines[key],
+                             expected="one of " + ", ".join(options))
+        return value
+
+    def dotted(self, key: Any, section: str, line: int) -> tuple[str, str]:
+        if not isinstance(key, str) or "." not in key or key.startswith(".") or key.endswith("."):
+            raise InputError(f"{section} key {key!r} is not instance.variable", file=self.file, line=line,
+                             expected="e.g. crane.load.mass")
+        instance, _, variable = key.partition(".")
+        return instance, variable
+
+
+def _timeline(v: _Validator, key: str, operator: LineDict) -> Timeline:
+    line = operator.lines[key]
+    instance, variable = v.dotted(key, "operator", line)
+    points = operator[key]
+    if _is_number(points) or isinstance(points, bool):
+        return Timeline(instance, variable, [0.0], [float(points)])
+    if not isinstance(points, list) or not points:
+        raise InputError(f"operator.{key} must be a list of [time, value] points", file=v.file, line=line,
+                         expected="e.g. [[0, 0], [5, 0.3], [20, 0.3], [22, 0]]")
+    times, values = [], []
+    for point in points:
+        if not (isinstance(point, list) and len(point) == 2 and _is_number(point[0])
+                and (_is_number(point[1]) or isinstance(point[1], bool))):
+            raise InputError(f"operator.{key}: point {point!r} is not [time, value]", file=v.file,
+                             line=getattr(point, "line", line), expected="[seconds, number]")
+        if times and point[0] < times[-1]:
+            raise InputError(f"operator.{key}: time {point[0]} comes before {times[-1]}", file=v.file,
+                             line=getattr(point, "line", line), expected="points in increasing time")
+        times.append(float(point[0]))
+        values.append(float(point[1]))
+    return Timeline(instance, variable, times, values)
+
+
+def _events(v: _Validator, sc: Scenario) -> None:
+    items = v.doc["events"]
+    if not isinstance(items, LineList):
+        raise InputError("events must be a list", file=v.file, line=v.doc.lines["events"],
+                         expected="- {time: 10, model: control, variable: mode.ahc, action: override, value: 2}")
+    for item, line in zip(items, items.lines, strict=True):
+        if not isinstance(item, LineDict):
+            raise InputError("an event must be a mapping", file=v.file, line=line,
+                             expected="{time: ..., model: ..., variable: ..., action: ..., value: ...}")
+        allowed = ("time", "when", "model", "variable", "action", "value")
+        for key in item:
+            if key not in allowed:
+                raise InputError(f"unknown event field {key!r}", file=v.file, line=item.lines[key],
+                                 expected="one of " + ", ".join(allowed))
+        if ("time" in item) == ("when" in item):
+            raise InputError("an event needs exactly one of time: or when:", file=v.file, line=line,
+                             expected="time: SECONDS or when: 'crane.load.z < 0.5'")
+        for key in ("model", "variable", "action"):
+            if key not in item or not isinstance(item[key], str):
+                raise InputError(f"event field {key!r} is missing or not text", file=v.file, line=line,
+                                 expected=f"{key}: NAME")
+        if item["action"] not in ACTIONS:
+            raise InputError(f"event action {item['action']!r}", file=v.file, line=item.lines["action"],
+                             expected="one of " + ", ".join(ACTIONS))
+        if item["action"] != "reset":
+            if "value" not in item or not (_is_number(item["value"]) or isinstance(item["value"], bool)):
+                raise InputError(f"event value {item.get('value')!r}", file=v.file, line=item.lines.get("value", line),
+                                 expected=f"a number for action {item['action']}")
+        action = Action(item["model"], item["variable"], item["action"], item.get("value"), line)
+        if "time" in item:
+            t = item["time"]
+            if not _is_number(t) or t < 0:
+                raise InputError(f"event time {t!r}", file=v.file, line=item.lines["time"],
+                                 expected="seconds >= 0")
+            sc.time_events.append(TimeEvent(float(t), action))
+        else:
+            try:
+                expr = compile_expression(str(item["when"]))
+            except ExpressionError as exc:
+                raise InputError(f"event condition {item['when']!r}: {exc}", file=v.file,
+                                 line=item.lines["when"]) from None
+            sc.condition_events.append(ConditionEvent(expr, [action]))
+
+
+def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str, Any]) -> int:
+    """``cranesim run SCENARIO.yaml``: exit 0 when the run completes and every assertion holds."""
+    import datetime as _dt
+
+    scenario = Scenario.load(path)
+    out_dir = Path(args.out) if args.out else Path("results") / \
+        f"{scenario.name}-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    stop = args.stop_time if args.stop_time is not None else scenario.stop_time
+    progress = None
+    if sys.stderr.isatty() and not args.quiet:
+        from orchestrator.cli import _Progress
+
+        progress = _Progress(stop)
+    result, kpis, assertions = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress)
+    from orchestrator.cli import _report
+
+    code = _report(result)
+    for name, value in kpis.items():
+        print(f"  {name:<32} {value:10.4g}")
+    failed = [a for a in assertions if not a["passed"]]
+    for a in assertions:
+        mark = "ok  " if a["passed"] else "FAIL"
+        detail = a.get("reason") or ", ".join(f"{k}={v:.4g}" for k, v in a.get("values", {}).items())
+        print(f"  [{mark}] {a['assert']}  ({detail})")
+    if code == 0 and failed:
+        print(f"cranesim: {len(failed)} assertion(s) failed", file=sys.stderr)
+        return 1
+    return code

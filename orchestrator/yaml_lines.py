@@ -1,0 +1,91 @@
+"""Safe YAML loading that remembers where each value came from.
+
+Only plain data is constructed (``yaml.SafeLoader``): tags that would build Python
+objects are refused. Mappings and lists carry the line of each entry, so a scenario
+error can name the file, the line and the field.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from orchestrator.errors import InputError
+
+MAX_YAML_BYTES = 2 * 1024 * 1024
+
+
+class LineDict(dict):
+    """A mapping with ``line`` (its own, 1-based) and ``lines[key]`` (each key's)."""
+
+    line: int = 0
+    lines: dict[Any, int]
+
+
+class LineList(list):
+    line: int = 0
+    lines: list[int]
+
+
+class _Loader(yaml.SafeLoader):
+    pass
+
+
+def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LineDict:
+    loader.flatten_mapping(node)
+    out = LineDict()
+    out.line = node.start_mark.line + 1
+    out.lines = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            hash(key)
+        except TypeError:
+            raise InputError("a mapping key is not a plain value", line=key_node.start_mark.line + 1) from None
+        if key in out:
+            raise InputError(f"key {key!r} appears twice", line=key_node.start_mark.line + 1,
+                             expected="each key once per mapping")
+        out[key] = loader.construct_object(value_node, deep=True)
+        out.lines[key] = key_node.start_mark.line + 1
+    return out
+
+
+def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LineList:
+    out = LineList(loader.construct_object(child, deep=True) for child in node.value)
+    out.line = node.start_mark.line + 1
+    out.lines = [child.start_mark.line + 1 for child in node.value]
+    return out
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
+
+
+def load_yaml(path: Path) -> Any:
+    """Parse a YAML file into plain data with line information; errors name file and line."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("file not found", file=str(path))
+    data = path.read_bytes()
+    if len(data) > MAX_YAML_BYTES:
+        raise InputError(f"file is {len(data)} bytes", file=str(path), expected=f"at most {MAX_YAML_BYTES} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError("is not UTF-8 text", file=str(path)) from None
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader derives from SafeLoader
+    except InputError as exc:
+        exc.file = str(path)
+        raise InputError(exc.message, file=str(path), line=exc.line, expected=exc.expected) from None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = mark.line + 1 if mark is not None else None
+        problem = exc.problem or str(exc)
+        if isinstance(exc, yaml.constructor.ConstructorError):
+            problem = f"{problem} (tags that construct objects are refused)"
+        raise InputError(f"YAML error: {problem}", file=str(path), line=line) from None
+    except yaml.YAMLError as exc:
+        raise InputError(f"YAML error: {exc}", file=str(path)) from None

@@ -1,0 +1,1 @@
+"""ShipMotion: sea state -> ship heave, roll and pitch at the ship's reference point, MRU sensor."""

@@ -1,0 +1,387 @@
+"""ShipMotion model: sea state -> ship heave, roll, pitch (with rates and accelerations), MRU output.
+
+Split like MuJoCo's ``MjModel`` / ``MjData``: :class:`ShipMotionParameters` (frozen) and
+the :class:`ShipMotionModel` built from them hold everything fixed for a run, including
+the wave components and the matrix that maps them to the outputs; :class:`ShipMotionData`
+holds what changes (time, the MRU filter states, the outputs).
+
+Every motion output is a sum of harmonics evaluated at t, and its rate and acceleration
+are the analytic derivatives of the same sum, multiplied by a C2 start-up ramp with the
+product rule. Motion therefore depends on t only: not on the step size, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from units.wave.components import WaveComponents, jonswap_components, regular_wave
+from units.wave.mru import (
+    NOISE_ACC,
+    NOISE_HEAVE,
+    NOISE_RATE,
+    HeaveFilter,
+    MruParameters,
+    NoiseSource,
+    sample_index,
+)
+from units.wave.rao import ParametricRaos, TabulatedRaos
+
+SEA_CALM, SEA_PRESCRIBED, SEA_REGULAR, SEA_JONSWAP = 0, 1, 2, 3
+
+# Rows of the motion vector returned by ShipMotionModel.motion().
+MOTION_ROWS = ("wave_elevation", "heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc",
+               "pitch", "pitch_rate", "pitch_acc")
+# Outputs in the order ShipMotionData.outputs holds them (the FMU's output names).
+OUTPUT_NAMES = ("heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc", "pitch", "pitch_rate",
+                "pitch_acc", "wave_elevation", "mru.heave", "mru.heave_rate")
+_MOTION_TO_OUTPUT = np.array([MOTION_ROWS.index(n) for n in OUTPUT_NAMES[:10]])
+
+
+@dataclass(frozen=True)
+class SeaParameters:
+    """The sea. ``kind``: 0 calm, 1 prescribed sine motion, 2 regular wave, 3 JONSWAP sea.
+
+    For kind 2 ``hs`` is the regular wave's height and ``tp`` its period; ``gamma`` <= 0
+    selects DNV's default rule; ``heading`` in rad (see :mod:`units.wave.rao`); cut-offs
+    are multiples of the peak frequency; ``jitter`` is a fraction of a frequency bin.
+    """
+
+    kind: int = SEA_PRESCRIBED
+    hs: float = 2.5
+    tp: float = 7.0
+    gamma: float = 0.0
+    seed: int = 1
+    heading: float = 0.75 * math.pi
+    phase: float = 0.0
+    n_components: int = 200
+    cutoff_low: float = 0.5
+    cutoff_high: float = 4.0
+    jitter: float = 1.0
+
+
+@dataclass(frozen=True)
+class SineMotion:
+    """``amplitude * sin(2 pi t / period + phase)`` (amplitude in m or rad)."""
+
+    amplitude: float = 0.0
+    period: float = 10.0
+    phase: float = 0.0
+
+
+@dataclass(frozen=True)
+class ShipMotionParameters:
+    """Everything fixed for a run. Defaults: the paper's test (1 m, 10 s heave, 5 s ramp)."""
+
+    sea: SeaParameters = field(default_factory=SeaParameters)
+    heave: SineMotion = SineMotion(1.0, 10.0)
+    roll: SineMotion = SineMotion()
+    pitch: SineMotion = SineMotion()
+    ramp_time: float = 5.0
+    raos: ParametricRaos | TabulatedRaos = field(default_factory=ParametricRaos)
+    mru: MruParameters = field(default_factory=MruParameters)
+
+    def __post_init__(self) -> None:
+        sea = self.sea
+        if sea.kind not in (SEA_CALM, SEA_PRESCRIBED, SEA_REGULAR, SEA_JONSWAP):
+            raise ValueError(f"sea.kind must be 0, 1, 2 or 3, got {sea.kind!r}")
+        if not (self.ramp_time >= 0.0 and math.isfinite(self.ramp_time)):
+            raise ValueError(f"ramp_time must be finite and not negative, got {self.ramp_time!r}")
+        if not math.isfinite(sea.heading):
+            raise ValueError(f"sea.heading must be finite, got {sea.heading!r}")
+        if sea.kind == SEA_PRESCRIBED:
+            for name in ("heave", "roll", "pitch"):
+                motion = getattr(self, name)
+                if motion.amplitude != 0.0 and not motion.period > 0.0:
+                    raise ValueError(f"{name}.period must be positive, got {motion.period!r}")
+        if sea.kind == SEA_REGULAR and not (sea.hs >= 0.0 and sea.tp > 0.0):
+            raise ValueError(f"a regular wave needs sea.Hs >= 0 and sea.Tp > 0, got {sea.hs!r}, {sea.tp!r}")
+        if sea.kind == SEA_JONSWAP:
+            # Checked here as well as in the discretisation, to name the FMU parameters.
+            if not (sea.hs > 0.0 and sea.tp > 0.0):
+                raise ValueError(f"a JONSWAP sea needs sea.Hs > 0 and sea.Tp > 0, got {sea.hs!r}, {sea.tp!r}")
+            if sea.n_components < 1:
+                raise ValueError(f"sea.n_components must be at least 1, got {sea.n_components!r}")
+            if not 0.0 < sea.cutoff_low < sea.cutoff_high:
+                raise ValueError(f"need 0 < sea.cutoff_low < sea.cutoff_high, got {sea.cutoff_low!r}, "
+                                 f"{sea.cutoff_high!r}")
+            if not 0.0 <= sea.jitter <= 1.0:
+                raise ValueError(f"sea.jitter must be in [0, 1], got {sea.jitter!r}")
+
+
+def smooth_ramp(t: float, ramp_time: float) -> tuple[float, float, float]:
+    """Quintic smoothstep 0 -> 1 over [0, ramp_time] and its first two time derivatives.
+
+    C2 (unlike a half-cosine ramp), so accelerations have no jump at either end of the ramp.
+    A zero ramp time means no ramp at all, also before t = 0.
+    """
+    if ramp_time <= 0.0 or t >= ramp_time:
+        return 1.0, 0.0, 0.0
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    s = t / ramp_time
+    r = s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+    dr = 30.0 * s * s * (1.0 - s) ** 2 / ramp_time
+    ddr = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / ramp_time**2
+    return r, dr, ddr
+
+
+def point_vertical_motion(motion: NDArray[np.float64], x: float, y: float,
+                          z: float) -> tuple[float, float, float]:
+    """Vertical displacement, velocity and acceleration of a ship-fixed point (x, y, z).
+
+    Full rotation ``R = Ry(pitch) Rx(roll)`` (z-y-x Euler angles with zero yaw): the point
+    is at ``heave - sin(p) x + cos(p) sin(r) y + cos(p) cos(r) z``; small angles give
+    ``heave + y roll - x pitch``. Rates and accelerations by the chain rule.
+    """
+    h, dh, ddh = motion[1], motion[2], motion[3]
+    if x == 0.0 and y == 0.0 and z == 0.0:
+        return float(h), float(dh), float(ddh)
+    r, dr, ddr = motion[4], motion[5], motion[6]
+    p, dp, ddp = motion[7], motion[8], motion[9]
+    sr, cr, sp, cp = math.sin(r), math.cos(r), math.sin(p), math.cos(p)
+    f = -sp * x + cp * sr * y + cp * cr * z
+    f_r = cp * cr * y - cp * sr * z
+    f_p = -cp * x - sp * sr * y - sp * cr * z
+    f_rr = -cp * sr * y - cp * cr * z
+    f_pp = sp * x - cp * sr * y - cp * cr * z
+    f_rp = -sp * cr * y + sp * sr * z
+    dz = h + f - z
+    vz = dh + f_r * dr + f_p * dp
+    az = ddh + f_r * ddr + f_p * ddp + f_rr * dr * dr + 2.0 * f_rp * dr * dp + f_pp * dp * dp
+    return float(dz), float(vz), float(az)
+
+
+@dataclass
+class ShipMotionData:
+    """What changes during a run: time, MRU filter states and the outputs (OUTPUT_NAMES order)."""
+
+    time: float = 0.0
+    outputs: NDArray[np.float64] = field(default_factory=lambda: np.zeros(len(OUTPUT_NAMES)))
+    filter_state: NDArray[np.float64] = field(default_factory=lambda: np.zeros(HeaveFilter.order))
+    noise_state: NDArray[np.float64] = field(default_factory=lambda: np.zeros(HeaveFilter.order))
+    noise_index: int = 0
+    last_acc: float = 0.0
+
+    def output(self, name: str) -> float:
+        return float(self.outputs[OUTPUT_NAMES.index(name)])
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable copy (for FMU get/set state)."""
+        return {"time": self.time, "outputs": self.outputs.tolist(),
+                "filter_state": self.filter_state.tolist(), "noise_state": self.noise_state.tolist(),
+                "noise_index": self.noise_index, "last_acc": self.last_acc}
+
+    @classmethod
+    def from_dict(cls, state: dict) -> ShipMotionData:
+        return cls(float(state["time"]), np.array(state["outputs"], dtype=float),
+                   np.array(state["filter_state"], dtype=float), np.array(state["noise_state"], dtype=float),
+                   int(state["noise_index"]), float(state["last_acc"]))
+
+
+class ShipMotionModel:
+    """Built once from :class:`ShipMotionParameters`; evaluates motion at any t."""
+
+    def __init__(self, params: ShipMotionParameters) -> None:
+        self.params = params
+        omega, phase, matrix = self._build(params)
+        self.omega = omega
+        self.phase = phase
+        # Rows MOTION_ROWS; columns [cos(theta_i) ..., sin(theta_i) ...], theta_i = omega_i t + phase_i.
+        self.matrix = np.ascontiguousarray(matrix)
+        n = omega.size
+        self._theta = np.empty(n)
+        self._cs = np.empty(2 * n)
+        self._raw = np.empty(len(MOTION_ROWS))
+        self._noise = NoiseSource(params.mru.seed)
+        self._filter = HeaveFilter(params.mru.filter_period) if params.mru.kind == 1 else None
+
+    # ------------------------------------------------------------------ construction
+    @staticmethod
+    def wave_components(params: ShipMotionParameters) -> WaveComponents | None:
+        """The wave components of a kind 2 or 3 sea (None for the others)."""
+        sea = params.sea
+        if sea.kind == SEA_REGULAR:
+            return regular_wave(sea.hs, sea.tp, sea.phase)
+        if sea.kind == SEA_JONSWAP:
+            return jonswap_components(sea.hs, sea.tp, sea.gamma, sea.n_components, sea.seed,
+                                      sea.cutoff_low, sea.cutoff_high, sea.jitter)
+        return None
+
+    @classmethod
+    def _build(cls, params: ShipMotionParameters) -> tuple[NDArray, NDArray, NDArray]:
+        sea = params.sea
+        if sea.kind == SEA_CALM:
+            return np.zeros(0), np.zeros(0), np.zeros((len(MOTION_ROWS), 0))
+        if sea.kind == SEA_PRESCRIBED:
+            omegas, phases, rows = [], [], []
+            for dof, motion in (("heave", params.heave), ("roll", params.roll), ("pitch", params.pitch)):
+                if motion.amplitude == 0.0:
+                    continue
+                omegas.append(2.0 * math.pi / motion.period)
+                phases.append(motion.phase - 0.5 * math.pi)  # sin(x) = cos(x - pi/2)
+                coeff = np.zeros(4, dtype=complex)  # elevation, heave, roll, pitch
+                coeff[1 + ("heave", "roll", "pitch").index(dof)] = motion.amplitude
+                if dof == "heave":
+                    # No wave is modelled: the ship is taken to ride a long wave, as the paper's
+                    # wave block does, so the elevation at the ship is the prescribed heave.
+                    coeff[0] = motion.amplitude
+                rows.append(coeff)
+            coeffs = np.array(rows, dtype=complex).T.reshape(4, len(rows))
+            return cls._matrix(np.array(omegas), np.array(phases), coeffs)
+        comps = cls.wave_components(params)
+        assert comps is not None
+        rao = params.raos.evaluate(comps.omega, sea.heading)
+        coeffs = np.vstack([comps.amplitude.astype(complex), comps.amplitude * rao])
+        return cls._matrix(comps.omega, comps.phase, coeffs)
+
+    @staticmethod
+    def _matrix(omega: NDArray, phase: NDArray, coeffs: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """Output matrix from complex amplitudes ``coeffs`` (rows elevation, heave, roll, pitch).
+
+        ``Re(C e^{i theta}) = P cos(theta) - Q sin(theta)``; its derivatives follow from
+        ``d theta / dt = omega``.
+        """
+        n = omega.size
+        m = np.zeros((len(MOTION_ROWS), 2 * n))
+        p, q = coeffs.real, coeffs.imag
+        m[0, :n], m[0, n:] = p[0], -q[0]
+        for d in range(3):
+            row = 1 + 3 * d
+            pd, qd = p[1 + d], q[1 + d]
+            m[row, :n], m[row, n:] = pd, -qd
+            m[row + 1, :n], m[row + 1, n:] = -omega * qd, -omega * pd
+            m[row + 2, :n], m[row + 2, n:] = -omega**2 * pd, omega**2 * qd
+        return omega.astype(float), phase.astype(float), m
+
+    # ------------------------------------------------------------------ evaluation
+    def motion(self, t: float, out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Motion vector at t, rows :data:`MOTION_ROWS` (written into ``out`` when given)."""
+        if out is None:
+            out = np.empty(len(MOTION_ROWS))
+        theta, cs, raw = self._theta, self._cs, self._raw
+        n = theta.size
+        np.multiply(self.omega, t, out=theta)
+        theta += self.phase
+        np.cos(theta, out=cs[:n])
+        np.sin(theta, out=cs[n:])
+        np.dot(self.matrix, cs, out=raw)
+        r, dr, ddr = smooth_ramp(t, self.params.ramp_time)
+        if r == 1.0 and dr == 0.0:
+            out[:] = raw
+            return out
+        np.multiply(raw, r, out=out)
+        for row in (1, 4, 7):
+            # Product rule: (r y)' = r' y + r y', (r y)'' = r'' y + 2 r' y' + r y''.
+            out[row + 1] += dr * raw[row]
+            out[row + 2] += ddr * raw[row] + 2.0 * dr * raw[row + 1]
+        return out
+
+    def motion_series(self, times: ArrayLike, chunk: int = 4096) -> NDArray[np.float64]:
+        """Motion at many times, shape ``(len(MOTION_ROWS), len(times))``: fast, for statistics.
+
+        Equal to :meth:`motion` to rounding (a matrix product may sum in another order);
+        :meth:`motion` is the reference.
+        """
+        t_all = np.asarray(times, dtype=float)
+        result = np.empty((len(MOTION_ROWS), t_all.size))
+        for start in range(0, t_all.size, chunk):
+            t = t_all[start:start + chunk]
+            theta = np.outer(self.omega, t) + self.phase[:, None]
+            raw = self.matrix @ np.vstack([np.cos(theta), np.sin(theta)])
+            ramps = np.array([smooth_ramp(float(ti), self.params.ramp_time) for ti in t]).T
+            r, dr, ddr = ramps if ramps.size else np.zeros((3, 0))
+            block = raw * r
+            for row in (1, 4, 7):
+                block[row + 1] += dr * raw[row]
+                block[row + 2] += ddr * raw[row] + 2.0 * dr * raw[row + 1]
+            result[:, start:start + chunk] = block
+        return result
+
+    # ------------------------------------------------------------------ MRU and stepping
+    def _measured_acc(self, motion_at_sensor_time: NDArray[np.float64]) -> float:
+        """Accelerometer reading without its noise: true vertical acceleration plus bias."""
+        mru = self.params.mru
+        return point_vertical_motion(motion_at_sensor_time, mru.x, mru.y, mru.z)[2] + mru.acc_bias
+
+    def _mru_outputs(self, data: ShipMotionData, t: float, motion_now: NDArray[np.float64]) -> None:
+        mru = self.params.mru
+        t_s = t - mru.delay
+        if mru.kind == 0:
+            sensed = motion_now if mru.delay == 0.0 else self.motion(t_s)
+            heave, rate, _ = point_vertical_motion(sensed, mru.x, mru.y, mru.z)
+        else:
+            assert self._filter is not None
+            heave, rate = self._filter.outputs(data.filter_state + data.noise_state)
+        if mru.has_output_noise:
+            k = sample_index(t_s, mru.noise_period)
+            heave += mru.noise_std * self._noise.sample(NOISE_HEAVE, k)
+            rate += mru.rate_noise_std * self._noise.sample(NOISE_RATE, k)
+        data.outputs[10] = heave
+        data.outputs[11] = rate
+
+    def _fill(self, data: ShipMotionData, t: float, motion_now: NDArray[np.float64]) -> None:
+        data.outputs[:10] = motion_now[_MOTION_TO_OUTPUT]
+        self._mru_outputs(data, t, motion_now)
+
+    def reset(self, data: ShipMotionData, t0: float = 0.0) -> ShipMotionData:
+        """Start a run at ``t0``: MRU filter at rest (a sensor just switched on), outputs at ``t0``."""
+        mru = self.params.mru
+        data.time = float(t0)
+        data.filter_state[:] = 0.0
+        data.noise_state[:] = 0.0
+        t_s = data.time - mru.delay
+        data.noise_index = max(sample_index(t_s, mru.noise_period), 0)  # no noise before sensor time 0
+        data.last_acc = self._measured_acc(self.motion(t_s)) if mru.kind == 1 else 0.0
+        self._fill(data, data.time, self.motion(data.time))
+        return data
+
+    def make_data(self, t0: float = 0.0) -> ShipMotionData:
+        return self.reset(ShipMotionData(), t0)
+
+    def advance(self, data: ShipMotionData, t: float) -> ShipMotionData:
+        """Move ``data`` from ``data.time`` to ``t`` and fill the outputs at ``t``."""
+        h = t - data.time
+        if h < 0.0:
+            raise ValueError(f"cannot step back from t={data.time!r} to t={t!r} (restore a saved state)")
+        mru = self.params.mru
+        motion_now = self.motion(t)
+        if mru.kind == 1 and h > 0.0:
+            assert self._filter is not None
+            t_s = t - mru.delay
+            acc = self._measured_acc(motion_now if mru.delay == 0.0 else self.motion(t_s))
+            # The accelerometer signal is smooth, so a first-order hold over the step is
+            # accurate for any step the master uses.
+            phi, g0, g1 = self._filter.foh(h)
+            data.filter_state = phi @ data.filter_state + g0 * data.last_acc + g1 * acc
+            data.last_acc = acc
+            if mru.acc_noise_std > 0.0:
+                # Noise is piecewise constant on the sensor's own sample grid; it is filtered
+                # on that grid (exactly, zero-order hold), whatever the master's step.
+                k_end = sample_index(t_s, mru.noise_period)
+                if k_end > data.noise_index:
+                    phi_z, g_z = self._filter.zoh(mru.noise_period)
+                    x = data.noise_state
+                    for k in range(data.noise_index, k_end):
+                        x = phi_z @ x + g_z * (mru.acc_noise_std * self._noise.sample(NOISE_ACC, k))
+                    data.noise_state = x
+                    data.noise_index = k_end
+        data.time = float(t)
+        self._fill(data, data.time, motion_now)
+        return data
+
+    def simulate(self, times: ArrayLike) -> dict[str, NDArray[np.float64]]:
+        """Outputs at ``times`` (increasing, the first is the start), stepping like a master."""
+        t = np.asarray(times, dtype=float)
+        out = np.empty((len(OUTPUT_NAMES), t.size))
+        data = self.make_data(float(t[0]))
+        out[:, 0] = data.outputs
+        for i in range(1, t.size):
+            self.advance(data, float(t[i]))
+            out[:, i] = data.outputs
+        series = {name: out[j] for j, name in enumerate(OUTPUT_NAMES)}
+        series["time"] = t
+        return series
