@@ -105,7 +105,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.simulation import Simulation
 
     sim = Simulation.from_ssd(target, overrides, base_step=args.base_step, algorithm=args.algorithm,
-                              extrapolate=args.extrapolate)
+                              extrapolate=args.extrapolate, isolate=args.isolate)
     stop = args.stop_time if args.stop_time is not None else sim.system.structure.stop_time
     if stop is None:
         raise InputError("the system has no DefaultExperiment stopTime", file=str(target),
@@ -254,6 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--output", action="append", metavar="PATTERN", help="glob of variables to record")
     run.add_argument("--output-interval", type=float)
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--isolate", action="store_true",
+                     help="run each FMU in its own process (a crashing unit cannot take the master down)")
     run.set_defaults(func=cmd_run)
 
     build = sub.add_parser("build", help="build the units' FMUs into the cache")

@@ -71,6 +71,7 @@ class UnitRuntime:
         self.used_output_types: set[str] = set()
         self._get_calls: list = []
         self._set_calls: list = []
+        self._get_buffers: list = []
         self._do_step = None
 
     def bind(self, used_output_types: set[str] | None = None) -> None:
@@ -79,32 +80,41 @@ class UnitRuntime:
         With ``used_output_types``, only output buffers something reads (a connection, a
         recorder, an event) are fetched each step: every batched get costs a PythonFMU call.
         """
-        self._get_calls = [self.slave.bind_get(b) for t, b in self.outputs.items()
-                           if used_output_types is None or t in used_output_types]
+        self._get_buffers = [b for t, b in self.outputs.items() if used_output_types is None or t in used_output_types]
+        self._get_calls = [self.slave.bind_get(b) for b in self._get_buffers]
         self._set_calls = [self.slave.bind_set(b) for b in self.inputs.values()]
-        self._do_step = self.slave.bind_do_step()
+        if getattr(self.slave, "combined_step", False):
+            # A unit in another process: inputs, doStep and outputs travel in one round trip.
+            slave, ins, outs = self.slave, list(self.inputs.values()), self._get_buffers
+            self._do_step = lambda t, h: slave.step_with_io(t, h, ins, outs)
+            self._set_calls_in_step: list = []
+            self._get_calls_in_step: list = []
+        else:
+            self._do_step = self.slave.bind_do_step()
+            self._set_calls_in_step = self._set_calls
+            self._get_calls_in_step = self._get_calls
 
     def set_inputs(self) -> None:
         for call in self._set_calls:
             status = call()
-            if status > FMI_WARNING:
+            if status > FMI_WARNING or status < 0:
                 raise FmiCallError("fmi2Set*", status)
 
     def get_outputs(self) -> None:
         for call in self._get_calls:
             status = call()
-            if status > FMI_WARNING:
+            if status > FMI_WARNING or status < 0:
                 raise FmiCallError("fmi2Get*", status)
 
     def step(self, t: float, h: float) -> int:
         """Set inputs, step, get outputs; returns the doStep status."""
         start = _time.perf_counter()
-        for call in self._set_calls:
+        for call in self._set_calls_in_step:
             if call() > FMI_WARNING:
                 return -1
         status = self._do_step(t, h)
-        if status <= FMI_WARNING:
-            for call in self._get_calls:
+        if 0 <= status <= FMI_WARNING:
+            for call in self._get_calls_in_step:
                 if call() > FMI_WARNING:
                     return -2
         spent = _time.perf_counter() - start
@@ -287,8 +297,9 @@ class Execution:
     def __init__(self, system: LoadedSystem, algorithm: Algorithm | None = None,
                  observers: Iterable[Observer] = (), manipulators: Iterable[Manipulator] = (),
                  start_time: float | None = None, stop_time: float | None = None,
-                 init_max_iterations: int = 50, init_tolerance: float = 1e-12) -> None:
+                 init_max_iterations: int = 50, init_tolerance: float = 1e-12, isolate: bool = False) -> None:
         self.system = system
+        self.isolate = isolate
         self.algorithm = algorithm or JacobiAlgorithm()
         self.observers = list(observers)
         self.manipulators = list(manipulators)
@@ -315,15 +326,20 @@ class Execution:
 
     # ------------------------------------------------------------------ set-up
     def instantiate(self) -> None:
+        slave_type = SlaveInstance
+        if self.isolate:
+            from orchestrator.isolation import RemoteSlave
+
+            slave_type = RemoteSlave
         for unit in self.system.units.values():
-            slave = SlaveInstance(unit.model_description, unit.unzip_dir, unit.name)
+            slave = slave_type(unit.model_description, unit.unzip_dir, unit.name)
             runtime = UnitRuntime(unit, slave)
             self.runtimes.append(runtime)
             self.by_name[unit.name] = runtime
         for unit_rt in self.runtimes:
             try:
                 unit_rt.slave.instantiate()
-            except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception
+            except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception, a remote one its own
                 raise SimulationError(f"could not instantiate: {exc}", instance=unit_rt.name, time=self.start_time,
                                       ) from None
             unit_rt.bind()
@@ -416,10 +432,14 @@ class Execution:
         except FmiCallError as exc:
             raise SimulationError(f"{exc}: {rt.slave.last_error_message()}".rstrip(": "), instance=rt.name,
                                   time=self.time) from None
+        except Exception as exc:  # noqa: BLE001 - e.g. the process of an isolated unit died
+            raise SimulationError(str(exc).splitlines()[0], instance=rt.name, time=self.time,
+                                  detail=str(exc)) from None
 
     # ------------------------------------------------------------------ stepping
     def fail_step(self, rt: UnitRuntime, status: int, t: float) -> None:
-        what = {-1: "setting inputs failed", -2: "getting outputs failed"}.get(
+        what = {-1: "setting inputs failed", -2: "getting outputs failed",
+                -3: "the unit's process died"}.get(
             status, f"doStep returned {STATUS_NAMES.get(status, status)}")
         detail = rt.slave.last_error_message()
         first_line = detail.strip().splitlines()[0] if detail.strip() else ""

@@ -13,7 +13,7 @@ from fmpy.model_description import ModelDescription
 
 from orchestrator.catalog import project_units
 from orchestrator.errors import InputError
-from orchestrator.ssp import Component, Connection, SystemStructure, read_ssd, safe_extract
+from orchestrator.ssp import Component, Connection, SystemStructure, parse_xml_bytes, read_ssd, safe_extract
 from units.common.si_units import UNIT_EXPONENTS
 
 
@@ -87,6 +87,17 @@ def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
             raise InputError("FMU file not found", file=str(fmu_path))
         unzip = Path(tempfile.mkdtemp(prefix=f"cranesim_{fmu_path.stem}_"))
         safe_extract(fmu_path, unzip)
+        md_file = unzip / "modelDescription.xml"
+        if not md_file.is_file():
+            raise InputError("cannot read its modelDescription.xml: the FMU has none", file=str(fmu_path),
+                             expected="an FMU with modelDescription.xml at its top level")
+        # Our safe parser first: no entities, no DTD; and the FMI version before fmpy reads it.
+        root = parse_xml_bytes(md_file.read_bytes(), f"{fmu_path}!modelDescription.xml")
+        version = root.get("fmiVersion")
+        if version != "2.0" or root.find("CoSimulation") is None:
+            kind = "co-simulation" if root.find("CoSimulation") is not None else "model exchange only"
+            raise InputError(f"is FMI {version} {kind}", file=str(fmu_path),
+                             expected="an FMI 2.0 co-simulation FMU")
         try:
             md = read_model_description(str(unzip / "modelDescription.xml"), validate=False)
         except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad files

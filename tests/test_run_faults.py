@@ -74,3 +74,30 @@ def test_an_interrupted_run_keeps_complete_rows_and_says_so(system_builder, sig,
     assert ("SIGINT" if sig == signal.SIGINT else "SIGTERM") in summary["error"]["message"]
     data = _csv_rows_complete(out / "results.csv", 1 + 2 * 3)
     assert data[-1, 0] == pytest.approx(summary["last_recorded_time"])
+
+
+def test_a_dying_unit_process_ends_the_run_cleanly_when_isolated(system_builder):
+    ssd = _faulty_system(system_builder, 5)
+    out = system_builder.folder / "out"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(ssd), "--out", str(out), "--isolate"],
+                          capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert proc.returncode == 1, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["error"]["instance"] == "f"
+    assert "process died" in summary["error"]["message"] and "17" in summary["error"]["message"]
+    assert summary["error"]["time"] == pytest.approx(0.49, abs=0.011)
+    data = _csv_rows_complete(out / "results.csv", 5)
+    assert 0.45 <= data[-1, 0] <= 0.5
+
+
+def test_isolated_units_give_the_same_trajectories_as_in_process(system_builder):
+    from conftest import oscillator_pair
+
+    from orchestrator.simulation import Simulation
+
+    ssd = oscillator_pair(system_builder, 0.001, 0.002, 0.001, 0.5)
+    local = Simulation.from_ssd(ssd).run(stop_time=0.5)
+    remote = Simulation.from_ssd(ssd, isolate=True).run(stop_time=0.5)
+    assert remote.ok, remote.summary["error"]
+    for name in ("a.x", "b.x", "a.v"):
+        np.testing.assert_array_equal(local.arrays[name], remote.arrays[name])
