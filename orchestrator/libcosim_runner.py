@@ -46,7 +46,10 @@ def _child(ssp_path: str, stop_time: float, variables: list[str] | None, out: st
 
     log_output_level(CosimLogLevel.ERROR)
     path = Path(ssp_path)
-    execution = CosimExecution.from_ssp_file(str(path.parent if path.suffix == ".ssd" else path))
+    if path.suffix == ".xml":
+        execution = CosimExecution.from_osp_config_file(str(path))
+    else:
+        execution = CosimExecution.from_ssp_file(str(path.parent if path.suffix == ".ssd" else path))
     observer = CosimObserver.create_time_series(buffer_size=2_000_000)
     execution.add_observer(observer)
     wanted = set(variables) if variables is not None else None

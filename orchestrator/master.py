@@ -178,6 +178,34 @@ class Transfer:
         self.linear = self.factor != 1.0 or self.offset != 0.0 or bias != 0.0
 
 
+class SumTransfer:
+    """An input fed by a sum of outputs (OSP ``Sum``), with libcosim's function timing: each
+    source is latched when it and the target are both at a step boundary (lcm of their
+    decimations); the sum reaches the target at the target's step boundaries."""
+
+    linear = True
+
+    def __init__(self, execution: Execution, sources: list[tuple[UnitRuntime, Any, int, float, float]],
+                 target: UnitRuntime, target_buffer: Any, target_index: int, connection: Any) -> None:
+        self.execution = execution
+        self.sources = sources
+        self.target = target
+        self.target_buffer = target_buffer
+        self.target_index = target_index
+        self.connection = connection
+        self.period = target.decimation
+        self._periods = [math.lcm(src.decimation, target.decimation) for src, *_ in sources]
+        self._latched = [0.0] * len(sources)
+        self.history: list[tuple[int, float]] = []
+
+    def apply(self) -> None:
+        k = self.execution.step_index
+        for i, ((_, buf, index, factor, offset), period) in enumerate(zip(self.sources, self._periods, strict=True)):
+            if k % period == 0:
+                self._latched[i] = buf[index] * factor + offset
+        self.target_buffer[self.target_index] = sum(self._latched)
+
+
 class Algorithm(Protocol):
     name: str
 
@@ -205,7 +233,8 @@ class JacobiAlgorithm:
         for tr in execution.transfers:
             self._by_period.setdefault(tr.period, []).append(tr)
         self._periods = sorted(self._by_period)
-        self._extrapolated = [tr for tr in execution.transfers if tr.connection.type_name == "Real"] \
+        self._extrapolated = [tr for tr in execution.transfers
+                              if isinstance(tr, Transfer) and tr.connection.type_name == "Real"] \
             if self.extrapolate else []
 
     def step(self, execution: Execution) -> None:
@@ -270,8 +299,10 @@ def _dependency_order(runtimes: list[UnitRuntime], transfers: list[Transfer]) ->
     remaining = list(runtimes)
     feeds: dict[int, set[int]] = {id(u): set() for u in runtimes}
     for tr in transfers:
-        if tr.source is not tr.target:
-            feeds[id(tr.target)].add(id(tr.source))
+        sources = [src for src, *_ in tr.sources] if isinstance(tr, SumTransfer) else [tr.source]
+        for source in sources:
+            if source is not tr.target:
+                feeds[id(tr.target)].add(id(source))
     order: list[UnitRuntime] = []
     placed: set[int] = set()
     while remaining:
@@ -352,6 +383,15 @@ class Execution:
             linear = conn.factor != 1.0 or conn.offset != 0.0
             self.transfers.append(Transfer(src, sbuf.values, si, dst, dbuf.values, di, conn.factor, conn.offset,
                                            period, linear, conn))
+        for total in self.system.sums:
+            dst = self.by_name[total.target]
+            dbuf, di = dst.in_index[total.target_variable]
+            sources = []
+            for inst, var, factor, offset in total.sources:
+                src = self.by_name[inst]
+                sbuf, si = src.out_index[var]
+                sources.append((src, sbuf.values, si, factor, offset))
+            self.transfers.append(SumTransfer(self, sources, dst, dbuf.values, di, total))
 
     def _apply_start_values(self, rt: UnitRuntime) -> None:
         by_type: dict[str, tuple[list[int], list[Any]]] = {}
@@ -392,7 +432,11 @@ class Execution:
         self.algorithm.prepare(self)
         self._initialized = True
         for tr in self.transfers:
-            tr.source.used_output_types.add(tr.connection.type_name)
+            if isinstance(tr, SumTransfer):
+                for src, *_ in tr.sources:
+                    src.used_output_types.add("Real")
+            else:
+                tr.source.used_output_types.add(tr.connection.type_name)
         for obs in self.observers:
             obs.start(self)
         for rt in self.runtimes:
@@ -480,7 +524,8 @@ class Execution:
         """Add ``bias`` to an input on top of what its connection (or its start value) gives."""
         rt, buf, index = self._input_slot(instance, variable)
         for tr in self.transfers:
-            if tr.target is rt and tr.target_index == index and tr.target_buffer is buf.values:
+            if isinstance(tr, Transfer) and tr.target is rt and tr.target_index == index \
+                    and tr.target_buffer is buf.values:
                 tr.set_bias(float(bias))
                 tr.apply()
                 return
@@ -493,7 +538,8 @@ class Execution:
         rt, buf, index = self._input_slot(instance, variable)
         self.override_input(instance, variable, None)
         for tr in self.transfers:
-            if tr.target is rt and tr.target_index == index and tr.target_buffer is buf.values:
+            if isinstance(tr, Transfer) and tr.target is rt and tr.target_index == index \
+                    and tr.target_buffer is buf.values:
                 tr.set_bias(0.0)
                 tr.apply()
                 return

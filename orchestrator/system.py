@@ -59,6 +59,16 @@ class ResolvedConnection:
 
 
 @dataclass
+class SumConnection:
+    """An input fed by the sum of several outputs, each scaled (an OSP ``Sum`` function)."""
+
+    target: str
+    target_variable: str
+    sources: list[tuple[str, str, float, float]]  # (instance, variable, factor, offset)
+    line: int | None = None
+
+
+@dataclass
 class LoadedSystem:
     structure: SystemStructure
     units: dict[str, UnitInstance]
@@ -66,6 +76,7 @@ class LoadedSystem:
     base_step: float
     file: str
     warnings: list[str] = field(default_factory=list)
+    sums: list[SumConnection] = field(default_factory=list)
 
 
 _UNPACKED: dict[Path, tuple[ModelDescription, Path]] = {}
@@ -184,10 +195,32 @@ def _is_multiple(step: float, base: float) -> int | None:
 def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
                 base_step: float | None = None, step_sizes: dict[str, float] | None = None,
                 override_source: str = "--set") -> LoadedSystem:
-    """Read and check a system; ``overrides`` maps ``instance.variable`` to a value."""
-    structure = read_ssd(path)
+    """Read and check a system (``.ssd``, ``.ssp`` or ``OspSystemStructure.xml``);
+    ``overrides`` maps ``instance.variable`` to a value."""
+    path = Path(path)
+    if path.suffix.lower() == ".xml" and path.name != "SystemStructure.ssd":
+        from orchestrator.osp import read_osp_system
+
+        structure, sums = read_osp_system(path)
+        system = check_structure(structure, overrides, base_step, step_sizes, override_source,
+                                 round_step_sizes=True)
+        system.sums = sums
+        _check_sums(system)
+        return system
+    return check_structure(read_ssd(path), overrides, base_step, step_sizes, override_source)
+
+
+def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None = None,
+                    base_step: float | None = None, step_sizes: dict[str, float] | None = None,
+                    override_source: str = "--set", round_step_sizes: bool = False) -> LoadedSystem:
+    """Resolve the FMUs of a read system and check everything that can be checked before a run.
+
+    ``round_step_sizes`` follows libcosim for OSP configurations: a step size that is not a
+    multiple of the base step is rounded to the nearest multiple, with a warning.
+    """
     file = str(structure.path)
     base_dir = structure.path.parent
+    warnings: list[str] = []
     units: dict[str, UnitInstance] = {}
     step_sizes = dict(step_sizes or {})
     for name in step_sizes:
@@ -205,6 +238,11 @@ def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
         variables = variables_of(md)
         step = step_sizes.get(comp.name, comp.step_size) or base
         decimation = _is_multiple(step, base)
+        if decimation is None and round_step_sizes:
+            decimation = max(1, round(step / base))
+            warnings.append(f"step size {step} of {comp.name!r} rounded to {decimation * base:g} "
+                            f"({decimation} x base step {base})")
+            step = decimation * base
         if decimation is None:
             raise InputError(f"step size {step} of {comp.name!r} is not an integer multiple of the base step "
                              f"{base}", file=file, line=comp.line,
@@ -254,7 +292,7 @@ def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
         units[instance].start_values[var_name] = _coerce(value, var, key, override_source, None)
     connections = _check_connections(structure, units, file)
     _check_inputs_fed(structure, units, connections, file)
-    return LoadedSystem(structure, units, connections, base, file)
+    return LoadedSystem(structure, units, connections, base, file, warnings)
 
 
 def _same_unit(a: str, b: str) -> bool:
@@ -338,3 +376,22 @@ def _check_inputs_fed(structure: SystemStructure, units: dict[str, UnitInstance]
                 raise InputError(f"input {comp.name}.{conn.name} is neither connected nor given a value",
                                  file=file, line=conn.line,
                                  expected="a connection ending at it or a parameter binding")
+
+
+def _check_sums(system: LoadedSystem) -> None:
+    fed = {(c.target, c.target_variable) for c in system.connections}
+    for total in system.sums:
+        key = (total.target, total.target_variable)
+        if key in fed:
+            raise InputError(f"input {total.target}.{total.target_variable} is fed by a Sum and a connection",
+                             file=system.file, line=total.line, expected="one source per input")
+        fed.add(key)
+        target = system.units[total.target].variables.get(total.target_variable)
+        if target is None or target.causality != "input" or target.type_name != "Real":
+            raise InputError(f"Sum output goes to {total.target}.{total.target_variable}, not a Real input",
+                             file=system.file, line=total.line, expected="a Real input")
+        for inst, var, _, _ in total.sources:
+            source = system.units[inst].variables.get(var)
+            if source is None or source.causality != "output" or source.type_name != "Real":
+                raise InputError(f"Sum input {inst}.{var} is not a Real output", file=system.file,
+                                 line=total.line, expected="a Real output")
