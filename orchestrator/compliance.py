@@ -35,14 +35,18 @@ def check_fmu(fmu: str | Path, stop_time: float = 1.0, step_size: float = 0.01,
               start_values: dict[str, Any] | None = None, timeout: float = 300.0) -> list[str]:
     """Problems found with an FMU; an empty list means it is compliant.
 
-    Checks: ``fmpy.validation.validate_fmu``; a run to ``stop_time`` with fmpy in a fresh
-    process, every output finite; a run in libcosim (libcosimpy) in a fresh process.
+    Checks: ``fmpy.validation.validate_fmu``; the model description against the FMI 2.0
+    XSD; a run to ``stop_time`` with fmpy in a fresh process, every output finite; a run in
+    libcosim (libcosimpy) in a fresh process; the FMI call sequence, wrong calls, two
+    independent instances and the FMU-state round trip in a fresh process
+    (:func:`_child_sequence`).
     """
     from fmpy.validation import validate_fmu
 
     fmu = Path(fmu)
     problems = [f"validate_fmu: {p}" for p in validate_fmu(str(fmu))]
-    for mode in ("fmpy", "libcosim"):
+    problems += [f"FMI 2.0 schema: {p}" for p in schema_problems(fmu)]
+    for mode in ("fmpy", "libcosim", "sequence"):
         code, out, err = _run_child(mode, fmu, stop_time, step_size, start_values or {}, timeout)
         if code != 0:
             problems.append(f"{mode} run failed (exit {code}): {err.strip()[-2000:]}")
@@ -102,7 +106,150 @@ def _child_libcosim(fmu: str, stop_time: float, step_size: float, start_values: 
     return {"problems": problems}
 
 
+def schema_problems(fmu: Path) -> list[str]:
+    """The model description checked against fmpy's copy of the FMI 2.0 XSD."""
+    import zipfile
+
+    import fmpy
+    from lxml import etree
+
+    schema_file = Path(fmpy.__file__).parent / "schema" / "fmi2" / "fmi2ModelDescription.xsd"
+    schema = etree.XMLSchema(etree.parse(str(schema_file), etree.XMLParser(no_network=True)))
+    with zipfile.ZipFile(fmu) as zf:
+        doc = etree.fromstring(zf.read("modelDescription.xml"), etree.XMLParser(resolve_entities=False,
+                                                                               no_network=True))
+    if schema.validate(doc):
+        return []
+    return [f"line {e.line}: {e.message}" for e in schema.error_log]
+
+
+def _child_sequence(fmu: str, stop_time: float, step_size: float, start_values: dict[str, Any]) -> dict:
+    """The FMI 2.0 co-simulation state machine, exercised as a strict host would."""
+    import tempfile
+
+    from fmpy import read_model_description
+
+    from orchestrator.fmi import Buffer, FmiCallError, SlaveInstance
+    from orchestrator.ssp import safe_extract
+
+    md = read_model_description(fmu)
+    unzip = Path(tempfile.mkdtemp(prefix="cranesim_compliance_"))
+    safe_extract(Path(fmu), unzip)
+    problems: list[str] = []
+    by_type: dict[str, list] = {}
+    for v in md.modelVariables:
+        by_type.setdefault(v.type, []).append(v)
+    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    out_buf = Buffer("Real", [v.valueReference for v in outputs])
+    steps = max(2, int(round(stop_time / step_size)))
+
+    def start(name: str) -> SlaveInstance:
+        slave = SlaveInstance(md, unzip, name)
+        slave.instantiate()
+        for vname, value in start_values.items():
+            var = next(v for v in md.modelVariables if v.name == vname)
+            slave.set_values(var.type, [var.valueReference], [value])
+        slave.setup_experiment(0.0, None)
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+        return slave
+
+    def run(slave: SlaveInstance, first: int, count: int) -> list[list[float]]:
+        step, get = slave.bind_do_step(), slave.bind_get(out_buf)
+        rows = []
+        for k in range(first, first + count):
+            status = step(k * step_size, step_size)
+            if status != 0:
+                raise FmiCallError("fmi2DoStep", status)
+            get()
+            rows.append(list(out_buf.values))
+        return rows
+
+    try:
+        reference = start("reference")
+        ref_rows = run(reference, 0, steps)
+        # Every variable is readable.
+        for type_name in ("Real", "Integer", "Boolean"):
+            for v in by_type.get(type_name, []):
+                try:
+                    reference.get_values(type_name, [v.valueReference])
+                except FmiCallError as exc:
+                    problems.append(f"{v.name} cannot be read: {exc}")
+        # Inputs are settable while stepping; parameters before initialization (set in start()).
+        for type_name in ("Real", "Integer", "Boolean"):
+            for v in by_type.get(type_name, []):
+                if v.causality == "input":
+                    try:
+                        reference.set_values(type_name, [v.valueReference], [_start_of(v)])
+                    except FmiCallError as exc:
+                        problems.append(f"input {v.name} cannot be set: {exc}")
+        reference.terminate()
+        reference.free()
+        fresh = SlaveInstance(md, unzip, "parameters")
+        fresh.instantiate()
+        for type_name in ("Real", "Integer", "Boolean"):
+            for v in by_type.get(type_name, []):
+                if v.causality == "parameter" and v.variability != "constant" and v.name not in start_values:
+                    try:
+                        fresh.set_values(type_name, [v.valueReference], [_start_of(v)])
+                    except FmiCallError as exc:
+                        problems.append(f"parameter {v.name} cannot be set: {exc}")
+        # Wrong calls give an error status and leave the host running.
+        if fresh.bind_do_step()(0.0, step_size) == 0:
+            problems.append("fmi2DoStep before initialization returned OK")
+        fresh.setup_experiment(0.0, None)
+        fresh.enter_initialization_mode()
+        fresh.exit_initialization_mode()
+        if fresh.bind_do_step()(0.0, -step_size) == 0:
+            problems.append("fmi2DoStep with a negative step returned OK")
+        bad = Buffer("Real", [max(v.valueReference for v in md.modelVariables) + 1000])
+        if fresh.bind_get(bad)() == 0:
+            problems.append("fmi2GetReal with an unknown value reference returned OK")
+        if outputs and fresh.bind_set(Buffer("Real", [outputs[0].valueReference]))() == 0:
+            problems.append(f"fmi2SetReal on output {outputs[0].name} returned OK")
+        fresh.terminate()
+        fresh.free()
+        # Two instances are independent: interleaved stepping gives the solo trajectory.
+        a, b = start("a"), start("b")
+        half = steps // 2
+        rows_a = run(a, 0, half)
+        run(b, 0, steps)
+        rows_a += run(a, half, steps - half)
+        if rows_a != ref_rows:
+            problems.append("two instances are not independent: interleaved stepping changed the trajectory")
+        b.terminate()
+        b.free()
+        # FMU state round trip reproduces the continued trajectory exactly.
+        if md.coSimulation.canGetAndSetFMUstate:
+            a2 = start("state")
+            run(a2, 0, half)
+            state = a2.get_state()
+            first = run(a2, half, steps - half)
+            a2.set_state(state)
+            again = run(a2, half, steps - half)
+            if first != again:
+                problems.append("get/set FMU state does not reproduce the continued trajectory")
+            a2.free_state(state)
+            a2.terminate()
+            a2.free()
+        a.terminate()
+        a.free()
+    except FmiCallError as exc:
+        problems.append(f"call sequence failed: {exc}")
+    return {"problems": problems}
+
+
+def _start_of(v) -> Any:  # noqa: ANN001
+    if v.start is None:
+        return 0
+    if v.type == "Real":
+        return float(v.start)
+    if v.type == "Boolean":
+        return 1 if str(v.start).lower() in ("true", "1") else 0
+    return int(v.start)
+
+
 if __name__ == "__main__":
     _mode, _fmu, _stop, _step, _starts = sys.argv[1:6]
-    _runner = {"fmpy": _child_fmpy, "libcosim": _child_libcosim}[_mode]
+    _runner = {"fmpy": _child_fmpy, "libcosim": _child_libcosim, "sequence": _child_sequence}[_mode]
     print(json.dumps(_runner(_fmu, float(_stop), float(_step), json.loads(_starts))))

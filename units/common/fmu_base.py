@@ -61,8 +61,26 @@ class CranesimSlave(Fmi2Slave):
     license = "MIT"
     version = "0.1.0"
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("exit_initialization_mode")
+        if own is not None and not getattr(own, "_cranesim_guarded", False):
+            # A unit that overrides exit_initialization_mode still gets the state bookkeeping and
+            # the exception guard (an escaping exception would become fmi2Fatal).
+            def guarded(self: CranesimSlave, _own=own) -> None:
+                self._fmi_state = "stepping"
+                try:
+                    _own(self)
+                except Exception as exc:  # noqa: BLE001
+                    self._init_error = f"{type(exc).__name__}: {exc} (in {type(self).__name__} initialization)"
+                    self.log(f"{self._init_error}\n{traceback.format_exc()}", Fmi2Status.error)
+
+            guarded._cranesim_guarded = True
+            cls.exit_initialization_mode = guarded
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        self._fmi_state = "instantiated"
         self._specs: dict[str, VariableSpec] = {}
         self._real_attr: dict[int, str] = {}
         self._int_attr: dict[int, str] = {}
@@ -125,6 +143,8 @@ class CranesimSlave(Fmi2Slave):
             setter=None if causality == "output" else (lambda v, a=attr: setattr(self, a, v)),
         )
         self.register_variable(var, nested=False)
+        if causality == "output":
+            var.setter = None  # PythonFMU would make an output settable because its attribute exists
         vr = var.value_reference
         {"Real": self._real_attr, "Integer": self._int_attr, "Boolean": self._bool_attr,
          "String": self._str_attr}[type_name][vr] = attr
@@ -135,7 +155,11 @@ class CranesimSlave(Fmi2Slave):
         return dict(self._specs)
 
     # ------------------------------------------------------------------ FMI calls
+    def enter_initialization_mode(self) -> None:
+        self._fmi_state = "initializing"
+
     def exit_initialization_mode(self) -> None:
+        self._fmi_state = "stepping"
         # An exception here would become fmi2Fatal: log it and fail the first step instead.
         try:
             self.initialize()
@@ -143,10 +167,18 @@ class CranesimSlave(Fmi2Slave):
             self._init_error = f"{type(exc).__name__}: {exc} (in {type(self).__name__}.initialize)"
             self.log(f"{self._init_error}\n{traceback.format_exc()}", Fmi2Status.error)
 
+    def terminate(self) -> None:
+        self._fmi_state = "terminated"
+
     def initialize(self) -> None:
         """Set up from parameters when initialization ends (override; outputs valid at t=0)."""
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        state = getattr(self, "_fmi_state", "stepping")
+        if state != "stepping":
+            self.log(f"fmi2DoStep called while {state}; it is allowed after fmi2ExitInitializationMode only",
+                     Fmi2Status.error)
+            return False
         if getattr(self, "_init_error", None):
             self.log(f"initialization had failed: {self._init_error}", Fmi2Status.error)
             return False
