@@ -56,11 +56,31 @@ def ring_system(folder: Path, fmu: Path, n: int, stop: float) -> Path:
     return path
 
 
-def ours(ssd: Path, stop: float) -> float:
-    sim = Simulation.from_ssd(ssd)
+def ours(ssd: Path, stop: float, direct: bool = False) -> float:
+    sim = Simulation.from_ssd(ssd, direct=direct)
     result = sim.run(stop_time=stop, keep_in_memory=False)
     assert result.ok, result.summary["error"]
     return result.summary["loop_wall_time_s"]
+
+
+def bare_slave_step(fmu: Path, steps: int) -> float:
+    """Seconds per doStep of the slave object itself: the unit's own work, the floor of any master."""
+    from fmpy import read_model_description
+
+    from orchestrator.direct import DirectSlave
+    from orchestrator.system import describe_fmu
+
+    md, unzip = describe_fmu(fmu)
+    slave = DirectSlave(read_model_description(str(fmu)), unzip, "bare")
+    slave.instantiate()
+    slave.setup_experiment(0.0, None)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    obj = slave.slave
+    started = time.perf_counter()
+    for k in range(steps):
+        obj.do_step(k * H, H)
+    return (time.perf_counter() - started) / steps
 
 
 def fmpy_loop(fmu: Path, n: int, steps: int) -> float:
@@ -103,20 +123,27 @@ def main() -> None:
     fmu = ensure_fmu_for_script(REPO / "tests" / "fmus" / "cranesim_test_oscillator.py")
     stop = args.steps * H
     rows = []
-    print(f"{'units':>5} {'cranesim us':>12} {'libcosim us':>12} {'fmpy us':>10} {'lc/ours':>8} {'fmpy/ours':>9}")
+    bare_us = 1e6 * bare_slave_step(fmu, args.steps)
+    print(f"unit's own doStep (Python object, no master): {bare_us:.2f} us")
+    print(f"{'units':>5} {'cranesim us':>12} {'direct us':>10} {'direct master us':>17} {'libcosim us':>12} "
+          f"{'fmpy us':>10} {'lc/ours':>8} {'fmpy/ours':>9}")
     for n in args.units:
         with tempfile.TemporaryDirectory() as tmp:
             ssd = ring_system(Path(tmp), fmu, n, stop)
             unit_steps = n * args.steps
             t_ours = ours(ssd, stop)
+            t_direct = ours(ssd, stop, direct=True)
             t_lc = float(run_libcosim(ssd, stop, variables=[])["__wall_s"])
             t_fmpy = fmpy_loop(fmu, n, args.steps)
         row = {"units": n, "ours_us": 1e6 * t_ours / unit_steps, "libcosim_us": 1e6 * t_lc / unit_steps,
-               "fmpy_us": 1e6 * t_fmpy / unit_steps}
+               "fmpy_us": 1e6 * t_fmpy / unit_steps, "direct_us": 1e6 * t_direct / unit_steps}
+        row["direct_master_us"] = row["direct_us"] - bare_us
         rows.append(row)
-        print(f"{n:>5} {row['ours_us']:>12.2f} {row['libcosim_us']:>12.2f} {row['fmpy_us']:>10.2f} "
+        print(f"{n:>5} {row['ours_us']:>12.2f} {row['direct_us']:>10.2f} {row['direct_master_us']:>17.2f} "
+              f"{row['libcosim_us']:>12.2f} {row['fmpy_us']:>10.2f} "
               f"{row['libcosim_us'] / row['ours_us']:>8.2f} {row['fmpy_us'] / row['ours_us']:>9.2f}")
     print(json.dumps({"master_per_unit_step_us": {r["units"]: round(r["ours_us"], 2) for r in rows},
+                      "direct_master_cost_per_unit_step_us": {r["units"]: round(r["direct_master_us"], 2) for r in rows},
                       "libcosim_per_unit_step_us": {r["units"]: round(r["libcosim_us"], 2) for r in rows},
                       "fmpy_per_unit_step_us": {r["units"]: round(r["fmpy_us"], 2) for r in rows}}))
 

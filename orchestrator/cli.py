@@ -105,7 +105,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.simulation import Simulation
 
     sim = Simulation.from_ssd(target, overrides, base_step=args.base_step, algorithm=args.algorithm,
-                              extrapolate=args.extrapolate, isolate=args.isolate)
+                              extrapolate=args.extrapolate, isolate=args.isolate, direct=args.direct)
     stop = args.stop_time if args.stop_time is not None else sim.system.structure.stop_time
     if stop is None:
         raise InputError("the system has no DefaultExperiment stopTime", file=str(target),
@@ -222,6 +222,18 @@ def cmd_bondgraph(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from orchestrator.export import export_all
+
+    out = Path(args.out)
+    result = export_all(out)
+    for name, fmu in result["fmus"].items():
+        print(f"fmu     {name}: {fmu}")
+    for name, files in result["systems"].items():
+        print(f"system  {name}: {files['ssp']}  {files['osp']}")
+    return 0
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from orchestrator.plots import make_plots
     from orchestrator.recording import read_csv
@@ -256,6 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--isolate", action="store_true",
                      help="run each FMU in its own process (a crashing unit cannot take the master down)")
+    run.add_argument("--direct", action="store_true",
+                     help="fast path: step PythonFMU units as Python objects, without FMI marshalling")
+    run.add_argument("--profile", metavar="FILE", help="write a cProfile profile of the run (pstats format)")
     run.set_defaults(func=cmd_run)
 
     build = sub.add_parser("build", help="build the units' FMUs into the cache")
@@ -271,6 +286,10 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--full", action="store_true", help="FMU: also run it in fmpy and libcosim")
     validate.set_defaults(func=cmd_validate)
 
+    export = sub.add_parser("export", help="package the FMUs and shipped systems for other tools (.ssp, OSP)")
+    export.add_argument("--out", default="export")
+    export.set_defaults(func=cmd_export)
+
     plot = sub.add_parser("plot", help="redraw the plots of a results folder")
     plot.add_argument("folder")
     plot.set_defaults(func=cmd_plot)
@@ -285,6 +304,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        profile_path = getattr(args, "profile", None)
+        if profile_path:
+            import cProfile
+
+            profiler = cProfile.Profile()
+            try:
+                return int(profiler.runcall(args.func, args) or 0)
+            finally:
+                profiler.dump_stats(profile_path)
+                print(f"profile written to {profile_path} (read it with: python -m pstats {profile_path})",
+                      file=sys.stderr)
         return int(args.func(args) or 0)
     except CranesimError as exc:
         print(f"cranesim: error: {exc}", file=sys.stderr)

@@ -44,11 +44,14 @@ class Buffer:
     vrs: list[int]
     vr_array: ctypes.Array = field(init=False)
     values: ctypes.Array = field(init=False)
+    view: memoryview = field(init=False)
 
     def __post_init__(self) -> None:
         n = len(self.vrs)
         self.vr_array = (ctypes.c_uint * n)(*self.vrs)
         self.values = (_CTYPES[self.type_name] * n)()
+        # Iterating a memoryview is several times faster than iterating the ctypes array.
+        self.view = memoryview(self.values).cast("B").cast("d" if self.type_name == "Real" else "i")
 
 
 class FmiCallError(Exception):

@@ -129,7 +129,7 @@ class UnitRuntime:
         buf = self.real_out
         if buf is None:
             return None
-        total = sum(buf.values)
+        total = sum(buf.view)
         if total - total == 0.0:
             return None
         names = [v.name for v in self.unit.variables.values() if v.causality == "output" and v.type_name == "Real"]
@@ -328,9 +328,16 @@ class Execution:
     def __init__(self, system: LoadedSystem, algorithm: Algorithm | None = None,
                  observers: Iterable[Observer] = (), manipulators: Iterable[Manipulator] = (),
                  start_time: float | None = None, stop_time: float | None = None,
-                 init_max_iterations: int = 50, init_tolerance: float = 1e-12, isolate: bool = False) -> None:
+                 init_max_iterations: int = 50, init_tolerance: float = 1e-12, isolate: bool = False,
+                 direct: bool = False) -> None:
+        if isolate and direct:
+            from orchestrator.errors import InputError
+
+            raise InputError("units cannot be both isolated in processes and stepped directly",
+                             expected="--isolate or --direct")
         self.system = system
         self.isolate = isolate
+        self.direct = direct
         self.algorithm = algorithm or JacobiAlgorithm()
         self.observers = list(observers)
         self.manipulators = list(manipulators)
@@ -363,7 +370,13 @@ class Execution:
 
             slave_type = RemoteSlave
         for unit in self.system.units.values():
-            slave = slave_type(unit.model_description, unit.unzip_dir, unit.name)
+            kind = slave_type
+            if self.direct:
+                from orchestrator.direct import DirectSlave, is_python_fmu
+
+                if is_python_fmu(unit.unzip_dir):
+                    kind = DirectSlave
+            slave = kind(unit.model_description, unit.unzip_dir, unit.name)
             runtime = UnitRuntime(unit, slave)
             self.runtimes.append(runtime)
             self.by_name[unit.name] = runtime

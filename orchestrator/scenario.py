@@ -174,13 +174,15 @@ class Scenario:
         return sc
 
     # ------------------------------------------------------------------ running
-    def simulation(self, overrides: dict[str, Any] | None = None, isolate: bool = False):  # noqa: ANN201
+    def simulation(self, overrides: dict[str, Any] | None = None, isolate: bool = False,
+                   direct: bool = False):  # noqa: ANN201
         from orchestrator.simulation import Simulation
 
         params = dict(self.parameters)
         params.update(overrides or {})
         sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
-                                  algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate)
+                                  algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
+                                  direct=direct)
         self._check_against(sim.system)
         return sim
 
@@ -206,10 +208,11 @@ class Scenario:
                                      file=file, line=ev.actions[0].line, expected="instance.variable")
 
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
-            progress: Any = None, plots: bool = True, isolate: bool = False):  # noqa: ANN201
+            progress: Any = None, plots: bool = True, isolate: bool = False,
+            direct: bool = False):  # noqa: ANN201
         from orchestrator.simulation import write_summary
 
-        sim = self.simulation(overrides, isolate)
+        sim = self.simulation(overrides, isolate, direct)
         stop = stop_time if stop_time is not None else self.stop_time
         for tl in self.timelines:
             var = sim.system.units[tl.instance].variables[tl.variable]
@@ -409,7 +412,8 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
 
         progress = _Progress(stop)
     result, kpis, assertions = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
-                                            isolate=getattr(args, "isolate", False))
+                                            isolate=getattr(args, "isolate", False),
+                                            direct=getattr(args, "direct", False))
     from orchestrator.cli import _report
 
     code = _report(result)

@@ -55,7 +55,7 @@ class Simulation:
     """A checked system plus how to run it (algorithm, step sizes)."""
 
     def __init__(self, system: LoadedSystem, algorithm: str = "jacobi", extrapolate: bool = False,
-                 isolate: bool = False) -> None:
+                 isolate: bool = False, direct: bool = False) -> None:
         if algorithm not in ALGORITHMS:
             raise InputError(f"unknown algorithm {algorithm!r}", expected="one of " + ", ".join(ALGORITHMS))
         if extrapolate and algorithm != "jacobi":
@@ -65,14 +65,16 @@ class Simulation:
         self.algorithm = algorithm
         self.extrapolate = extrapolate
         self.isolate = isolate  # each FMU in its own process
+        self.direct = direct  # PythonFMU units stepped as Python objects (the fast path)
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
                  step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
-                 extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False) -> Simulation:
+                 extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
+                 direct: bool = False) -> Simulation:
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
                              override_source=parameter_source)
-        return cls(system, algorithm, extrapolate, isolate)
+        return cls(system, algorithm, extrapolate, isolate, direct)
 
     def _make_algorithm(self):  # noqa: ANN202
         if self.algorithm == "gauss-seidel":
@@ -106,7 +108,7 @@ class Simulation:
         if progress is not None:
             all_observers.append(progress)
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
-                              stop_time=stop, isolate=self.isolate)
+                              stop_time=stop, isolate=self.isolate, direct=self.direct)
         status, error = "completed", None
         # Signals only set a flag: raising from a handler could land inside a unit's Python code
         # (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
@@ -155,6 +157,7 @@ class Simulation:
             "system": self.system.file,
             "algorithm": execution.algorithm.name,
             "isolated_units": self.isolate,
+            "direct_units": self.direct,
             "start_time": execution.start_time,
             "stop_time": stop,
             "end_time": reached,

@@ -1,0 +1,202 @@
+"""The in-process fast path: the master steps a PythonFMU unit's Python slave object directly.
+
+A PythonFMU FMU runs its slave class in the host's interpreter anyway; calling that object
+without the C wrapper skips the FMI marshalling (lists built per call, the GIL dance) and
+leaves only attribute reads and writes. :class:`DirectSlave` has the interface of
+:class:`orchestrator.fmi.SlaveInstance`; the code it runs is the FMU's own (imported from
+the unpacked ``resources`` folder), so results are identical to FMU mode (tested). FMU mode
+stays the default and the reference.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import inspect
+import operator
+import sys
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from fmpy.model_description import ModelDescription
+
+from orchestrator.fmi import FMI_DISCARD, FMI_ERROR, FMI_FATAL, FMI_OK, Buffer, FmiCallError, LogRecord
+
+
+def is_python_fmu(unzip_dir: Path) -> bool:
+    return (Path(unzip_dir) / "resources" / "slavemodule.txt").is_file()
+
+
+class DirectSlave:
+    """A PythonFMU slave object stepped without FMI."""
+
+    def __init__(self, model_description: ModelDescription, unzip_dir: Path, instance_name: str,
+                 log_sink: Callable[[LogRecord], None] | None = None) -> None:
+        self.md = model_description
+        self.name = instance_name
+        self.log: list[LogRecord] = []
+        self._resources = Path(unzip_dir) / "resources"
+        module_name = (self._resources / "slavemodule.txt").read_text().strip()
+        if str(self._resources) not in sys.path:
+            sys.path.insert(0, str(self._resources))
+        module = importlib.import_module(module_name)
+        from pythonfmu import Fmi2Slave
+
+        identifier = model_description.coSimulation.modelIdentifier
+        classes = [c for _, c in inspect.getmembers(module, inspect.isclass)
+                   if issubclass(c, Fmi2Slave) and c.__name__ == identifier]
+        if not classes:
+            raise FmiCallError(f"no slave class {identifier} in {module_name}", FMI_FATAL)
+        self._cls = classes[0]
+        self.slave: Any = None
+        self._by_vr: dict[int, str] = {}
+
+    def _drain_log(self) -> None:
+        queue = getattr(self.slave, "log_queue", None)
+        if queue:
+            for msg in queue:
+                self.log.append(LogRecord(self.name, int(msg.status), msg.category, msg.msg))
+            queue.clear()
+
+    def _guard(self, function: str, call: Callable[[], Any]) -> Any:
+        try:
+            return call()
+        except Exception as exc:  # noqa: BLE001 - as the C wrapper would, but without ending the process
+            self.log.append(LogRecord(self.name, FMI_ERROR, "logStatusError",
+                                      f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
+            raise FmiCallError(function, FMI_ERROR) from None
+        finally:
+            self._drain_log()
+
+    def last_error_message(self) -> str:
+        for record in reversed(self.log):
+            if record.status >= 1:
+                return record.message
+        return ""
+
+    # lifecycle
+    def instantiate(self) -> None:
+        self.slave = self._guard("fmi2Instantiate", lambda: self._cls(instance_name=self.name,
+                                                                        resources=str(self._resources)))
+        self._attr = {vr: getattr(self.slave, "_real_attr", {}).get(vr) or getattr(self.slave, "_int_attr", {}).get(vr)
+                      or getattr(self.slave, "_bool_attr", {}).get(vr) for vr in self.slave.vars}
+
+    def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        self._guard("fmi2SetupExperiment", lambda: self.slave.setup_experiment(start_time, stop_time, None))
+
+    def enter_initialization_mode(self) -> None:
+        self._guard("fmi2EnterInitializationMode", self.slave.enter_initialization_mode)
+
+    def exit_initialization_mode(self) -> None:
+        self._guard("fmi2ExitInitializationMode", self.slave.exit_initialization_mode)
+
+    def terminate(self) -> None:
+        self._guard("fmi2Terminate", self.slave.terminate)
+
+    def free(self) -> None:
+        self.slave = None
+
+    def get_state(self) -> object:
+        return copy.deepcopy(self.slave._get_fmu_state())
+
+    def set_state(self, state: object) -> None:
+        self.slave._set_fmu_state(copy.deepcopy(state))
+
+    def free_state(self, state: object) -> None:
+        pass
+
+    _SETTERS = {"Real": "set_real", "Integer": "set_integer", "Boolean": "set_boolean"}
+    _GETTERS = {"Real": "get_real", "Integer": "get_integer", "Boolean": "get_boolean"}
+
+    def set_values(self, type_name: str, vrs: list[int], values: list) -> None:
+        setter = getattr(self.slave, self._SETTERS[type_name])
+        self._guard(f"fmi2Set{type_name}", lambda: setter(list(vrs), list(values)))
+
+    def get_values(self, type_name: str, vrs: list[int]) -> list:
+        getter = getattr(self.slave, self._GETTERS[type_name])
+        return self._guard(f"fmi2Get{type_name}", lambda: getter(list(vrs)))
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._guard("fmi2SetString", lambda: self.slave.set_string(list(vrs), list(values)))
+
+    # hot path: attribute reads and writes on the slave object
+    def _attrs(self, buffer: Buffer) -> list[str] | None:
+        attrs = [self._attr.get(vr) for vr in buffer.vrs]
+        return None if any(a is None for a in attrs) else attrs
+
+    def bind_get(self, buffer: Buffer) -> Callable[[], int]:
+        attrs = self._attrs(buffer)
+        values, n = buffer.values, len(buffer.vrs)
+        if attrs is None or type(self.slave).get_real is not _base_get_real():
+            getter = getattr(self.slave, self._GETTERS[buffer.type_name])
+            vrs = list(buffer.vrs)
+
+            def get_generic() -> int:
+                values[0:n] = getter(vrs)
+                return FMI_OK
+
+            return get_generic
+        fetch = operator.attrgetter(*attrs)
+        slave = self.slave
+        if n == 1:
+            def get_one() -> int:
+                values[0] = fetch(slave)
+                return FMI_OK
+
+            return get_one
+
+        def get_many() -> int:
+            values[0:n] = fetch(slave)
+            return FMI_OK
+
+        return get_many
+
+    def bind_set(self, buffer: Buffer) -> Callable[[], int]:
+        attrs = self._attrs(buffer)
+        values = buffer.values
+        if attrs is None or type(self.slave).set_real is not _base_set_real():
+            # The unit does work when an input is set (direct feedthrough): keep its own setter.
+            setter = getattr(self.slave, self._SETTERS[buffer.type_name])
+            vrs = list(buffer.vrs)
+
+            def put_generic() -> int:
+                setter(vrs, list(values))
+                return FMI_OK
+
+            return put_generic
+        slave = self.slave
+        pairs = list(enumerate(attrs))
+        convert = {"Real": float, "Integer": int, "Boolean": bool}[buffer.type_name]
+
+        def put() -> int:
+            for i, attr in pairs:
+                setattr(slave, attr, convert(values[i]))
+            return FMI_OK
+
+        return put
+
+    def bind_do_step(self) -> Callable[[float, float], int]:
+        slave = self.slave
+        step = slave.do_step
+
+        def do_step(t: float, h: float) -> int:
+            ok = step(t, h)
+            if slave.log_queue:
+                self._drain_log()
+            return FMI_OK if ok else FMI_DISCARD
+
+        return do_step
+
+
+def _base_get_real():  # noqa: ANN202
+    from units.common.fmu_base import CranesimSlave
+
+    return CranesimSlave.get_real
+
+
+def _base_set_real():  # noqa: ANN202
+    from units.common.fmu_base import CranesimSlave
+
+    return CranesimSlave.set_real
