@@ -261,7 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--stop-time", type=float)
     run.add_argument("--base-step", type=float)
     run.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="set a parameter (repeatable)")
-    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"], default="jacobi")
+    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default="jacobi")
     run.add_argument("--extrapolate", action="store_true", help="linear extrapolation of held inputs")
     run.add_argument("--output", action="append", metavar="PATTERN", help="glob of variables to record")
     run.add_argument("--output-interval", type=float)
@@ -297,6 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
     bondgraph = sub.add_parser("bondgraph", help="print a unit's bond graph as Graphviz DOT")
     bondgraph.add_argument("unit")
     bondgraph.set_defaults(func=cmd_bondgraph)
+    from orchestrator.sweep import add_sweep_parser
+    add_sweep_parser(sub)
     return parser
 
 

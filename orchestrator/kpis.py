@@ -15,7 +15,7 @@ G = 9.81
 KPI_NAMES = (
     "heave_compensation_efficiency", "residual_heave_m", "sway_settle_time_s", "peak_sway_deg", "rms_sway_deg",
     "dynamic_amplification_factor", "min_tension_ratio", "peak_pressure_bar", "peak_boom_cyl_force_t",
-    "peak_jib_cyl_force_t", "pump_energy_kJ",
+    "peak_jib_cyl_force_t", "pump_energy_kJ", "worst_bond_energy_residual_J",
 )
 SWAY_SETTLED_DEG = 1.0
 PRESSURE_SUFFIXES = (".p_a", ".p_b", ".pump.pressure")

@@ -294,6 +294,97 @@ class GaussSeidelAlgorithm:
         execution.step_index = k + 1
 
 
+@dataclass
+class EccoParameters:
+    """Step-size control on the power-bond energy residual (libcosim's ECCO parameters)."""
+
+    initial_step: float
+    min_step: float
+    max_step: float
+    abs_tolerance: float = 1e-4
+    rel_tolerance: float = 1e-4
+    safety_factor: float = 0.8
+    p_gain: float = 0.2
+    i_gain: float = 0.15
+    min_change_rate: float = 0.2
+    max_change_rate: float = 1.5
+
+
+class EccoAlgorithm:
+    """Energy-conservation-based co-simulation (Sadjina et al. 2017): every unit takes the same
+    macro step, whose size a PI controller sets from the energy residual of the power bonds in
+    the step just taken. Transfers happen after every step (Jacobi)."""
+
+    name = "ecco"
+    variable_step = True
+
+    def __init__(self, params: EccoParameters) -> None:
+        if not 0 < params.min_step <= params.initial_step <= params.max_step:
+            from orchestrator.errors import InputError
+
+            raise InputError(f"ECCO step limits {params.min_step} <= {params.initial_step} <= {params.max_step} "
+                             "do not hold", expected="0 < min_step <= initial_step <= max_step")
+        self.params = params
+        self.monitor = None
+        self.step_size = params.initial_step
+        self._previous_error = 0.0
+        self.steps = 0
+        self.step_sizes: list[float] = []
+
+    def prepare(self, execution: Execution) -> None:
+        from orchestrator.energy import EnergyMonitor
+
+        if not execution.system.bonds:
+            from orchestrator.errors import InputError
+
+            raise InputError("the ECCO algorithm needs power bonds declared in the system",
+                             file=execution.system.file, expected="cs:PowerBond annotations")
+        monitor = next((o for o in execution.observers if isinstance(o, EnergyMonitor)), None)
+        self.monitor = monitor or EnergyMonitor(execution.system.bonds)
+        if monitor is None:
+            self.monitor.start(execution)
+        execution.clock = execution.start_time
+
+    def step(self, execution: Execution) -> None:
+        t = execution.clock
+        h = min(self.step_size, (execution.stop_time or math.inf) - t)
+        for unit in execution.runtimes:
+            status = unit.step(t, h)
+            if status > FMI_WARNING or status < 0:
+                execution.fail_step(unit, status, t)
+        execution.step_index += 1
+        execution.clock = t + h
+        for tr in execution.transfers:
+            tr.apply()
+        self.steps += 1
+        self.step_sizes.append(h)
+        self.step_size = self._next_step(h)
+
+    def _next_step(self, h: float) -> float:
+        p = self.params
+        monitor = self.monitor
+        # The monitor (an observer) has not seen this step yet: estimate the residual from its latch.
+        residuals = []
+        for st in monitor.states:
+            e_now = st.e_out[0][st.e_out[1]]
+            f_now = st.f_out[0][st.f_out[1]]
+            p_out = 0.5 * (st.prev_e + e_now) * st.held_f
+            p_in = st.held_e * 0.5 * (st.prev_f + f_now)
+            residuals.append(abs(p_out - p_in) * h)
+        if not residuals:
+            return h
+        level = max(residuals)
+        scale = p.abs_tolerance + p.rel_tolerance * level
+        error = math.sqrt(sum((r / scale) ** 2 for r in residuals) / len(residuals))
+        if error == 0.0 or self._previous_error == 0.0:
+            self._previous_error = error
+            return min(max(h, p.min_step), p.max_step)
+        gain = p.safety_factor * error ** (-p.i_gain - p.p_gain) * self._previous_error ** p.p_gain
+        gain = min(max(gain, p.min_change_rate), p.max_change_rate)
+        self._previous_error = error
+        return min(max(gain * h, p.min_step), p.max_step)
+
+
 def _dependency_order(runtimes: list[UnitRuntime], transfers: list[Transfer]) -> list[UnitRuntime]:
     """Topological order of the connection graph; cycles are broken in declaration order."""
     remaining = list(runtimes)
@@ -345,6 +436,7 @@ class Execution:
         self.start_time = system.structure.start_time if start_time is None else start_time
         self.stop_time = stop_time if stop_time is not None else system.structure.stop_time
         self.step_index = 0
+        self.clock: float | None = None
         self.init_max_iterations = init_max_iterations
         self.init_tolerance = init_tolerance
         self.runtimes: list[UnitRuntime] = []
@@ -360,6 +452,8 @@ class Execution:
 
     @property
     def time(self) -> float:
+        if self.clock is not None:  # a variable-step algorithm keeps its own clock
+            return self.clock
         return self.start_time + self.step_index * self.base_step
 
     # ------------------------------------------------------------------ set-up
@@ -585,7 +679,7 @@ class Execution:
 
     def step(self) -> None:
         k = self.step_index
-        t = self.start_time + k * self.base_step
+        t = self.time
         for manipulator in self.manipulators:
             manipulator.before_step(self, k, t)
         self.algorithm.step(self)
@@ -607,10 +701,16 @@ class Execution:
         if not self._initialized:
             self.initialize()
         n_total = int(round((stop_time - self.start_time) / self.base_step))
+        variable_step = getattr(self.algorithm, "variable_step", False)
+        margin = 1e-9 * max(1.0, abs(stop_time))
         started = _time.perf_counter()
         try:
-            while self.step_index < n_total and self.stop_reason is None:
-                self.step()
+            if variable_step:
+                while self.time < stop_time - margin and self.stop_reason is None:
+                    self.step()
+            else:
+                while self.step_index < n_total and self.stop_reason is None:
+                    self.step()
         finally:
             self.wall_seconds += _time.perf_counter() - started
 

@@ -42,8 +42,10 @@ from orchestrator.expressions import ExpressionError, compile_expression
 from orchestrator.kpis import KPI_NAMES, compute_kpis, signals_needed
 from orchestrator.yaml_lines import LineDict, LineList, load_yaml
 
-_FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "parameters",
-           "initial", "operator", "events", "outputs", "kpis", "assert")
+_FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "ecco",
+           "parameters", "initial", "operator", "events", "outputs", "kpis", "assert")
+_ECCO_FIELDS = ("initial_step", "min_step", "max_step", "abs_tolerance", "rel_tolerance", "safety_factor", "p_gain",
+                "i_gain", "min_change_rate", "max_change_rate")
 
 
 @dataclass
@@ -62,6 +64,7 @@ class Scenario:
     base_step: float | None = None
     step_sizes: dict[str, float] = field(default_factory=dict)
     algorithm: str = "jacobi"
+    ecco: dict[str, float] = field(default_factory=dict)
     parameters: dict[str, Any] = field(default_factory=dict)
     timelines: list[Timeline] = field(default_factory=list)
     time_events: list[TimeEvent] = field(default_factory=list)
@@ -102,7 +105,14 @@ class Scenario:
         if "step_sizes" in doc:
             sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
         if "algorithm" in doc:
-            sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel"))
+            sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
+        if "ecco" in doc:
+            ecco = v.mapping("ecco")
+            for key in ecco:
+                if key not in _ECCO_FIELDS:
+                    raise InputError(f"unknown field ecco.{key}", file=file, line=ecco.lines[key],
+                                     expected="one of " + ", ".join(_ECCO_FIELDS))
+                sc.ecco[key] = v.positive_in(ecco, key, "ecco")
         for section in ("parameters", "initial"):
             if section in doc:
                 params = v.mapping(section)
@@ -182,7 +192,7 @@ class Scenario:
         params.update(overrides or {})
         sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
                                   algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
-                                  direct=direct)
+                                  direct=direct, ecco=self.ecco)
         self._check_against(sim.system)
         return sim
 
@@ -230,6 +240,8 @@ class Scenario:
         arrays = read_csv(Path(out_dir) / "results.csv")
         load_mass = _load_mass(sim.system)
         kpis = compute_kpis(arrays, self.kpi_window, load_mass)
+        if result.summary.get("worst_bond_energy_residual_J") is not None:
+            kpis["worst_bond_energy_residual_J"] = result.summary["worst_bond_energy_residual_J"]
         if self.kpi_names is not None:
             kpis = {k: v for k, v in kpis.items() if k in self.kpi_names}
         assertions = []

@@ -28,7 +28,7 @@ from orchestrator.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm
 from orchestrator.recording import CsvRecorder, MemoryRecorder
 from orchestrator.system import LoadedSystem, load_system
 
-ALGORITHMS = ("jacobi", "gauss-seidel")
+ALGORITHMS = ("jacobi", "gauss-seidel", "ecco")
 
 
 @dataclass
@@ -55,7 +55,7 @@ class Simulation:
     """A checked system plus how to run it (algorithm, step sizes)."""
 
     def __init__(self, system: LoadedSystem, algorithm: str = "jacobi", extrapolate: bool = False,
-                 isolate: bool = False, direct: bool = False) -> None:
+                 isolate: bool = False, direct: bool = False, ecco: dict[str, float] | None = None) -> None:
         if algorithm not in ALGORITHMS:
             raise InputError(f"unknown algorithm {algorithm!r}", expected="one of " + ", ".join(ALGORITHMS))
         if extrapolate and algorithm != "jacobi":
@@ -66,19 +66,32 @@ class Simulation:
         self.extrapolate = extrapolate
         self.isolate = isolate  # each FMU in its own process
         self.direct = direct  # PythonFMU units stepped as Python objects (the fast path)
+        self.ecco = dict(ecco or {})  # EccoParameters fields; step limits default from the base step
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
                  step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
-                 direct: bool = False) -> Simulation:
+                 direct: bool = False, ecco: dict[str, float] | None = None) -> Simulation:
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
                              override_source=parameter_source)
-        return cls(system, algorithm, extrapolate, isolate, direct)
+        return cls(system, algorithm, extrapolate, isolate, direct, ecco)
 
     def _make_algorithm(self):  # noqa: ANN202
         if self.algorithm == "gauss-seidel":
             return GaussSeidelAlgorithm()
+        if self.algorithm == "ecco":
+            from orchestrator.master import EccoAlgorithm, EccoParameters
+
+            base = self.system.base_step
+            fields = {"initial_step": base, "min_step": base, "max_step": 100 * base}
+            fields.update(self.ecco)
+            try:
+                return EccoAlgorithm(EccoParameters(**fields))
+            except TypeError as exc:
+                raise InputError(f"ECCO parameters: {exc}", expected="initial_step, min_step, max_step, "
+                                 "abs_tolerance, rel_tolerance, safety_factor, p_gain, i_gain, "
+                                 "min_change_rate, max_change_rate") from None
         return JacobiAlgorithm(extrapolate=self.extrapolate)
 
     def run(self, stop_time: float | None = None, out_dir: str | Path | None = None,
@@ -105,6 +118,12 @@ class Simulation:
         if memory is not None:
             all_observers.append(memory)
         all_observers.extend(observers)
+        energy = None
+        if self.system.bonds:
+            from orchestrator.energy import EnergyMonitor
+
+            energy = EnergyMonitor(self.system.bonds)
+            all_observers.append(energy)
         if progress is not None:
             all_observers.append(progress)
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
@@ -131,6 +150,14 @@ class Simulation:
             execution.terminate()
             _restore_handlers(previous_handlers)
         summary = self._summary(execution, status, error, stop, wall, csv)
+        if energy is not None:
+            summary.update(energy.summary())
+        algorithm = execution.algorithm
+        if getattr(algorithm, "variable_step", False):
+            sizes = algorithm.step_sizes
+            summary["macro_steps"] = {"count": len(sizes), "min": min(sizes, default=None),
+                                      "max": max(sizes, default=None),
+                                      "mean": (sum(sizes) / len(sizes)) if sizes else None}
         if extra_summary:
             summary.update(extra_summary)
         arrays = memory.arrays() if memory is not None else {}

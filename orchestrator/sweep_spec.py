@@ -232,6 +232,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if "seeds" in doc:
         spec.seeds = _seeds(r, doc["seeds"], doc.lines["seeds"])
     _check_names(spec, file)
+    _check_duplicates(spec, file)
     if spec.combination == "zip" and len({len(a) for a in spec.axes}) > 1:
         lengths = ", ".join(f"{a.name}: {len(a)}" for a in spec.axes)
         raise InputError(f"combination zip needs axes of one length; they have {lengths}", file=file,
@@ -364,12 +365,6 @@ def _axis(r: _Reader, name: str, value: Any, line: int) -> Axis:
         if len(value) > MAX_AXIS_POINTS:
             raise r.fail(f"axes.{name} has {len(value)} values", line, f"at most {MAX_AXIS_POINTS}")
         values = [r.scalar(v, f"axes.{name} value", vl) for v, vl in zip(value, value.lines, strict=True)]
-        seen: set[str] = set()
-        for v, vl in zip(values, value.lines, strict=True):
-            key = json.dumps(v)
-            if key in seen:
-                raise r.fail(f"axes.{name}: value {v!r} appears twice", vl, "each value once")
-            seen.add(key)
         return Axis(name, "list", (name,), tuple((v,) for v in values), line)
     if not isinstance(value, LineDict):
         raise r.fail(f"axes.{name} must be a list or a mapping", line,
@@ -498,6 +493,28 @@ def _check_names(spec: SweepSpec, file: str) -> None:
         name = sorted(fixed)[0]
         raise InputError(f"parameters: {name} is fixed and swept at once", file=file,
                          line=spec.lines.get("parameters"), expected="each parameter either fixed or swept")
+
+
+def _check_duplicates(spec: SweepSpec, file: str) -> None:
+    """Two cases with the same values would share a folder (and one would be lost)."""
+    if spec.combination == "grid":
+        for axis in spec.axes:
+            seen: dict[str, int] = {}
+            for i, point in enumerate(axis.points):
+                key = json.dumps(point)
+                if key in seen:
+                    raise InputError(f"axes.{axis.name}: value {point[0] if len(point) == 1 else point!r} appears "
+                                     f"twice (positions {seen[key] + 1} and {i + 1})", file=file, line=axis.line,
+                                     expected="each value once")
+                seen[key] = i
+    elif spec.axes:
+        seen = {}
+        for i, combo in enumerate(zip(*(a.points for a in spec.axes), strict=True)):
+            key = json.dumps(combo)
+            if key in seen:
+                raise InputError(f"combination zip makes the same case at positions {seen[key] + 1} and {i + 1}",
+                                 file=file, line=spec.lines.get("combination"), expected="distinct cases")
+            seen[key] = i
 
 
 def _criteria(r: _Reader, value: Any, line: int) -> list[Criterion]:

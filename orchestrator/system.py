@@ -69,6 +69,19 @@ class SumConnection:
 
 
 @dataclass
+class ResolvedBond:
+    """A power bond: ``effort_side`` gives the effort and receives the flow; ``flow_side`` the opposite."""
+
+    name: str
+    effort_side: str
+    effort_output: str  # on effort_side
+    flow_input: str  # on effort_side
+    flow_side: str
+    flow_output: str  # on flow_side
+    effort_input: str  # on flow_side
+
+
+@dataclass
 class LoadedSystem:
     structure: SystemStructure
     units: dict[str, UnitInstance]
@@ -77,6 +90,7 @@ class LoadedSystem:
     file: str
     warnings: list[str] = field(default_factory=list)
     sums: list[SumConnection] = field(default_factory=list)
+    bonds: list[ResolvedBond] = field(default_factory=list)
 
 
 _UNPACKED: dict[Path, tuple[ModelDescription, Path]] = {}
@@ -292,7 +306,8 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
         units[instance].start_values[var_name] = _coerce(value, var, key, override_source, None)
     connections = _check_connections(structure, units, file)
     _check_inputs_fed(structure, units, connections, file)
-    return LoadedSystem(structure, units, connections, base, file, warnings)
+    bonds = _check_power_bonds(structure, units, connections, file)
+    return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
 
 
 def _same_unit(a: str, b: str) -> bool:
@@ -395,3 +410,45 @@ def _check_sums(system: LoadedSystem) -> None:
             if source is None or source.causality != "output" or source.type_name != "Real":
                 raise InputError(f"Sum input {inst}.{var} is not a Real output", file=system.file,
                                  line=total.line, expected="a Real output")
+
+
+def _power_exponents(unit: str | None) -> dict[str, int] | None:
+    if unit is None or unit not in UNIT_EXPONENTS:
+        return None
+    return {k: v for k, v in UNIT_EXPONENTS[unit].items() if k != "rad" and v}
+
+
+def _check_power_bonds(structure: SystemStructure, units: dict[str, UnitInstance],
+                       connections: list[ResolvedConnection], file: str) -> list[ResolvedBond]:
+    """Each declared bond must be an effort one way and a flow the other way between two units,
+    with effort x flow a power (W; radians count as dimensionless)."""
+    bonds = []
+    names: set[str] = set()
+    for bond in structure.power_bonds:
+        (ea, ev), (fb, fv) = bond.effort_from, bond.flow_from
+        if bond.name in names:
+            raise InputError(f"power bond {bond.name!r} is declared twice", file=file, line=bond.line)
+        names.add(bond.name)
+        for inst, var in ((ea, ev), (fb, fv)):
+            info = units.get(inst) and units[inst].variables.get(var)
+            if not info or info.causality != "output" or info.type_name != "Real":
+                raise InputError(f"power bond {bond.name!r}: {inst}.{var} is not a Real output", file=file,
+                                 line=bond.line, expected="effort and flow given as component.output")
+        if ea == fb:
+            raise InputError(f"power bond {bond.name!r} joins {ea} to itself", file=file, line=bond.line,
+                             expected="effort from one component, flow from the other")
+        effort_in = [c for c in connections if (c.source, c.source_variable) == (ea, ev) and c.target == fb]
+        flow_in = [c for c in connections if (c.source, c.source_variable) == (fb, fv) and c.target == ea]
+        if len(effort_in) != 1 or len(flow_in) != 1:
+            raise InputError(f"power bond {bond.name!r}: {ea}.{ev} must feed {fb} and {fb}.{fv} must feed {ea}",
+                             file=file, line=bond.line, expected="an effort one way and a flow the other way")
+        ue, uf = units[ea].variables[ev].unit, units[fb].variables[fv].unit
+        pe, pf = _power_exponents(ue), _power_exponents(uf)
+        if pe is not None and pf is not None:
+            product = {k: pe.get(k, 0) + pf.get(k, 0) for k in set(pe) | set(pf)}
+            if {k: v for k, v in product.items() if v} != {"kg": 1, "m": 2, "s": -3}:
+                raise InputError(f"power bond {bond.name!r}: {ue} x {uf} is not a power", file=file,
+                                 line=bond.line, expected="an effort and a flow whose product is W")
+        bonds.append(ResolvedBond(bond.name, ea, ev, flow_in[0].target_variable, fb, fv,
+                                  effort_in[0].target_variable))
+    return bonds

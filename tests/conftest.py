@@ -65,6 +65,7 @@ class SystemBuilder:
     fmus: dict[str, Path]
     components: list[Component] = field(default_factory=list)
     connections: list[Connection] = field(default_factory=list)
+    bonds: list = field(default_factory=list)
 
     def add(self, name: str, model: str, step: float | None = None, params: dict | None = None,
             connectors=OSC_CONNECTORS, ssv: str | None = None) -> Component:
@@ -87,7 +88,8 @@ class SystemBuilder:
         self.connections.append(Connection(sa, ca, sb, cb, factor, offset))
 
     def write(self, base_step: float, stop_time: float = 1.0, name: str = "SystemStructure.ssd") -> Path:
-        system = SystemStructure("test", "test", self.components, self.connections, 0.0, stop_time, base_step)
+        system = SystemStructure("test", "test", self.components, self.connections, 0.0, stop_time, base_step,
+                                 power_bonds=list(self.bonds))
         path = self.folder / name
         write_ssd(system, path)
         return path

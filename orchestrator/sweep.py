@@ -1,0 +1,174 @@
+"""``cranesim sweep``: many runs of one scenario, over sea states, seeds and settings, and the
+operability table they make.
+
+    cranesim sweep SWEEP.yaml [--out DIR] [--workers N] [--scheduler tcp://host:port] [--dask-local]
+                              [--quiet] [--dry-run]
+
+The sweep file's form is in :mod:`orchestrator.sweep_spec`. Cases run on a local process pool
+(a fresh spawned process per case) by default, on a Dask cluster with ``--scheduler`` (workers
+must see the same files at the same paths: a shared filesystem, and cranesim installed), or on
+a Dask LocalCluster with ``--dask-local``. Results go to ``DIR`` (default
+``results/<sweep name>/``): ``cases/<case id>/`` per case, ``sweep.csv``, and with criteria
+``operability.csv`` and ``operability.png``. Running the same command again runs only the
+cases not finished (completed with the same parameters, stop time and scenario).
+
+Python API::
+
+    from orchestrator.sweep import run_sweep
+    report = run_sweep("sweeps/window.yaml", out_dir="out", workers=2)
+    report.count("completed"), report.csv, report.table.cell(x=8.0, y=2.5, compare=1).fraction
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from orchestrator.errors import InputError
+from orchestrator.sweep_operability import (
+    OperabilityTable,
+    criteria_met,
+    missing_kpis,
+    operability_table,
+    read_sweep_csv,
+)
+from orchestrator.sweep_run import (
+    Backend,
+    CaseOutcome,
+    DaskBackend,
+    ProcessPoolBackend,
+    SweepReport,
+    describe,
+    run_cases,
+)
+from orchestrator.sweep_spec import SweepSpec, check_against_system, load_sweep
+
+__all__ = ["SweepReport", "add_sweep_parser", "cmd_sweep", "default_workers", "load_sweep", "main_sweep",
+           "make_backend", "read_sweep_csv", "run_sweep"]
+
+
+def default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def make_backend(workers: int | None = None, scheduler: str | None = None, dask_local: bool = False) -> Backend:
+    """The local process pool, a Dask cluster at ``scheduler``, or a Dask LocalCluster."""
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers {workers}", place="command line", expected="a number of workers >= 1")
+    if scheduler is not None and dask_local:
+        raise InputError("--scheduler and --dask-local both given", place="command line",
+                         expected="one of them: a running cluster's address, or a LocalCluster started here")
+    if scheduler is not None:
+        if workers is not None:
+            raise InputError("--workers does not apply with --scheduler", place="command line",
+                             expected="the cluster's workers run the cases; start as many as you want there")
+        return DaskBackend(scheduler=scheduler)
+    if dask_local:
+        return DaskBackend(local_workers=workers or default_workers())
+    return ProcessPoolBackend(workers or default_workers())
+
+
+def run_sweep(sweep: str | Path | SweepSpec, out_dir: str | Path | None = None, workers: int | None = None,
+              scheduler: str | None = None, dask_local: bool = False, backend: Backend | None = None,
+              progress: bool = False, log: Callable[[str], None] = print) -> SweepReport:
+    """Run a sweep (resuming), write ``sweep.csv`` and, with criteria, the operability table.
+
+    ``backend`` overrides ``workers``/``scheduler``/``dask_local`` (and is not closed here)."""
+    spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
+    check_against_system(spec)
+    out = Path(out_dir) if out_dir is not None else Path("results") / spec.name
+    cases = spec.cases()
+    judge: Callable[[CaseOutcome], bool | None] | None = None
+    if spec.criteria:
+        def judge(o: CaseOutcome) -> bool | None:
+            return criteria_met(spec.criteria, o.status, o.kpis)
+
+    own = backend is None
+    backend = backend or make_backend(workers, scheduler, dask_local)
+    try:
+        if getattr(backend, "multi_threaded", None):
+            log("warning: Dask workers with more than one thread run several cases in one process, where "
+                "PythonFMU units share an interpreter; start the workers with --nthreads 1")
+        started = time.perf_counter()
+        report = run_cases(spec, cases, out, backend, judge, progress, log)
+        report.wall_time_s = time.perf_counter() - started
+    finally:
+        if own:
+            backend.close()
+    if spec.criteria:
+        _tables(spec, report, log)
+    return report
+
+
+def _tables(spec: SweepSpec, report: SweepReport, log: Callable[[str], None]) -> None:
+    from orchestrator.sweep_run import CsvTable
+
+    _, rows = CsvTable(report.csv, spec, report.cases, None).rows(report.outcomes)
+    for name, n in missing_kpis(spec.criteria, rows).items():
+        log(f"warning: KPI {name} is missing in {n} completed case(s) (the system has no signal for it?); "
+            "they are not judged")
+    if spec.operability is None:
+        return
+    table: OperabilityTable = operability_table(rows, spec.criteria, spec.operability)
+    report.table = table
+    report.files.append(table.write_csv(report.out_dir / "operability.csv"))
+    report.files.append(table.heatmap(report.out_dir / "operability.png", spec.name))
+
+
+# ---------------------------------------------------------------------------- command line
+def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``cranesim sweep`` on the CLI's subparsers."""
+    p = subparsers.add_parser("sweep", help="run a scenario over a grid/random/Latin-hypercube of parameters and "
+                                            "seeds; operability tables")
+    p.add_argument("target", metavar="SWEEP.yaml")
+    p.add_argument("--out", help="results folder (default results/<sweep name>/; the same folder resumes)")
+    p.add_argument("--workers", type=int, help="parallel cases (default: the CPUs available)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the cases on this Dask cluster")
+    where.add_argument("--dask-local", action="store_true", help="start a Dask LocalCluster of --workers workers")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--dry-run", action="store_true", help="list the cases and exit")
+    p.set_defaults(func=cmd_sweep)
+    return p
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``cranesim sweep``: 0 when every case completed, 1 when some did not, 130 when interrupted."""
+    spec = load_sweep(args.target)
+    if getattr(args, "dry_run", False):
+        check_against_system(spec)
+        for case in spec.cases():
+            print(f"{case.index:6d}  {case.id}  " + ", ".join(f"{k}={v}" for k, v in case.parameters.items()))
+        print(f"{spec.case_count()} cases")
+        return 0
+    progress = sys.stderr.isatty() and not args.quiet
+    report = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, dask_local=args.dask_local,
+                       progress=progress)
+    outcomes = [report.outcomes[i] for i in sorted(report.outcomes)]
+    bad = [o for o in outcomes if not o.ok]
+    print(f"{'interrupted' if report.interrupted else 'done'}: {describe(outcomes) or 'no cases'}"
+          + (f" ({report.skipped} finished earlier)" if report.skipped else "")
+          + f" in {report.wall_time_s:.1f} s; table in {report.csv}")
+    for o in bad[:10]:
+        print(f"  {o.case_id}: {o.status}: {o.error}")
+    if len(bad) > 10:
+        print(f"  ... and {len(bad) - 10} more (see {report.csv})")
+    if report.interrupted:
+        pending = len(report.cases) - len(report.outcomes)
+        print(f"cranesim: sweep interrupted with {pending} case(s) not run; run the same command again to resume",
+              file=sys.stderr)
+    if report.table is not None:
+        print(report.table.to_text())
+        print("operability: " + ", ".join(str(f) for f in report.files))
+    return report.exit_code
+
+
+main_sweep = cmd_sweep
