@@ -46,8 +46,10 @@ def check_fmu(fmu: str | Path, stop_time: float = 1.0, step_size: float = 0.01,
     fmu = Path(fmu)
     problems = [f"validate_fmu: {p}" for p in validate_fmu(str(fmu))]
     problems += [f"FMI 2.0 schema: {p}" for p in schema_problems(fmu)]
-    for mode in ("fmpy", "libcosim", "sequence"):
-        code, out, err = _run_child(mode, fmu, stop_time, step_size, start_values or {}, timeout)
+    runs = [(mode, dict(start_values or {})) for mode in ("fmpy", "libcosim", "sequence")]
+    runs += [("wrong", {**(start_values or {}), "__wrong_call__": which}) for which in WRONG_CALLS]
+    for mode, starts in runs:
+        code, out, err = _run_child(mode, fmu, stop_time, step_size, starts, timeout)
         if code != 0:
             problems.append(f"{mode} run failed (exit {code}): {err.strip()[-2000:]}")
             continue
@@ -194,7 +196,7 @@ def _child_sequence(fmu: str, stop_time: float, step_size: float, start_values: 
                         fresh.set_values(type_name, [v.valueReference], [_start_of(v)])
                     except FmiCallError as exc:
                         problems.append(f"parameter {v.name} cannot be set: {exc}")
-        # Wrong calls give an error status and leave the host running.
+        # Wrong calls that leave the instance usable: an error or discard status, then it goes on.
         if fresh.bind_do_step()(0.0, step_size) == 0:
             problems.append("fmi2DoStep before initialization returned OK")
         fresh.setup_experiment(0.0, None)
@@ -202,11 +204,8 @@ def _child_sequence(fmu: str, stop_time: float, step_size: float, start_values: 
         fresh.exit_initialization_mode()
         if fresh.bind_do_step()(0.0, -step_size) == 0:
             problems.append("fmi2DoStep with a negative step returned OK")
-        bad = Buffer("Real", [max(v.valueReference for v in md.modelVariables) + 1000])
-        if fresh.bind_get(bad)() == 0:
-            problems.append("fmi2GetReal with an unknown value reference returned OK")
-        if outputs and fresh.bind_set(Buffer("Real", [outputs[0].valueReference]))() == 0:
-            problems.append(f"fmi2SetReal on output {outputs[0].name} returned OK")
+        if fresh.bind_do_step()(0.0, step_size) != 0:
+            problems.append("the instance could not step after a refused negative step")
         fresh.terminate()
         fresh.free()
         # Two instances are independent: interleaved stepping gives the solo trajectory.
@@ -239,6 +238,41 @@ def _child_sequence(fmu: str, stop_time: float, step_size: float, start_values: 
     return {"problems": problems}
 
 
+WRONG_CALLS = ("get_unknown_vr", "set_output")
+
+
+def _child_wrong_call(fmu: str, stop_time: float, step_size: float, start_values: dict[str, Any]) -> dict:
+    """One wrong call that PythonFMU answers with fmi2Fatal. After fatal the FMI standard allows
+    no further call, so the child reports the status and leaves without touching the FMU again."""
+    import os
+    import tempfile
+
+    from fmpy import read_model_description
+
+    from orchestrator.fmi import Buffer, SlaveInstance
+    from orchestrator.ssp import safe_extract
+
+    which = start_values.pop("__wrong_call__")
+    md = read_model_description(fmu)
+    unzip = Path(tempfile.mkdtemp(prefix="cranesim_compliance_"))
+    safe_extract(Path(fmu), unzip)
+    slave = SlaveInstance(md, unzip, "wrong")
+    slave.instantiate()
+    slave.setup_experiment(0.0, None)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    if which == "get_unknown_vr":
+        status = slave.bind_get(Buffer("Real", [max(v.valueReference for v in md.modelVariables) + 1000]))()
+    elif outputs:
+        status = slave.bind_set(Buffer("Real", [outputs[0].valueReference]))()
+    else:
+        status = 3
+    problems = [] if status >= 3 else [f"{which} returned status {status}, not an error"]
+    print(json.dumps({"problems": problems}), flush=True)
+    os._exit(0)
+
+
 def _start_of(v) -> Any:  # noqa: ANN001
     if v.start is None:
         return 0
@@ -251,5 +285,6 @@ def _start_of(v) -> Any:  # noqa: ANN001
 
 if __name__ == "__main__":
     _mode, _fmu, _stop, _step, _starts = sys.argv[1:6]
-    _runner = {"fmpy": _child_fmpy, "libcosim": _child_libcosim, "sequence": _child_sequence}[_mode]
+    _runner = {"fmpy": _child_fmpy, "libcosim": _child_libcosim, "sequence": _child_sequence,
+               "wrong": _child_wrong_call}[_mode]
     print(json.dumps(_runner(_fmu, float(_stop), float(_step), json.loads(_starts))))
