@@ -357,8 +357,8 @@ def _parse_binding(b: etree._Element, file: str, base_dir: Path) -> ParameterBin
 
 
 def _parse_power_bonds(system_el: etree._Element, system: SystemStructure, file: str) -> None:
-    for bond in system_el.iterfind(f"ssd:Annotations/ssc:Annotation[@type='{CRANESIM_ANNOTATION}']/cs:PowerBond",
-                                   NS):
+    for bond in system_el.iterfind(f"ssd:Annotations/ssc:Annotation[@type='{CRANESIM_ANNOTATION}']/cs:PowerBonds/"
+                                   "cs:PowerBond", NS):
         try:
             effort = tuple(bond.get("effort").split(".", 1))
             flow = tuple(bond.get("flow").split(".", 1))
@@ -502,8 +502,10 @@ def ssd_element(system: SystemStructure) -> etree._Element:
     if system.power_bonds:
         ann = etree.SubElement(etree.SubElement(sys_el, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
                                type=CRANESIM_ANNOTATION)
+        # An ssc:Annotation holds one element: the bonds go into one container.
+        bonds_el = etree.SubElement(ann, _q("cs", "PowerBonds"))
         for bond in system.power_bonds:
-            etree.SubElement(ann, _q("cs", "PowerBond"), name=bond.name, effort=".".join(bond.effort_from),
+            etree.SubElement(bonds_el, _q("cs", "PowerBond"), name=bond.name, effort=".".join(bond.effort_from),
                              flow=".".join(bond.flow_from))
     exp = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=_fmt(system.start_time))
     if system.stop_time is not None:

@@ -148,11 +148,14 @@ def run_isolated(task: CaseTask) -> CaseOutcome:
         outcome = receiver.recv()
     except EOFError:
         outcome = None
+    except KeyboardInterrupt:
+        proc.terminate()  # SIGTERM: the case stops at its next step with an 'interrupted' summary
+        raise
     finally:
         receiver.close()
         proc.join(timeout=30)
         if proc.is_alive():
-            proc.terminate()
+            proc.kill()
             proc.join()
     if outcome is not None:
         return outcome
@@ -247,9 +250,10 @@ class DaskBackend(Backend):
             import logging
 
             # One thread per worker process: PythonFMU units run in the worker's interpreter and the
-            # master is written for one simulation per process.
+            # master is written for one simulation per process. Logs stay quiet: a worker that dies
+            # is reported as its case's error, in sweep.csv.
             self.cluster = LocalCluster(n_workers=local_workers or 1, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR)
+                                        dashboard_address=None, silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
             self.description = f"a Dask LocalCluster of {local_workers or 1} workers"
         else:
@@ -353,12 +357,17 @@ def drive(tasks: list[CaseTask], backend: Backend, on_done: Callable[[CaseOutcom
         executor = backend.executor()
         futures: dict[Future, CaseTask] = {}
         broken: list[CaseTask] = []
+        delivered: set[Future] = set()
         interrupted = False
         try:
-            for task in queue:
+            to_submit, queue = queue, []
+            for i, task in enumerate(to_submit):
                 (Path(task.folder) / STARTED_MARKER).unlink(missing_ok=True)
-                futures[executor.submit(run_case, task)] = task
-            queue = []
+                try:
+                    futures[executor.submit(run_case, task)] = task
+                except BrokenProcessPool:  # broke while we were still submitting: the rest never started
+                    queue.extend(to_submit[i:])
+                    break
             for fut in as_completed(futures):
                 task = futures[fut]
                 try:
@@ -370,12 +379,19 @@ def drive(tasks: list[CaseTask], backend: Backend, on_done: Callable[[CaseOutcom
                     outcome = crashed(task, "cancelled by the executor")
                 except Exception as exc:  # noqa: BLE001 - e.g. Dask's KilledWorker: the case's worker died
                     outcome = crashed(task, f"{type(exc).__name__}: {exc}")
+                delivered.add(fut)
                 on_done(outcome)
         except KeyboardInterrupt:
             interrupted = True
+            backend.release(executor, interrupted=True)
+            # The running cases stopped early and reported 'interrupted': keep what they said.
+            for fut in futures:
+                if fut not in delivered and fut.done() and not fut.cancelled() and fut.exception() is None:
+                    on_done(fut.result())
             raise
         finally:
-            backend.release(executor, interrupted)
+            if not interrupted:
+                backend.release(executor, interrupted=False)
         for task in sorted(broken, key=lambda t: t.index):
             started = (Path(task.folder) / STARTED_MARKER).exists()
             tries = unstarted_retries.get(task.index, 0)

@@ -232,11 +232,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if "seeds" in doc:
         spec.seeds = _seeds(r, doc["seeds"], doc.lines["seeds"])
     _check_names(spec, file)
-    _check_duplicates(spec, file)
     if spec.combination == "zip" and len({len(a) for a in spec.axes}) > 1:
         lengths = ", ".join(f"{a.name}: {len(a)}" for a in spec.axes)
         raise InputError(f"combination zip needs axes of one length; they have {lengths}", file=file,
                          line=doc.lines["combination"], expected="as many values on each axis")
+    _check_duplicates(spec, file)
     count = spec.case_count()
     if count > MAX_CASES:
         raise InputError(f"the axes make {count} cases", file=file, line=doc.lines.get("axes", doc.line),
@@ -273,17 +273,19 @@ def check_against_system(spec: SweepSpec) -> None:
     for name, line, section in where:
         instance, _, variable = name.partition(".")
         unit = system.units.get(instance)
+        hint = " (or seeds: {n: N, parameter: INSTANCE.VARIABLE} for the system's seed)" if section == "seeds" else ""
         if unit is None:
             raise InputError(f"{section}: {name!r} names instance {instance!r}, which is not in the system "
-                             f"{system.file}", file=file, line=line, expected="one of " + ", ".join(system.units))
+                             f"{system.file}", file=file, line=line,
+                             expected="one of " + ", ".join(system.units) + hint)
         var = unit.variables.get(variable)
         if var is None:
             import difflib
 
             close = difflib.get_close_matches(variable, list(unit.variables), n=3)
             raise InputError(f"{section}: {instance} ({unit.model_name}) has no variable {variable!r}", file=file,
-                             line=line, expected=("one of " + ", ".join(f"{instance}.{c}" for c in close)) if close
-                             else "a parameter of the unit (see `cranesim inspect`)")
+                             line=line, expected=(("one of " + ", ".join(f"{instance}.{c}" for c in close)) if close
+                                                  else "a parameter of the unit (see `cranesim inspect`)") + hint)
         if var.causality not in ("parameter", "input"):
             raise InputError(f"{section}: {name} is an {var.causality} and cannot be set", file=file, line=line,
                              expected="a parameter or an input")

@@ -85,8 +85,11 @@ def compose(name: str, instances: list[InstanceSpec], base_step: float, stop_tim
     for spec in instances:
         variables = described[spec.name]
         comp = Component(spec.name, f"{spec.model}.fmu", step_size=spec.step_size)
+        fed = {c.end_connector for c in connections if c.end_element == spec.name}
         for v in variables.values():
-            if v.causality in ("input", "output") and v.type_name != "String":
+            # Unconnected inputs (operator inputs) get no connector: they keep their start value
+            # until a scenario's timeline or event sets them.
+            if v.type_name != "String" and (v.causality == "output" or (v.causality == "input" and v.name in fed)):
                 comp.connectors.append(Connector(v.name, v.causality, v.type_name, v.unit))
         if spec.parameters:
             params = []
