@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import re
 import os
 import shutil
 import subprocess
@@ -33,21 +34,21 @@ def cache_dir() -> Path:
     return base / "cranesim" / "fmu"
 
 
+_UNIT_IMPORT = re.compile(r"^\s*(?:from\s+units\.(\w+)|import\s+units\.(\w+))", re.MULTILINE)
+_IMPORT_CACHE: dict[tuple[str, int, int], set[str]] = {}
+
+
 def _imported_unit_packages(source: Path) -> set[str]:
-    """Names of ``units.<pkg>`` subpackages a Python file imports."""
-    tree = ast.parse(source.read_text(encoding="utf-8"), filename=str(source))
-    found: set[str] = set()
-    for node in ast.walk(tree):
-        names: list[str] = []
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [node.module]
-        for name in names:
-            parts = name.split(".")
-            if parts[0] == "units" and len(parts) > 1:
-                found.add(parts[1])
-    return found
+    """Names of ``units.<pkg>`` subpackages a Python file imports (absolute imports).
+
+    A line scan, not a parse: it runs for every bundled file whenever a system is loaded.
+    """
+    stat = source.stat()
+    key = (str(source), stat.st_mtime_ns, stat.st_size)
+    if key not in _IMPORT_CACHE:
+        text = source.read_text(encoding="utf-8")
+        _IMPORT_CACHE[key] = {a or b for a, b in _UNIT_IMPORT.findall(text)}
+    return _IMPORT_CACHE[key]
 
 
 def bundled_packages(script: Path) -> list[str]:

@@ -96,6 +96,30 @@ class LoadedSystem:
 _UNPACKED: dict[Path, tuple[ModelDescription, Path]] = {}
 
 
+def _unpack_dir(fmu_path: Path) -> Path:
+    """Unpack an FMU once into the cache, keyed by its content: later runs reuse the folder
+    (and the Python bytecode its PythonFMU slave compiled there)."""
+    import hashlib
+    import os
+
+    from orchestrator.build import cache_dir
+
+    digest = hashlib.sha256(fmu_path.read_bytes()).hexdigest()[:20]
+    target = cache_dir().parent / "unpacked" / f"{fmu_path.stem}-{digest}"
+    if (target / "modelDescription.xml").is_file():
+        return target
+    partial = Path(tempfile.mkdtemp(prefix=f"cranesim_{fmu_path.stem}_"))
+    safe_extract(fmu_path, partial)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.replace(partial, target)  # atomic: a concurrent run sees the whole folder or none
+    except OSError:
+        import shutil
+
+        shutil.rmtree(partial, ignore_errors=True)  # another process won the race
+    return target
+
+
 def _unit_of(md: ModelDescription, var) -> str | None:  # noqa: ANN001 - fmpy ScalarVariable
     if var.unit:
         return var.unit
@@ -110,8 +134,7 @@ def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
     if fmu_path not in _UNPACKED:
         if not fmu_path.is_file():
             raise InputError("FMU file not found", file=str(fmu_path))
-        unzip = Path(tempfile.mkdtemp(prefix=f"cranesim_{fmu_path.stem}_"))
-        safe_extract(fmu_path, unzip)
+        unzip = _unpack_dir(fmu_path)
         md_file = unzip / "modelDescription.xml"
         if not md_file.is_file():
             raise InputError("cannot read its modelDescription.xml: the FMU has none", file=str(fmu_path),
