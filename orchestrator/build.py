@@ -53,7 +53,7 @@ def _imported_unit_packages(source: Path) -> set[str]:
 
 def bundled_packages(script: Path) -> list[str]:
     """The ``units`` subpackages a slave script needs, followed through their imports."""
-    todo = _imported_unit_packages(script)
+    todo = set(_imported_unit_packages(script))
     done: set[str] = set()
     while todo:
         pkg = todo.pop()
