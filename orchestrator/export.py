@@ -40,7 +40,9 @@ def third_party_requirements(script: Path) -> list[str]:
     dists = importlib.metadata.packages_distributions()
     lines = set()
     for module in modules:
-        for dist in dists.get(module, [module]):
+        candidates = dists.get(module, [module])
+        exact = [d for d in candidates if d.lower().replace("-", "_") == module.lower()]
+        for dist in exact or candidates:
             try:
                 lines.add(f"{dist}=={importlib.metadata.version(dist)}")
             except importlib.metadata.PackageNotFoundError:

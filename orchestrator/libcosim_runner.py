@@ -20,7 +20,7 @@ _REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
 def run_libcosim(ssp_path: str | Path, stop_time: float, variables: list[str] | None = None,
-                 timeout: float = 600.0) -> dict[str, np.ndarray]:
+                 timeout: float = 600.0, scenario: str | Path | None = None) -> dict[str, np.ndarray]:
     """Time series of ``instance.variable`` (all Real outputs when None) from a libcosim run.
 
     Returns arrays by name, ``time`` included, and ``__wall_s`` (simulate_until's wall time).
@@ -30,15 +30,15 @@ def run_libcosim(ssp_path: str | Path, stop_time: float, variables: list[str] | 
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([str(_REPO_ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
         proc = subprocess.run([sys.executable, "-m", "orchestrator.libcosim_runner", str(ssp_path), repr(stop_time),
-                               json.dumps(variables), str(out)], capture_output=True, text=True, env=env,
-                              timeout=timeout)
+                               json.dumps(variables), str(out), str(scenario or "")], capture_output=True, text=True,
+                              env=env, timeout=timeout)
         if proc.returncode != 0:
             raise RuntimeError(f"libcosim run failed (exit {proc.returncode}): {proc.stderr[-3000:]}")
         with np.load(out) as data:
             return {k: data[k] for k in data.files}
 
 
-def _child(ssp_path: str, stop_time: float, variables: list[str] | None, out: str) -> None:
+def _child(ssp_path: str, stop_time: float, variables: list[str] | None, out: str, scenario: str = "") -> None:
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -52,6 +52,13 @@ def _child(ssp_path: str, stop_time: float, variables: list[str] | None, out: st
         execution = CosimExecution.from_ssp_file(str(path.parent if path.suffix == ".ssd" else path))
     observer = CosimObserver.create_time_series(buffer_size=2_000_000)
     execution.add_observer(observer)
+    if scenario:
+        from libcosimpy.CosimManipulator import CosimManipulator
+
+        manipulator = CosimManipulator.create_scenario_manager()
+        execution.add_manipulator(manipulator)
+        if not execution.load_scenario(manipulator, scenario):
+            raise SystemExit(f"libcosim could not load the scenario {scenario}")
     wanted = set(variables) if variables is not None else None
     series: list[tuple[str, int, int]] = []
     for info in execution.slave_infos():
@@ -101,4 +108,4 @@ def compare_with_libcosim(ours: dict[str, np.ndarray], theirs: dict[str, np.ndar
 
 
 if __name__ == "__main__":
-    _child(sys.argv[1], float(sys.argv[2]), json.loads(sys.argv[3]), sys.argv[4])
+    _child(sys.argv[1], float(sys.argv[2]), json.loads(sys.argv[3]), sys.argv[4], sys.argv[5] if len(sys.argv) > 5 else "")

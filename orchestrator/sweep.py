@@ -163,8 +163,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"  ... and {len(bad) - 10} more (see {report.csv})")
     if report.interrupted:
         pending = len(report.cases) - len(report.outcomes)
-        print(f"cranesim: sweep interrupted with {pending} case(s) not run; run the same command again to resume",
-              file=sys.stderr)
+        print(f"cranesim: sweep interrupted by {report.stop_reason} with {pending} case(s) not run; run the same "
+              "command again to resume", file=sys.stderr)
     if report.table is not None:
         print(report.table.to_text())
         print("operability: " + ", ".join(str(f) for f in report.files))

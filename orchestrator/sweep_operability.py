@@ -134,8 +134,7 @@ class OperabilityTable:
         axes = fig.subplots(1, n, sharey=True, squeeze=False)[0]
         import matplotlib
 
-        cmap = ListedColormap(matplotlib.colormaps["RdYlGn"](np.linspace(0, 1, 256)))
-        cmap.set_bad("#d0d0d0")
+        cmap = ListedColormap(matplotlib.colormaps["RdYlGn"](np.linspace(0, 1, 256))).with_extremes(bad="#d0d0d0")
         image = None
         for ax, c in zip(axes, self.compare_values, strict=True):
             grid = np.full((ny, nx), np.nan)

@@ -34,6 +34,7 @@ if TYPE_CHECKING:
 
 STATUSES = ("completed", "failed", "interrupted", "error", "crashed", "pending")
 STARTED_MARKER = ".started"
+STOP_FILE = ".stopping"
 CASES_FOLDER = "cases"
 # A case whose pool broke before it had even started is resubmitted this many times before it is
 # run alone (it might be what breaks the pool, e.g. a crash while the worker starts).
@@ -53,6 +54,7 @@ class CaseTask:
     stop_time: float | None
     plots: bool
     fingerprint: dict[str, Any]
+    stop_file: str | None = None  # exists while the sweep is being stopped: cases not started stay so
 
 
 @dataclass
@@ -86,6 +88,8 @@ def worker_init() -> None:
 def run_case(task: CaseTask) -> CaseOutcome:
     """Run one case in this process and leave its folder complete; never raises for the case's
     own problems (they become its status)."""
+    if task.stop_file and os.path.exists(task.stop_file):
+        return CaseOutcome(task.case_id, task.index, "pending", "not started: the sweep was stopped")
     started = time.perf_counter()
     folder = Path(task.folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -285,6 +289,7 @@ class SweepReport:
     cases: list[Case]
     outcomes: dict[int, CaseOutcome]
     interrupted: bool = False
+    stop_reason: str | None = None
     wall_time_s: float = 0.0
     table: Any = None  # the OperabilityTable, when the sweep has operability
     files: list[Path] = field(default_factory=list)  # operability.csv, operability.png
@@ -325,7 +330,7 @@ def make_tasks(spec: SweepSpec, cases: list[Case], out_dir: Path) -> list[CaseTa
                                              "scenario_sha256": digest}, sort_keys=True))
         tasks.append(CaseTask(case.id, case.index, str(spec.scenario.resolve()),
                               str((out_dir / CASES_FOLDER / case.id).resolve()), overrides, spec.stop_time,
-                              spec.plots, fingerprint))
+                              spec.plots, fingerprint, str((out_dir / STOP_FILE).resolve())))
     return tasks
 
 
@@ -383,6 +388,10 @@ def drive(tasks: list[CaseTask], backend: Backend, on_done: Callable[[CaseOutcom
                 on_done(outcome)
         except KeyboardInterrupt:
             interrupted = True
+            # Cases already handed to a worker but not begun must not begin now: a fresh process
+            # per case means the pool starts new ones while it winds down.
+            for stop_file in {t.stop_file for t in futures.values() if t.stop_file}:
+                Path(stop_file).touch()
             backend.release(executor, interrupted=True)
             # The running cases stopped early and reported 'interrupted': keep what they said.
             for fut in futures:
@@ -499,6 +508,7 @@ def run_cases(spec: SweepSpec, cases: list[Case], out_dir: Path, backend: Backen
               log: Callable[[str], None] = print) -> SweepReport:
     """Run every case not finished yet, write ``sweep.csv`` as cases finish; returns the report."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / STOP_FILE).unlink(missing_ok=True)
     tasks = make_tasks(spec, cases, out_dir)
     outcomes: dict[int, CaseOutcome] = {}
     todo: list[CaseTask] = []
@@ -520,16 +530,49 @@ def run_cases(spec: SweepSpec, cases: list[Case], out_dir: Path, backend: Backen
             bar.update(outcome)
         table.write(outcomes, force=False)
 
+    stop = _StopOnSignal()
     try:
+        stop.install()
         if todo:
             drive(todo, backend, on_done)
     except KeyboardInterrupt:
         report.interrupted = True
+        report.stop_reason = stop.reason or "SIGINT (Ctrl-C)"
     finally:
+        stop.restore()
+        (out_dir / STOP_FILE).unlink(missing_ok=True)
         if bar is not None:
             bar.finish()
         table.write(outcomes)
     return report
+
+
+class _StopOnSignal:
+    """SIGINT and SIGTERM wind the sweep down: running cases stop with an 'interrupted' summary,
+    sweep.csv is written, and the same command resumes. Without a SIGTERM handler a supervisor's
+    kill would leave the workers running their cases to the end, orphaned."""
+
+    NAMES = {signal.SIGINT: "SIGINT (Ctrl-C)", signal.SIGTERM: "SIGTERM"}
+
+    def __init__(self) -> None:
+        self.reason: str | None = None
+        self.previous: dict[int, Any] = {}
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        if self.reason is None:  # a second signal must not break the winding down
+            self.reason = self.NAMES.get(signum, str(signum))
+            raise KeyboardInterrupt(self.reason)
+
+    def install(self) -> None:
+        for sig in self.NAMES:
+            try:
+                self.previous[sig] = signal.signal(sig, self)
+            except ValueError:  # not the main thread: whoever runs us handles signals
+                pass
+
+    def restore(self) -> None:
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
 
 
 def describe(outcomes: Iterable[CaseOutcome]) -> str:

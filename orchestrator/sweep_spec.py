@@ -262,9 +262,19 @@ def check_against_system(spec: SweepSpec) -> None:
     from orchestrator.system import load_system
 
     scenario = Scenario.load(spec.scenario)
-    system = load_system(scenario.system, base_step=scenario.base_step, step_sizes=scenario.step_sizes,
-                         override_source=str(scenario.path))
+    # The scenario's own checks (its timelines and events against the system): a mistake there
+    # would fail every case alike.
+    system = scenario.simulation().system
     file = str(spec.path)
+    if spec.parameters:  # fixed values go to every case: check them once, here
+        try:
+            load_system(scenario.system, {**scenario.parameters, **spec.parameters}, base_step=scenario.base_step,
+                        step_sizes=scenario.step_sizes, override_source=file)
+        except InputError as exc:
+            if exc.file != file:
+                raise
+            raise InputError(f"parameters: {exc.message}", file=file, line=spec.lines.get("parameters"),
+                             expected=exc.expected) from None
     where: list[tuple[str, int | None, str]] = [(k, spec.lines.get("parameters"), "parameters") for k in
                                                 spec.parameters]
     where += [(p, a.line, "axes") for a in spec.axes for p in a.parameters]
