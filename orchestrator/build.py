@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import ast
 import hashlib
-import re
 import os
+import re
 import shutil
 import subprocess
 import sys

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from orchestrator.export import export_all, libcosim_scenario
+from orchestrator.export import libcosim_scenario
 from orchestrator.libcosim_runner import compare_with_libcosim, run_libcosim
 from orchestrator.shipped import available
 from orchestrator.simulation import Simulation
