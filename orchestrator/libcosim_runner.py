@@ -108,4 +108,5 @@ def compare_with_libcosim(ours: dict[str, np.ndarray], theirs: dict[str, np.ndar
 
 
 if __name__ == "__main__":
-    _child(sys.argv[1], float(sys.argv[2]), json.loads(sys.argv[3]), sys.argv[4], sys.argv[5] if len(sys.argv) > 5 else "")
+    _scenario = sys.argv[5] if len(sys.argv) > 5 else ""
+    _child(sys.argv[1], float(sys.argv[2]), json.loads(sys.argv[3]), sys.argv[4], _scenario)
