@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -328,6 +329,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
+def entry() -> None:
+    """Console-script entry point: run, flush, and leave without interpreter finalization.
+
+    PythonFMU 0.7.0 libraries corrupt the heap in their exit-time clean-up in some runs
+    (an abort after the results are written: PythonFMU issue 228); every result and
+    summary is on disk by now, so the process ends with os._exit.
+    """
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - a closed pipe must not change the exit code
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
 

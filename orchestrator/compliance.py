@@ -287,4 +287,9 @@ if __name__ == "__main__":
     _mode, _fmu, _stop, _step, _starts = sys.argv[1:6]
     _runner = {"fmpy": _child_fmpy, "libcosim": _child_libcosim, "sequence": _child_sequence,
                "wrong": _child_wrong_call}[_mode]
-    print(json.dumps(_runner(_fmu, float(_stop), float(_step), json.loads(_starts))))
+    print(json.dumps(_runner(_fmu, float(_stop), float(_step), json.loads(_starts))), flush=True)
+    # Skip interpreter finalization: PythonFMU 0.7.0's exit-time clean-up can abort the process
+    # after the report is out (PythonFMU issue 228); that is not what this check is about.
+    import os
+
+    os._exit(0)

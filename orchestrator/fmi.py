@@ -134,7 +134,13 @@ class SlaveInstance:
     def free(self) -> None:
         if self._instantiated:
             self._instantiated = False
-            self._fmu.freeInstance()
+            # PythonFMU 0.7.0's fmi2FreeInstance corrupts the heap (the host aborts at exit with
+            # "corrupted double-linked list" in a third of runs; PythonFMU issue 228): its
+            # instances are left to the end of the process. Other FMUs are freed, libraries stay
+            # loaded (unloading one whose objects the interpreter still holds is no better).
+            if not (self.md.generationTool or "").startswith("PythonFMU"):
+                self._fmu.fmi2FreeInstance(self._fmu.component)
+            self.component = None
 
     def get_state(self) -> object:
         return self._fmu.getFMUstate()

@@ -8,6 +8,7 @@ what this module generates, so a unit's changed interface cannot leave a stale s
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from orchestrator.catalog import project_units
@@ -17,6 +18,7 @@ from orchestrator.wiring import InstanceSpec, compose, write_system
 SYSTEMS_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "systems"
 BASE_STEP = 0.001
 CONTROL_STEP = 0.01  # the controller is sampled at 10 ms (issue 7)
+DEFAULT_ATTITUDE = (0.0, math.pi / 4, -math.pi / 3)  # CraneMultibody's slew/boom/jib angle0 defaults
 OPERATOR_INPUTS = ("control.cmd.vx", "control.cmd.vy", "control.cmd.vz", "control.cmd.winch_speed",
                    "control.mode.ahc", "control.mode.antisway")
 
@@ -29,12 +31,26 @@ def _bonds(actuators: str, winch: str) -> list[PowerBond]:
     return bonds
 
 
+def holding_efforts(angles: tuple[float, float, float] | None = None,
+                    load_mass: float | None = None) -> dict[str, float]:
+    """Actuator start efforts that hold the crane and its hanging payload still at the start
+    attitude (virtual work), so a run starts without a sag while the PI loops wind up."""
+    from units.mechanics.params import MultibodyParams
+    from units.mechanics.statics import static_cylinder_forces
+
+    params = MultibodyParams()
+    angles = angles or DEFAULT_ATTITUDE
+    mass = params.load_mass if load_mass is None else load_mass
+    torque, boom, jib = static_cylinder_forces(params, angles, mass * params.gravity)
+    return {"slew.torque0": torque, "boom_cyl.force0": boom, "jib_cyl.force0": jib}
+
+
 def ideal_system() -> SystemStructure:
     """Ship, crane, ideal actuators (the paper's Fig. 5 level) and the controller."""
     return compose("ideal", [
         InstanceSpec("ship", "ShipMotion", BASE_STEP),
         InstanceSpec("crane", "CraneMultibody", BASE_STEP),
-        InstanceSpec("actuators", "IdealActuators", BASE_STEP),
+        InstanceSpec("actuators", "IdealActuators", BASE_STEP, holding_efforts()),
         InstanceSpec("control", "CraneController", CONTROL_STEP),
     ], BASE_STEP, 60.0, unconnected_ok=OPERATOR_INPUTS + ("crane.wave_elevation",),
         sources={"crane.wave_elevation": "ship"}, power_bonds=_bonds("actuators", "actuators"))

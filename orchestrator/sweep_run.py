@@ -65,6 +65,7 @@ class CaseOutcome:
     error: str | None = None
     kpis: dict[str, float] = field(default_factory=dict)
     wall_time_s: float | None = None
+    cpu_time_s: float | None = None  # this process's CPU time for the case: wall >> CPU means a crowded machine
     ran: bool = True  # False: finished in an earlier run of the sweep, read back from its folder
 
     @property
@@ -90,7 +91,7 @@ def run_case(task: CaseTask) -> CaseOutcome:
     own problems (they become its status)."""
     if task.stop_file and os.path.exists(task.stop_file):
         return CaseOutcome(task.case_id, task.index, "pending", "not started: the sweep was stopped")
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     folder = Path(task.folder)
     folder.mkdir(parents=True, exist_ok=True)
     # A summary from an earlier attempt must not outlive this one if this process dies.
@@ -102,7 +103,7 @@ def run_case(task: CaseTask) -> CaseOutcome:
         from orchestrator.scenario import Scenario
 
         scenario = Scenario.load(task.scenario)
-        result, kpis, _ = scenario.run(folder, stop_time=task.stop_time, overrides=task.overrides, plots=task.plots)
+        result, _, _ = scenario.run(folder, stop_time=task.stop_time, overrides=task.overrides, plots=task.plots)
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
         status, error = result.status, _run_error(summary.get("error"))
     except CranesimError as exc:
@@ -112,14 +113,17 @@ def run_case(task: CaseTask) -> CaseOutcome:
 
         (folder / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
         status, error, summary = "error", f"{type(exc).__name__}: {exc} (traceback in error.txt)", {}
-    wall = time.perf_counter() - started
+    wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
     if status == "error":
         summary = {"status": "error", "error": {"message": error}, "kpis": {}}
     summary["sweep_case"] = {"id": task.case_id, "index": task.index, "fingerprint": task.fingerprint,
-                             "case_wall_time_s": wall}
+                             "case_wall_time_s": wall, "case_cpu_time_s": cpu}
     _write_summary(folder, summary)
     marker.unlink(missing_ok=True)
-    return CaseOutcome(task.case_id, task.index, status, error, dict(summary.get("kpis") or {}), wall)
+    # KPIs of a run that stopped early cover part of the window only: they stay in the case's
+    # summary.json, not in the sweep's table, where they would pass for results.
+    kpis = dict(summary.get("kpis") or {}) if status == "completed" else {}
+    return CaseOutcome(task.case_id, task.index, status, error, kpis, wall, cpu)
 
 
 def _run_error(err: dict | None) -> str | None:
@@ -257,7 +261,8 @@ class DaskBackend(Backend):
             # master is written for one simulation per process. Logs stay quiet: a worker that dies
             # is reported as its case's error, in sweep.csv.
             self.cluster = LocalCluster(n_workers=local_workers or 1, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.CRITICAL)
+                                        dashboard_address=None, silence_logs=logging.CRITICAL,
+                                        env={k: os.environ.get(k, "1") for k in _THREAD_VARIABLES})
             self.client = Client(self.cluster)
             self.description = f"a Dask LocalCluster of {local_workers or 1} workers"
         else:
@@ -346,7 +351,7 @@ def finished_outcome(task: CaseTask) -> CaseOutcome | None:
             info.get("fingerprint") != task.fingerprint:
         return None
     return CaseOutcome(task.case_id, task.index, "completed", None, dict(summary.get("kpis") or {}),
-                       info.get("case_wall_time_s"), ran=False)
+                       info.get("case_wall_time_s"), info.get("case_cpu_time_s"), ran=False)
 
 
 def drive(tasks: list[CaseTask], backend: Backend, on_done: Callable[[CaseOutcome], None]) -> None:

@@ -327,7 +327,7 @@ class _Reader:
     def number(self, mapping: LineDict, key: str, section: str) -> float | int:
         if key not in mapping:
             raise self.fail(f"{section}: missing {key!r}", mapping.line, f"{key}: NUMBER")
-        value = mapping[key]
+        value = _exponent_number(mapping[key])
         if not _is_number(value):
             raise self.fail(f"{section}.{key} is {value!r}", mapping.lines[key], "a finite number")
         return value
@@ -359,6 +359,7 @@ class _Reader:
                             "e.g. ship.sea.Hs" + (" or latin_hypercube" if section == "axes" else ""))
 
     def scalar(self, value: Any, what: str, line: int) -> Any:
+        value = _exponent_number(value)
         if isinstance(value, (dict, list)) or value is None:
             raise self.fail(f"{what} must be a number, true/false or text", line, "a scalar value")
         if isinstance(value, float) and not math.isfinite(value):
@@ -451,6 +452,8 @@ def _latin_hypercube(r: _Reader, value: Any, line: int) -> Axis:
     for key, b in params.items():
         pline = params.lines[key]
         r.dotted(key, f"{section}.parameters", pline)
+        if isinstance(b, list):
+            b = [_exponent_number(x) for x in b]
         ok = isinstance(b, list) and len(b) == 2 and all(_is_number(x) for x in b) and b[1] > b[0]
         if not ok:
             raise r.fail(f"{section}.parameters.{key} is {b!r}", pline, "[low, high] with low < high")
@@ -593,6 +596,17 @@ def _operability(r: _Reader, spec: SweepSpec, value: Any, line: int) -> Operabil
                              "one of " + ", ".join(map(str, sorted(values, key=str))))
             labels[k] = str(text)
     return OperabilitySpec(chosen["x"], chosen["y"], chosen.get("compare"), labels, line)
+
+
+_EXPONENT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+")
+
+
+def _exponent_number(value: Any) -> Any:
+    """``1e6`` as a number: PyYAML follows YAML 1.1, which reads it as text (``1.0e6`` it reads
+    as a number), and a sweep over stiffnesses or masses is where people write it."""
+    if isinstance(value, str) and _EXPONENT.fullmatch(value.strip()):
+        return float(value)
+    return value
 
 
 def _is_number(x: Any) -> bool:

@@ -28,6 +28,28 @@ from orchestrator.ssp import (  # noqa: E402
 )
 
 
+_EXIT_STATUS: list[int] = []
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS.append(int(exitstatus))
+
+
+def pytest_unconfigure(config):
+    """Leave without interpreter finalization once pytest has reported everything.
+
+    PythonFMU 0.7.0's exit-time clean-up aborts some processes that loaded its FMUs
+    ("corrupted double-linked list", PythonFMU issue 228) after all work is done; the
+    suite's verdict is pytest's exit status, not that crash.
+    """
+    import os
+
+    if _EXIT_STATUS:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT_STATUS[-1])
+
+
 def build_native_oscillator(dest: Path) -> Path:
     """Compile tests/native/native_oscillator.c into an FMI 2.0 co-simulation FMU."""
     import fmpy

@@ -9,9 +9,8 @@ import time
 
 from conftest import REPO, oscillator_pair
 
-_PEAK = ("import resource, runpy, sys; sys.argv = ['cranesim'] + sys.argv[1:]; "
-         "import orchestrator.cli as c; code = c.main(sys.argv[1:]); "
-         "print('PEAK_KB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(code)")
+_PEAK = ("import os, resource, sys; import orchestrator.cli as c; code = c.main(sys.argv[1:]); "
+         "print('PEAK_KB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, flush=True); os._exit(code)")
 
 
 def _run(ssd, out, stop):

@@ -34,8 +34,8 @@ the triangle the two pins make with the hinge between them (law of cosines), the
 ``length - min_length`` and the end stops at stroke 0 and full stroke are the joint
 limits. By virtual work a cylinder force F gives the joint torque ``F * dl/dtheta``.
 
-Default attachment points (chosen here, documented in PHYSICS.md's spirit: a plausible
-50 t SWL knuckle-boom crane, not one vendor's):
+Default attachment points (chosen for this project like PHYSICS.md's defaults: a plausible
+50 t SWL knuckle-boom crane, not one vendor's; the strokes set the joint ranges):
 
 * boom cylinder: lower pin 2.5 m below and 0.1 m in front of the boom hinge on the
   slewing column, upper pin 4.8 m along the boom, 0.7 m under its axis; retracted length
@@ -46,6 +46,9 @@ Default attachment points (chosen here, documented in PHYSICS.md's spirit: a pla
   retracted length 3.5 m (2.5 m stroke + 1.0 m dead length). Extending the cylinder
   unfolds the jib; relative range -129.4 deg (folded) .. -4.8 deg (almost in line), lever
   arm 0.64 m folded, 0.67 m extended and 1.36 m at -90 deg.
+
+Pins are fixed on their links: a geometry with another ``boom_length`` needs its own
+``jib_cylinder`` too (its lower pin is measured from the boom hinge).
 """
 
 from __future__ import annotations
@@ -72,9 +75,10 @@ class Cylinder:
     min_length: float
     """Pin-to-pin length fully retracted (m)."""
     lower_pin: Vec2
-    """(x, z) on the lower link, origin on this cylinder's hinge's lower link frame (m)."""
+    """(x, z) on the lower link (m), origin on the boom hinge: the slewing column's frame for
+    the boom cylinder, the boom's frame for the jib cylinder."""
     upper_pin: Vec2
-    """(x, z) on the upper link, origin on the hinge the cylinder drives (m)."""
+    """(x, z) on the upper link (m), origin on the hinge the cylinder drives."""
     count: int = 1
     """Cylinders acting in parallel (areas scale with it; the geometry is one line)."""
 

@@ -35,6 +35,10 @@ UNIT_EXPONENTS: dict[str, dict[str, int]] = {
     "m3/(s.Pa)": _u(kg=-1, m=4, s=1),
     "W": _u(kg=1, m=2, s=-3),
     "J": _u(kg=1, m=2, s=-2),
+    "1/s": _u(s=-1),
+    "m/rad": _u(m=1, rad=-1),
+    "N.m/rad": _u(kg=1, m=2, s=-2, rad=-1),
+    "N.m.s2/rad": _u(kg=1, m=2, rad=-1),
 }
 
 

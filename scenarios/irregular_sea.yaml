@@ -1,0 +1,22 @@
+name: irregular_sea
+description: >
+  An irregular JONSWAP sea (Hs 2.5 m, Tp 8 s) through the ship's RAOs, heave compensation
+  by winch on the realistic MRU heave estimate (band-limited double integration of the
+  measured acceleration) instead of the true heave.
+system: systems/ideal/SystemStructure.ssd
+stop_time: 120
+parameters:
+  ship.sea.kind: 3
+  ship.sea.Hs: 2.5
+  ship.sea.Tp: 8.0
+  ship.sea.seed: 7
+  ship.mru.kind: 1
+operator:
+  control.mode.ahc: [[0, 2]]
+outputs:
+  interval: 0.02
+kpis:
+  window: [60, 120]   # the MRU filter settles in about a minute (100 s filter period)
+assert:
+  - heave_compensation_efficiency > 0.8
+  - min_tension_ratio > 0.1

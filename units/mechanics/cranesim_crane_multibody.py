@@ -1,0 +1,188 @@
+"""CraneMultibody FMU slave: the MuJoCo crane, wire and payload on the moving deck.
+
+A thin FMI layer over :class:`units.mechanics.model.CraneMultibodyModel`: it declares the
+variables of the wiring contract (ARCHITECTURE.md), builds the MuJoCo model from the
+parameters when initialisation ends (so outputs are right at t = 0), copies inputs in
+and outputs out once per communication step, and saves the whole MuJoCo state for FMU
+get/set state.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from typing import Any
+
+from pythonfmu.enums import Fmi2Status
+
+from units.common.fmu_base import CranesimSlave
+from units.mechanics.model import CraneMultibodyModel
+from units.mechanics.params import INTEGRATORS, MultibodyParams
+
+_DEFAULTS = MultibodyParams()
+
+# (FMU output name, unit, description); the attribute (dots as underscores) is the model's output name
+_OUTPUTS = (
+    ("slew.angle", "rad", "Slew angle theta1 (D-H), 0 with the boom pointing forward"),
+    ("slew.rate", "rad/s", "Slew rate"),
+    ("boom.angle", "rad", "Boom elevation above the deck theta2 (D-H)"),
+    ("boom.rate", "rad/s", "Boom angular rate"),
+    ("jib.angle", "rad", "Jib angle relative to the boom theta3 (D-H)"),
+    ("jib.rate", "rad/s", "Jib relative angular rate"),
+    ("boom_cyl.stroke", "m", "Boom cylinder stroke, 0 fully retracted"),
+    ("boom_cyl.velocity", "m/s", "Boom cylinder velocity, positive extending"),
+    ("jib_cyl.stroke", "m", "Jib cylinder stroke, 0 fully retracted"),
+    ("jib_cyl.velocity", "m/s", "Jib cylinder velocity, positive extending"),
+    ("tip.x", "m", "Jib tip position, world x"),
+    ("tip.y", "m", "Jib tip position, world y"),
+    ("tip.z", "m", "Jib tip position, world z"),
+    ("tip.vx", "m/s", "Jib tip velocity, world x"),
+    ("tip.vy", "m/s", "Jib tip velocity, world y"),
+    ("tip.vz", "m/s", "Jib tip velocity, world z"),
+    ("load.x", "m", "Payload centre of mass, world x"),
+    ("load.y", "m", "Payload centre of mass, world y"),
+    ("load.z", "m", "Payload centre of mass, world z"),
+    ("load.vx", "m/s", "Payload velocity, world x"),
+    ("load.vy", "m/s", "Payload velocity, world y"),
+    ("load.vz", "m/s", "Payload velocity, world z"),
+    ("load.qw", "1", "Payload orientation quaternion w (world), for drawing"),
+    ("load.qx", "1", "Payload orientation quaternion x (world), for drawing"),
+    ("load.qy", "1", "Payload orientation quaternion y (world), for drawing"),
+    ("load.qz", "1", "Payload orientation quaternion z (world), for drawing"),
+    ("base.z", "m", "Crane base (foot of the pedestal on the deck), world z"),
+    ("sway.x", "rad", "Wire angle from the vertical in the ship's x-z plane (+ payload forward)"),
+    ("sway.y", "rad", "Wire angle from the vertical in the ship's y-z plane (+ payload to port)"),
+    ("wire.tension", "N", "Wire tension at the hook, 0 when slack"),
+    ("wire.distance", "m", "Distance jib tip to hook (the stretched length when taut)"),
+    ("load.submerged", "1", "Submerged fraction of the payload's height"),
+)
+
+
+class CraneMultibody(CranesimSlave):
+    """Knuckle-boom crane, wire and payload on the moving deck (MuJoCo)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.description = "Knuckle-boom crane, wire and payload on the moving deck (MuJoCo)"
+        d = _DEFAULTS
+        par = self.declare
+        # parameters with names fixed by the architecture
+        par("load.mass", "parameter", d.load_mass, unit="kg", description="Payload mass", minimum=1.0)
+        par("wire.EA", "parameter", d.wire_EA, unit="N", description="Wire axial stiffness E*A", minimum=1.0)
+        par("wire.damping_ratio", "parameter", d.wire_damping_ratio, unit="1",
+            description="Wire damping as a fraction of critical: c = xi*2*sqrt(k*m)", minimum=0.0)
+        par("slew.angle0", "parameter", 0.0, unit="rad", description="Initial slew angle")
+        par("boom.angle0", "parameter", math.pi / 4, unit="rad", description="Initial boom angle (end stops apply)")
+        par("jib.angle0", "parameter", -math.pi / 3, unit="rad",
+            description="Initial jib angle relative to the boom (end stops apply)")
+        par("sway.x0", "parameter", 0.0, unit="rad", description="Initial wire angle in the x-z plane")
+        par("sway.y0", "parameter", 0.0, unit="rad", description="Initial wire angle in the y-z plane")
+        # this unit's own parameters
+        par("column.mass", "parameter", d.column_mass, unit="kg", description="Slewing column mass", minimum=1.0)
+        par("boom.mass", "parameter", d.boom_mass, unit="kg", description="Boom mass", minimum=1.0)
+        par("jib.mass", "parameter", d.jib_mass, unit="kg", description="Jib mass", minimum=1.0)
+        par("slew.damping", "parameter", d.slew_damping, unit="N.m.s/rad",
+            description="Viscous friction of the slewing ring", minimum=0.0)
+        par("boom.damping", "parameter", d.boom_damping, unit="N.m.s/rad",
+            description="Viscous friction of the boom hinge", minimum=0.0)
+        par("jib.damping", "parameter", d.jib_damping, unit="N.m.s/rad",
+            description="Viscous friction of the jib hinge", minimum=0.0)
+        par("crane.locked", "parameter", d.locked,
+            description="Hold the crane joints at their initial angles (rigid crane); effort inputs ignored")
+        par("load.size_x", "parameter", d.load_size[0], unit="m", description="Payload box length", minimum=0.01)
+        par("load.size_y", "parameter", d.load_size[1], unit="m", description="Payload box width", minimum=0.01)
+        par("load.size_z", "parameter", d.load_size[2], unit="m", description="Payload box height", minimum=0.01)
+        par("load.volume", "parameter", d.load_volume, unit="m3",
+            description="Payload displaced volume when submerged", minimum=0.0)
+        par("load.hook_height", "parameter", d.hook_height, unit="m",
+            description="Hook (wire end) above the payload's centre of mass", minimum=0.0)
+        par("load.drag_coefficient", "parameter", d.drag_coefficient, unit="1",
+            description="Payload drag coefficient on the box's projected areas", minimum=0.0)
+        par("load.added_mass_coefficient", "parameter", d.added_mass_coefficient, unit="1",
+            description="Payload added mass / (water density * volume)", minimum=0.0)
+        par("water.density", "parameter", d.water_density, unit="kg/m3", description="Sea water density",
+            minimum=1.0)
+        par("deck.friction", "parameter", d.deck_friction, unit="1",
+            description="Friction coefficient payload on deck and crane", minimum=0.0)
+        par("solver.max_step", "parameter", d.max_step, unit="s",
+            description="Largest MuJoCo step; an FMU step is split into equal substeps", minimum=1e-6)
+        par("solver.integrator", "parameter", INTEGRATORS.index(d.integrator),
+            description="MuJoCo integrator: 0 semi-implicit Euler (default), 1 RK4")
+        # inputs
+        inp = self.declare
+        inp("heave", "input", 0.0, unit="m", description="Ship heave at the reference point")
+        inp("heave_rate", "input", 0.0, unit="m/s", description="Ship heave rate")
+        inp("heave_acc", "input", 0.0, unit="m/s2", description="Ship heave acceleration")
+        inp("roll", "input", 0.0, unit="rad", description="Ship roll about x (+ starboard down)")
+        inp("roll_rate", "input", 0.0, unit="rad/s", description="Ship roll rate")
+        inp("roll_acc", "input", 0.0, unit="rad/s2", description="Ship roll acceleration")
+        inp("pitch", "input", 0.0, unit="rad", description="Ship pitch about y (+ bow down)")
+        inp("pitch_rate", "input", 0.0, unit="rad/s", description="Ship pitch rate")
+        inp("pitch_acc", "input", 0.0, unit="rad/s2", description="Ship pitch acceleration")
+        inp("slew.torque", "input", 0.0, unit="N.m", description="Slew drive torque")
+        inp("boom_cyl.force", "input", 0.0, unit="N", description="Boom cylinder force, positive pushing")
+        inp("jib_cyl.force", "input", 0.0, unit="N", description="Jib cylinder force, positive pushing")
+        inp("wire.length", "input", 10.0, unit="m", description="Paid-out (unstretched) wire length tip to hook",
+            minimum=d.wire_min_length)
+        inp("wire.length_rate", "input", 0.0, unit="m/s", description="Pay-out rate, positive paying out")
+        inp("wave_elevation", "input", 0.0, unit="m", description="Sea surface elevation at the payload")
+        for name, unit, desc in _OUTPUTS:
+            self.declare(name, "output", 1.0 if name == "load.qw" else 0.0, unit=unit, description=desc)
+        self.declare("load.contact", "output", False, description="Payload touches the deck or the crane")
+        self._model: CraneMultibodyModel | None = None
+
+    # ------------------------------------------------------------------ FMI
+    def _params(self) -> MultibodyParams:
+        return MultibodyParams(
+            load_mass=float(self.load_mass), wire_EA=float(self.wire_EA),
+            wire_damping_ratio=float(self.wire_damping_ratio),
+            column_mass=float(self.column_mass), boom_mass=float(self.boom_mass), jib_mass=float(self.jib_mass),
+            slew_damping=float(self.slew_damping), boom_damping=float(self.boom_damping),
+            jib_damping=float(self.jib_damping), locked=bool(self.crane_locked),
+            load_size=(float(self.load_size_x), float(self.load_size_y), float(self.load_size_z)),
+            load_volume=float(self.load_volume), hook_height=float(self.load_hook_height),
+            drag_coefficient=float(self.load_drag_coefficient),
+            added_mass_coefficient=float(self.load_added_mass_coefficient),
+            water_density=float(self.water_density), deck_friction=float(self.deck_friction),
+            max_step=float(self.solver_max_step), integrator=INTEGRATORS[int(self.solver_integrator)],
+        )
+
+    def exit_initialization_mode(self) -> None:
+        # an exception here would become fmi2Fatal: log it and let the first step fail
+        try:
+            if not 0 <= int(self.solver_integrator) < len(INTEGRATORS):
+                raise ValueError(f"solver.integrator must be 0..{len(INTEGRATORS) - 1}")
+            model = CraneMultibodyModel(self._params())
+            model.bind(self, self)  # the model reads and writes this slave's variables directly
+            for message in model.reset(float(self.slew_angle0), float(self.boom_angle0), float(self.jib_angle0),
+                                       float(self.sway_x0), float(self.sway_y0)):
+                self.log(message, Fmi2Status.warning)
+            self._model = model
+        except Exception:  # noqa: BLE001 - see above
+            self._model = None
+            self.log(f"CraneMultibody initialisation failed:\n{traceback.format_exc()}", Fmi2Status.error)
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        model = self._model
+        if model is None:
+            self.log("CraneMultibody was not initialised (see the initialisation error)", Fmi2Status.error)
+            return False
+        model.step(step_size)
+        if not (math.isfinite(self.load_z) and math.isfinite(self.tip_z) and math.isfinite(self.wire_tension)):
+            self.log(f"CraneMultibody state is no longer finite at t={current_time + step_size}",
+                     Fmi2Status.error)
+            return False
+        return True
+
+    def terminate(self) -> None:
+        # the model refers back to this slave (bind): dropping it here frees both at
+        # fmi2FreeInstance instead of at the garbage collector's next pass
+        self._model = None
+
+    # ------------------------------------------------------------------ FMU state
+    def internal_state(self) -> dict[str, Any]:
+        return {} if self._model is None else {"model": self._model.get_state()}
+
+    def restore_internal_state(self, state: dict[str, Any]) -> None:
+        if self._model is not None and "model" in state:
+            self._model.set_state(state["model"])

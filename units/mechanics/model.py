@@ -1,0 +1,494 @@
+"""Crane multibody model on MuJoCo: plain Python, testable without FMI.
+
+:class:`CraneMultibodyModel` owns one ``MjModel`` (built from :class:`MultibodyParams`, the
+static side) and one ``MjData`` (the state). Its caller fills :attr:`inputs`, calls
+:meth:`step` and reads :attr:`outputs`, as the FMU slave does once per communication step.
+
+Prescribed ship motion. The ship is a body on three joints (heave slide, pitch and roll
+hinges) with a huge armature A (1e12, against the crane's ~1e8 kg m2 about them). Every
+substep the joints' positions and velocities are overwritten with the values the inputs
+prescribe (a Taylor extrapolation within a communication step) and the generalised force
+``A * a - R`` is applied, with ``a`` the prescribed acceleration and ``R`` the force the rest
+of the system took from those joints in the previous substep; the joints then accelerate
+by ``a`` to within ``|dR| / A``, so the crane feels exactly the base acceleration (measured
+|qacc - a| below 1e-9 rad/s2 under heave, roll and pitch; 5e-6 without R). Compared on a
+10 t payload under a 1 m / 10 s heave (``benchmarks/mechanics_deck.py``): the deck is within
+2e-7 m of the prescribed heave before each overwrite and the tension within 0.08 % of
+m (g + a) (the bounce the heave's start-up jerk excites), where a mocap body with a stiff
+weld (solref 0.005) lags by 6 mm and its weld spring puts 68 % of mg of ripple into the
+tension. A locked crane (``params.locked``) holds its three joints the same way.
+
+Wire. A spatial tendon from the jib tip to the hook carries an actuator whose force is
+the affine ``-(k (d - L) + c (d' - L'))`` clamped to pulling only (``forcerange [-inf, 0]``),
+so a slack wire carries nothing; ``k = EA/L`` and ``c = xi 2 sqrt(k m)`` are rewritten each
+substep from the paid-out length input, which is extrapolated linearly over the step with
+its rate. The damping acts on the stretch rate ``d' - L'``, not on ``d'``, so paying out at
+constant speed does not brake the payload.
+
+Water. Below the surface (world z = wave elevation input) the payload gets, in proportion
+to its submerged fraction s (from its centre height and box height; its tilt is ignored):
+buoyancy ``rho g V s``; quadratic drag ``0.5 rho Cd A_i |v_i| v_i`` per world axis with the
+box's projected areas; added mass ``Ca rho V s`` as extra body mass (its weight cancelled by
+an equal upward force), and on entry the momentum term ``-dm_a/dt v`` (water slamming).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from units.common.crane_geometry import ship_rotation
+from units.mechanics.mjcf import build_mjcf
+from units.mechanics.params import MultibodyParams
+
+INPUT_NAMES = (
+    "heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc", "pitch", "pitch_rate", "pitch_acc",
+    "slew_torque", "boom_cyl_force", "jib_cyl_force", "wire_length", "wire_length_rate", "wave_elevation",
+)
+OUTPUT_NAMES = (
+    "slew_angle", "slew_rate", "boom_angle", "boom_rate", "jib_angle", "jib_rate",
+    "boom_cyl_stroke", "boom_cyl_velocity", "jib_cyl_stroke", "jib_cyl_velocity",
+    "tip_x", "tip_y", "tip_z", "tip_vx", "tip_vy", "tip_vz",
+    "load_x", "load_y", "load_z", "load_vx", "load_vy", "load_vz",
+    "load_qw", "load_qx", "load_qy", "load_qz",
+    "base_z", "sway_x", "sway_y", "wire_tension", "wire_distance", "load_submerged", "load_contact",
+)
+
+
+class MultibodyInputs:
+    """Inputs of one step (SI units); the FMU slave binds its own variables instead."""
+
+    __slots__ = INPUT_NAMES
+
+    def __init__(self) -> None:
+        for name in INPUT_NAMES:
+            setattr(self, name, 0.0)
+        self.wire_length = 10.0
+
+    def as_dict(self) -> dict[str, float]:
+        return {name: getattr(self, name) for name in INPUT_NAMES}
+
+
+class MultibodyOutputs:
+    """Outputs at the end of the last step (world frame positions and velocities)."""
+
+    __slots__ = OUTPUT_NAMES
+
+    def __init__(self) -> None:
+        for name in OUTPUT_NAMES:
+            setattr(self, name, 0.0)
+        self.load_qw = 1.0
+        self.load_contact = False
+
+    def as_dict(self) -> dict[str, float | bool]:
+        return {name: getattr(self, name) for name in OUTPUT_NAMES}
+
+
+@dataclass(frozen=True)
+class GeomShape:
+    """A drawable geom: MuJoCo type name, size (MuJoCo's half-sizes), colour, and its body."""
+
+    name: str
+    body: str
+    kind: str
+    size: tuple[float, ...]
+    rgba: tuple[float, float, float, float]
+    pos: tuple[float, float, float]
+    quat: tuple[float, float, float, float]
+
+
+_GEOM_KIND = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+              int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere", int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule"}
+
+
+_CLOCK_START = 1.0
+
+
+def _quat_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of the smallest rotation taking unit vector a to b."""
+    w = 1.0 + float(np.dot(a, b))
+    if w < 1e-12:  # opposite: any perpendicular axis
+        axis = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(axis) < 1e-6:
+            axis = np.cross(a, [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return np.array([0.0, *axis])
+    q = np.array([w, *np.cross(a, b)])
+    return q / np.linalg.norm(q)
+
+
+class CraneMultibodyModel:
+    """Knuckle-boom crane on a prescribed ship, wire and payload, integrated by MuJoCo."""
+
+    def __init__(self, params: MultibodyParams | None = None) -> None:
+        self.params = params or MultibodyParams()
+        self.xml = build_mjcf(self.params)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self.inputs = MultibodyInputs()
+        self.outputs = MultibodyOutputs()
+        m = self.model
+        p = self.params
+
+        def jid(name: str) -> int:
+            return int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)])
+
+        self._ship_dofs = (jid("ship_heave"), jid("ship_pitch"), jid("ship_roll"))
+        self._crane_dofs = (jid("slew"), jid("boom"), jid("jib"))
+        if self._ship_dofs != (0, 1, 2) or self._crane_dofs != (3, 4, 5):
+            raise RuntimeError("unexpected joint layout in the generated MJCF")
+        self._load_qpos = int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "load")])
+        self._load_dof = jid("load")
+        self._load_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "load")
+        self._wire_act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "wire")
+        self._act = {name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+                     for name in ("slew", "boom_cyl", "jib_cyl")}
+        if m.nsensordata != 24:
+            raise RuntimeError("unexpected sensor layout in the generated MJCF")
+        self._n_prescribed = 6 if p.locked else 3
+        # cached views into MuJoCo's buffers: each attribute access would build a new array
+        d = self.data
+        self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
+        self._qfrc_applied, self._xfrc = d.qfrc_applied, d.xfrc_applied
+        self._ctrl, self._sensordata = d.ctrl, d.sensordata
+        self._biasprm, self._body_mass, self._dof_m0 = m.actuator_biasprm, m.body_mass, m.dof_M0
+        self._residual = [0.0] * self._n_prescribed
+        self._angles0 = (0.0, 0.0, 0.0)
+        self._added_mass = 0.0
+        lx, ly, lz = p.load_size
+        self._drag = (0.5 * p.water_density * p.drag_coefficient * ly * lz,
+                      0.5 * p.water_density * p.drag_coefficient * lx * lz,
+                      0.5 * p.water_density * p.drag_coefficient * lx * ly)
+        self._full_added_mass = p.added_mass_coefficient * p.water_density * p.load_volume
+        self._full_buoyancy = p.water_density * p.gravity * p.load_volume
+        self._min_cyl = (p.geometry.boom_cylinder.min_length, p.geometry.jib_cylinder.min_length)
+        self.steps = 0
+        self._clock = _CLOCK_START
+
+    def bind(self, inputs: Any, outputs: Any) -> None:
+        """Read inputs from and write outputs to other objects with the same attribute names.
+
+        The FMU slave binds itself: its variables' attributes carry exactly these names, so
+        no value is copied between the FMI layer and the model (48 of them a step).
+        """
+        self.inputs, self.outputs = inputs, outputs
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, slew: float = 0.0, boom: float = math.pi / 4, jib: float = -math.pi / 3,
+              sway_x: float = 0.0, sway_y: float = 0.0) -> list[str]:
+        """Initial state from the current inputs (ship pose, wire length) and initial angles.
+
+        The payload hangs still at its static stretch below the tip, or at the sway angles
+        given (released from rest, stretched by the tension at that instant, m g cos phi);
+        if that would put it inside the hull it rests on the deck instead. Angles outside
+        the end stops are clipped; the messages returned say so.
+        """
+        m, d, p, g = self.model, self.data, self.params, self.params.geometry
+        warnings: list[str] = []
+        mujoco.mj_resetData(m, d)
+        # MuJoCo answers a bad state (NaN, huge accelerations) by silently resetting the data,
+        # clock included; starting the clock at 1 s lets step() tell a reset from progress.
+        d.time = self._clock = _CLOCK_START
+        self._residual = [0.0] * self._n_prescribed
+        angles = [slew, boom, jib]
+        limits = [g.slew_range, g.boom_range, g.jib_range]
+        for i, name in enumerate(("slew", "boom", "jib")):
+            if limits[i] is not None and not limits[i][0] <= angles[i] <= limits[i][1]:
+                clipped = min(max(angles[i], limits[i][0]), limits[i][1])
+                warnings.append(f"{name} angle {angles[i]:.6g} rad is outside its end stops "
+                                f"[{limits[i][0]:.6g}, {limits[i][1]:.6g}]: using {clipped:.6g}")
+                angles[i] = clipped
+        self._angles0 = tuple(angles)
+        self._set_prescribed(0.0)
+        self._qpos[3:6] = angles
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        tip_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
+        tip = d.site_xpos[tip_id].copy()
+        vel6 = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, tip_id, vel6, 0)
+        tip_vel, ship_omega = vel6[3:].copy(), vel6[:3].copy()  # the crane does not move on the deck
+
+        direction = np.array([math.tan(sway_x), math.tan(sway_y), -1.0])
+        direction /= np.linalg.norm(direction)
+        cos_phi = -direction[2]
+        length = max(self.inputs.wire_length, p.wire_min_length)
+        k = p.wire_stiffness(length)
+        up = np.array([0.0, 0.0, 1.0])
+        quat = _quat_between(up, -direction)
+        axis_z = -direction  # the payload hangs in line with the wire
+        com = tip
+        for _ in range(50):  # buoyancy depends on depth, depth on the stretch: fixed point
+            s = self._submerged_fraction(float(com[2]), self.inputs.wave_elevation)
+            tension = max(p.load_mass * p.gravity - self._full_buoyancy * s, 0.0) * cos_phi
+            hook = tip + (length + tension / k) * direction
+            new_com = hook - p.hook_height * axis_z
+            if np.max(np.abs(new_com - com)) < 1e-12:
+                break
+            com = new_com
+        com, quat = self._out_of_hull(com, quat, warnings)
+        self._qpos[self._load_qpos:self._load_qpos + 3] = com
+        self._qpos[self._load_qpos + 3:self._load_qpos + 7] = quat
+        # the payload starts moving with the ship (rigidly with the tip), so no jerk at t = 0
+        self._qvel[self._load_dof:self._load_dof + 3] = tip_vel + np.cross(ship_omega, com - tip)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, quat)
+        self._qvel[self._load_dof + 3:self._load_dof + 6] = rot.reshape(3, 3).T @ ship_omega  # body frame
+        self._prime_residual()
+        self._finish(0.0)
+        self.steps = 0
+        return warnings
+
+    def _out_of_hull(self, com: np.ndarray, quat: np.ndarray,
+                     warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Lift a payload that would start inside the hull onto the deck, level with it."""
+        p, inp = self.params, self.inputs
+        rot = ship_rotation(inp.roll, inp.pitch)
+        local = rot.T @ (com - np.array([0.0, 0.0, inp.heave]))
+        lx, ly, lz = p.load_size
+        half_diag = 0.5 * math.sqrt(lx * lx + ly * ly)
+        inside = (abs(local[0]) < p.hull_length / 2 + half_diag and abs(local[1]) < p.hull_beam / 2 + half_diag
+                  and local[2] - 0.5 * lz < p.deck_height and local[2] + 0.5 * lz > p.deck_height - p.hull_depth)
+        if not inside:
+            return com, quat
+        local[2] = p.deck_height + 0.5 * lz
+        warnings.append("the hanging payload would start inside the hull: it starts resting on the deck")
+        world = rot @ local + np.array([0.0, 0.0, inp.heave])
+        ship_quat = np.zeros(4)
+        mujoco.mju_mat2Quat(ship_quat, rot.flatten())
+        return world, ship_quat
+
+    # ------------------------------------------------------------------ stepping
+    def _submerged_fraction(self, z: float, eta: float) -> float:
+        lz = self.params.load_size[2]
+        s = (eta - (z - 0.5 * lz)) / lz
+        return 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s)
+
+    def _set_prescribed(self, tau: float) -> None:
+        """Overwrite the prescribed joints with the inputs' Taylor extrapolation at tau."""
+        inp = self.inputs
+        qpos, qvel, qfrc = self._qpos, self._qvel, self._qfrc_applied
+        arm = self.params.prescribed_armature
+        half = 0.5 * tau * tau
+        res = self._residual
+        qpos[0] = inp.heave + inp.heave_rate * tau + inp.heave_acc * half
+        qpos[1] = inp.pitch + inp.pitch_rate * tau + inp.pitch_acc * half
+        qpos[2] = inp.roll + inp.roll_rate * tau + inp.roll_acc * half
+        qvel[0] = inp.heave_rate + inp.heave_acc * tau
+        qvel[1] = inp.pitch_rate + inp.pitch_acc * tau
+        qvel[2] = inp.roll_rate + inp.roll_acc * tau
+        qfrc[0] = arm * inp.heave_acc - res[0]
+        qfrc[1] = arm * inp.pitch_acc - res[1]
+        qfrc[2] = arm * inp.roll_acc - res[2]
+        if self._n_prescribed == 6:
+            a0 = self._angles0
+            qpos[3], qpos[4], qpos[5] = a0
+            qvel[3] = qvel[4] = qvel[5] = 0.0
+            qfrc[3], qfrc[4], qfrc[5] = -res[3], -res[4], -res[5]
+
+    def _prime_residual(self) -> None:
+        """The force the prescribed joints give the rest at the current state (first step's R)."""
+        m, d = self.model, self.data
+        self._residual = [0.0] * self._n_prescribed
+        self._set_prescribed(0.0)
+        self._set_wire(0.0)
+        self._set_water()
+        mujoco.mj_forward(m, d)
+        arm = self.params.prescribed_armature
+        self._residual = [arm * float(self._qacc[i]) - float(self._qfrc_applied[i])
+                          for i in range(self._n_prescribed)]
+        d.qacc_warmstart[:] = 0.0  # keep the first step's solver start as it was before priming
+
+    def _set_wire(self, tau: float) -> None:
+        p, inp = self.params, self.inputs
+        length = inp.wire_length + inp.wire_length_rate * tau
+        if length < p.wire_min_length:
+            length = p.wire_min_length
+        k = p.wire_EA / length
+        c = p.wire_damping_ratio * 2.0 * math.sqrt(k * p.load_mass)
+        row = self._wire_act
+        bias = self._biasprm
+        bias[row, 0] = k * length + c * inp.wire_length_rate
+        bias[row, 1] = -k
+        bias[row, 2] = -c
+
+    def _set_water(self) -> None:
+        """Buoyancy, drag, added mass and slamming on the payload from its current state."""
+        qpos, qvel, xfrc = self._qpos, self._qvel, self._xfrc
+        i, j, b = self._load_qpos, self._load_dof, self._load_body
+        lz = self.params.load_size[2]
+        s = self._submerged_fraction(qpos[i + 2], self.inputs.wave_elevation)
+        if s == 0.0:
+            if self._added_mass != 0.0:
+                self._set_added_mass(0.0)
+                xfrc[b, 0:3] = 0.0
+            return
+        vx, vy, vz = qvel[j], qvel[j + 1], qvel[j + 2]
+        cx, cy, cz = self._drag
+        added = self._full_added_mass * s
+        fx = -cx * s * abs(vx) * vx
+        fy = -cy * s * abs(vy) * vy
+        fz = -cz * s * abs(vz) * vz + self._full_buoyancy * s + added * self.params.gravity
+        if s < 1.0 and vz < 0.0:  # entering: the water taken along needs momentum
+            mdot = self._full_added_mass * (-vz) / lz
+            fx -= mdot * vx
+            fy -= mdot * vy
+            fz -= mdot * vz
+        xfrc[b, 0] = fx
+        xfrc[b, 1] = fy
+        xfrc[b, 2] = fz
+        if added != self._added_mass:
+            self._set_added_mass(added)
+
+    def _set_added_mass(self, added: float) -> None:
+        # Gravity reads body_mass, but MuJoCo takes the mass matrix of a "simple" body (a free
+        # body whose frame is its inertial frame) from dof_M0, fixed at compile time: set both.
+        self._added_mass = added
+        mass = self.params.load_mass + added
+        self._body_mass[self._load_body] = mass
+        j = self._load_dof
+        self._dof_m0[j] = self._dof_m0[j + 1] = self._dof_m0[j + 2] = mass
+
+    def step(self, dt: float) -> None:
+        """Advance by dt (s) in equal substeps no longer than ``params.max_step``."""
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f"step size must be positive and finite, got {dt!r}")
+        m, d = self.model, self.data
+        n = max(1, math.ceil(dt / self.params.max_step - 1e-9))
+        h = dt / n
+        if m.opt.timestep != h:
+            m.opt.timestep = h
+        inp, ctrl, act = self.inputs, self._ctrl, self._act
+        if not self.params.locked:  # a locked crane ignores its efforts (ctrl stays 0)
+            ctrl[act["slew"]] = inp.slew_torque
+            ctrl[act["boom_cyl"]] = inp.boom_cyl_force
+            ctrl[act["jib_cyl"]] = inp.jib_cyl_force
+        arm = self.params.prescribed_armature
+        qfrc, qacc, res = self._qfrc_applied, self._qacc, self._residual
+        npre = self._n_prescribed
+        for k in range(n):
+            tau = k * h
+            self._set_prescribed(tau)
+            self._set_wire(tau)
+            self._set_water()
+            mujoco.mj_step(m, d)
+            for i in range(npre):
+                res[i] = arm * qacc[i] - qfrc[i]
+        self._clock += dt
+        if d.time < self._clock - 0.5 * h:  # MuJoCo reset the data to t=0: see reset()
+            self._clock = d.time
+            raise RuntimeError(f"MuJoCo diverged (bad qacc/qpos/qvel) within the step ending at t={d.time:.6g} s: "
+                               "the state was reset; reduce solver.max_step or check the efforts")
+        self._finish(dt)
+        self.steps += 1
+
+    def _finish(self, tau: float) -> None:
+        """Prescribed joints to their values at tau, kinematics, outputs."""
+        m, d, p, inp, out = self.model, self.data, self.params, self.inputs, self.outputs
+        self._set_prescribed(tau)
+        self._set_water()
+        mujoco.mj_step1(m, d)
+        (out.slew_angle, out.boom_angle, out.jib_angle, out.slew_rate, out.boom_rate, out.jib_rate,
+         boom_len, out.boom_cyl_velocity, jib_len, out.jib_cyl_velocity, dist, dist_rate,
+         tx, ty, tz, out.tip_vx, out.tip_vy, out.tip_vz, hx, hy, hz, _bx, _by, out.base_z) = self._sensordata.tolist()
+        out.boom_cyl_stroke = boom_len - self._min_cyl[0]
+        out.jib_cyl_stroke = jib_len - self._min_cyl[1]
+        out.tip_x, out.tip_y, out.tip_z = tx, ty, tz
+        i = self._load_qpos
+        (out.load_x, out.load_y, out.load_z, out.load_qw, out.load_qx, out.load_qy,
+         out.load_qz) = self._qpos[i:i + 7].tolist()
+        j = self._load_dof
+        out.load_vx, out.load_vy, out.load_vz = self._qvel[j:j + 3].tolist()
+        wz = hz - tz
+        out.sway_x = math.atan2(hx - tx, -wz)
+        out.sway_y = math.atan2(hy - ty, -wz)
+        length = inp.wire_length + inp.wire_length_rate * tau
+        if length < p.wire_min_length:
+            length = p.wire_min_length
+        k = p.wire_EA / length
+        c = p.wire_damping_ratio * 2.0 * math.sqrt(k * p.load_mass)
+        tension = k * (dist - length) + c * (dist_rate - inp.wire_length_rate)
+        out.wire_tension = tension if tension > 0.0 else 0.0
+        out.wire_distance = dist
+        out.load_submerged = self._submerged_fraction(out.load_z, inp.wave_elevation)
+        out.load_contact = d.ncon > 0
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> dict[str, Any]:
+        """JSON-serialisable state: restoring it reproduces the continued trajectory exactly."""
+        m, d = self.model, self.data
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state, spec)
+        return {"mj": state.tolist(), "residual": list(self._residual), "angles0": list(self._angles0),
+                "steps": self.steps, "clock": self._clock, "timestep": float(m.opt.timestep),
+                "inputs": {n: getattr(self.inputs, n) for n in INPUT_NAMES},
+                "outputs": {n: getattr(self.outputs, n) for n in OUTPUT_NAMES}}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`get_state`."""
+        m, d = self.model, self.data
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        mujoco.mj_setState(m, d, np.asarray(state["mj"], dtype=float), spec)
+        self._residual = [float(x) for x in state["residual"]]
+        self._angles0 = tuple(float(x) for x in state["angles0"])
+        self.steps = int(state["steps"])
+        self._clock = float(state["clock"])
+        m.opt.timestep = float(state["timestep"])
+        for name, value in state["inputs"].items():
+            setattr(self.inputs, name, float(value))
+        for name, value in state["outputs"].items():
+            setattr(self.outputs, name, value)
+        self._added_mass = -1.0  # force _set_water to rewrite the body mass
+        self._set_water()
+        mujoco.mj_step1(m, d)
+
+    # ------------------------------------------------------------------ diagnostics
+    def wire_energy(self) -> float:
+        """Elastic energy in the wire at the current state (J)."""
+        p = self.params
+        length = max(self.inputs.wire_length, p.wire_min_length)
+        stretch = self.outputs.wire_distance - length
+        return 0.5 * p.wire_EA / length * stretch * stretch if stretch > 0.0 else 0.0
+
+    def mechanical_energy(self) -> dict[str, float]:
+        """Kinetic, gravitational (zero at world z = 0) and wire energy (J), ship DOFs included."""
+        m, d = self.model, self.data
+        mujoco.mj_energyPos(m, d)
+        mujoco.mj_energyVel(m, d)
+        return {"kinetic": float(d.energy[1]), "gravity": float(d.energy[0]), "wire": self.wire_energy()}
+
+    # ------------------------------------------------------------------ drawing
+    def shapes(self) -> list[GeomShape]:
+        """Every geom to draw, in its body's frame (static: fixed by the parameters)."""
+        m = self.model
+        out = []
+        for gid in range(m.ngeom):
+            kind = _GEOM_KIND.get(int(m.geom_type[gid]))
+            if kind is None:
+                continue
+            body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[gid]))
+            out.append(GeomShape(
+                name=mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid), body=body, kind=kind,
+                size=tuple(float(x) for x in m.geom_size[gid]), rgba=tuple(float(x) for x in m.geom_rgba[gid]),
+                pos=tuple(float(x) for x in m.geom_pos[gid]), quat=tuple(float(x) for x in m.geom_quat[gid])))
+        return out
+
+    def body_poses(self) -> dict[str, tuple[tuple[float, ...], tuple[float, ...]]]:
+        """World pose (position, quaternion w x y z) of every drawn body, at the current state."""
+        m, d = self.model, self.data
+        return {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b): (tuple(d.xpos[b].tolist()),
+                                                                   tuple(d.xquat[b].tolist()))
+                for b in range(1, m.nbody)}
+
+    def wire_segment(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """World positions of the wire's two ends (jib tip, hook)."""
+        d = self.data
+        tip = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "tip")
+        hook = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "hook")
+        return tuple(d.site_xpos[tip].tolist()), tuple(d.site_xpos[hook].tolist())
