@@ -27,7 +27,6 @@ from orchestrator.ssp import (  # noqa: E402
     write_ssd,
 )
 
-
 _EXIT_STATUS: list[int] = []
 
 
