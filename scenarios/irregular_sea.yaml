@@ -10,9 +10,20 @@ parameters:
   ship.sea.Hs: 2.5
   ship.sea.Tp: 8.0
   ship.sea.seed: 7
+  ship.sea.heading: 3.141592653589793   # head seas: heave and pitch, little roll
+  # A 100 m vessel in 100 m waves: the parametric RAOs do not average over the hull length,
+  # so their gains stand in for it (unit gains would pitch the ship like a raft).
+  ship.rao.pitch.gain: 0.3
+  ship.rao.roll.gain: 0.3
   ship.mru.kind: 1
+  # The controller compensates the MRU's heave as if it were the jib tip's: the MRU point is
+  # put where the tip is in this attitude (the controller has no lever-arm correction yet).
+  ship.mru.x: 32.9
+  ship.mru.y: -8.0
+  ship.mru.z: 18.2
 operator:
   control.mode.ahc: [[0, 2]]
+  control.mode.antisway: [[0, 1]]
 outputs:
   interval: 0.02
 kpis:

@@ -1,0 +1,41 @@
+"""Every shipped scenario runs from the command line as a user runs it, passes its own
+assertions (which encode the paper's findings), and leaves plots and a summary."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import REPO
+
+from orchestrator.scenario import Scenario
+from orchestrator.shipped import available
+
+SCENARIOS = sorted((REPO / "scenarios").glob("*.yaml"))
+
+
+def _runnable(path: Path) -> bool:
+    return Scenario.load(path).system.parent.name in available()
+
+
+@pytest.mark.parametrize("path", [p for p in SCENARIOS if _runnable(p)], ids=lambda p: p.stem)
+def test_shipped_scenario_runs_and_its_assertions_hold(tmp_path, path):
+    out = tmp_path / path.stem
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(path), "--out", str(out), "--quiet"],
+                          capture_output=True, text=True, cwd=REPO, timeout=600)
+    summary = json.loads((out / "summary.json").read_text())
+    failed = [a for a in summary.get("assertions", []) if not a["passed"]]
+    assert proc.returncode == 0, (proc.stdout, proc.stderr, failed)
+    assert summary["status"] == "completed" and summary["assertions"] and not failed
+    assert {"positions.png", "sway.png", "tension.png", "forces.png"} <= set(summary["plots"])
+    for name in summary["plots"]:
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_demo_is_the_readme_main_job_and_runs_in_under_a_minute():
+    readme = (REPO / "README.md").read_text()
+    assert "cranesim run scenarios/demo.yaml" in readme
+    assert Scenario.load(REPO / "scenarios" / "demo.yaml").stop_time <= 60
