@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time as _time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -206,6 +206,36 @@ class SumTransfer:
         self.target_buffer[self.target_index] = sum(self._latched)
 
 
+def compile_transfers(transfers: list) -> Callable[[], None]:
+    """A function doing ``transfer.apply()`` for each transfer, as generated straight-line code
+    with the buffers bound as default arguments (locals)."""
+    names: dict[int, str] = {}
+    args: dict[str, Any] = {}
+
+    def bind(obj: Any, prefix: str) -> str:
+        key = id(obj)
+        if key not in names:
+            names[key] = f"{prefix}{len(names)}"
+            args[names[key]] = obj
+        return names[key]
+
+    lines = []
+    for tr in transfers:
+        if not isinstance(tr, Transfer):
+            lines.append(f"    {bind(tr, 'x')}.apply()")
+            continue
+        src, dst = bind(tr.source_buffer, "b"), bind(tr.target_buffer, "b")
+        value = f"{src}[{tr.source_index}]"
+        if tr.linear:
+            value = f"{value} * {tr.factor!r} + {tr.offset + tr.bias!r}"
+        lines.append(f"    {dst}[{tr.target_index}] = {value}")
+    signature = ", ".join(f"{n}={n}" for n in args)
+    source = f"def transfer({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
+    namespace: dict[str, Any] = dict(args)
+    exec(compile(source, "<cranesim transfers>", "exec"), namespace)  # noqa: S102 - our own generated code
+    return namespace["transfer"]
+
+
 class Algorithm(Protocol):
     name: str
 
@@ -236,6 +266,13 @@ class JacobiAlgorithm:
         self._extrapolated = [tr for tr in execution.transfers
                               if isinstance(tr, Transfer) and tr.connection.type_name == "Real"] \
             if self.extrapolate else []
+        # One generated function per period: straight-line assignments between the buffers
+        # cost a third of calling Transfer.apply per connection (transfers are the master's
+        # largest per-step cost).
+        self.recompile()
+
+    def recompile(self) -> None:
+        self._compiled = {period: compile_transfers(trs) for period, trs in self._by_period.items()}
 
     def step(self, execution: Execution) -> None:
         k = execution.step_index
@@ -252,12 +289,14 @@ class JacobiAlgorithm:
         execution.step_index = k
         for period in self._periods:
             if k % period == 0:
+                if not self._extrapolated:
+                    self._compiled[period]()
+                    continue
                 for tr in self._by_period[period]:
                     tr.apply()
-                    if self._extrapolated:
-                        tr.history.append((k, tr.target_buffer[tr.target_index]))
-                        if len(tr.history) > 2:
-                            del tr.history[0]
+                    tr.history.append((k, tr.target_buffer[tr.target_index]))
+                    if len(tr.history) > 2:
+                        del tr.history[0]
 
     def _extrapolate_into(self, unit: UnitRuntime, k: int, decimation: int) -> None:
         for tr in self._extrapolated:
@@ -635,10 +674,16 @@ class Execution:
                     and tr.target_buffer is buf.values:
                 tr.set_bias(float(bias))
                 tr.apply()
+                self._transfers_changed()
                 return
         start = rt.unit.start_values.get(variable, rt.unit.variables[variable].start) or 0.0
         self._biases[(instance, variable)] = float(bias)
         buf.values[index] = _as_c_value(buf.type_name, float(start) + float(bias))
+
+    def _transfers_changed(self) -> None:
+        recompile = getattr(self.algorithm, "recompile", None)
+        if recompile is not None:
+            recompile()
 
     def reset_input(self, instance: str, variable: str) -> None:
         """Undo overrides and biases on an input (libcosim's "reset")."""
@@ -649,6 +694,7 @@ class Execution:
                     and tr.target_buffer is buf.values:
                 tr.set_bias(0.0)
                 tr.apply()
+                self._transfers_changed()
                 return
         self._biases.pop((instance, variable), None)
         start = rt.unit.start_values.get(variable, rt.unit.variables[variable].start)
