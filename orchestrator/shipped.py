@@ -18,6 +18,9 @@ from orchestrator.wiring import InstanceSpec, compose, write_system
 SYSTEMS_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "systems"
 BASE_STEP = 0.001
 CONTROL_STEP = 0.01  # the controller is sampled at 10 ms (issue 7)
+# The ship's motion is smooth at wave periods; the crane extrapolates the held deck motion
+# from its rates and accelerations (2nd order): 1.1e-7 m deck error against a 1 ms ship.
+SHIP_STEP = 0.01
 DEFAULT_ATTITUDE = (0.0, math.pi / 4, -math.pi / 3)  # CraneMultibody's slew/boom/jib angle0 defaults
 OPERATOR_INPUTS = ("control.cmd.vx", "control.cmd.vy", "control.cmd.vz", "control.cmd.winch_speed",
                    "control.mode.ahc", "control.mode.antisway")
@@ -48,7 +51,7 @@ def holding_efforts(angles: tuple[float, float, float] | None = None,
 def ideal_system() -> SystemStructure:
     """Ship, crane, ideal actuators (the paper's Fig. 5 level) and the controller."""
     return compose("ideal", [
-        InstanceSpec("ship", "ShipMotion", BASE_STEP),
+        InstanceSpec("ship", "ShipMotion", SHIP_STEP),
         InstanceSpec("crane", "CraneMultibody", BASE_STEP),
         InstanceSpec("actuators", "IdealActuators", BASE_STEP, holding_efforts()),
         InstanceSpec("control", "CraneController", CONTROL_STEP),
@@ -59,7 +62,7 @@ def ideal_system() -> SystemStructure:
 def hydraulic_system() -> SystemStructure:
     """Ship, crane, crane and winch hydraulics (the paper's Fig. 6-8 level) and the controller."""
     return compose("hydraulic", [
-        InstanceSpec("ship", "ShipMotion", BASE_STEP),
+        InstanceSpec("ship", "ShipMotion", SHIP_STEP),
         InstanceSpec("crane", "CraneMultibody", BASE_STEP),
         InstanceSpec("hydraulics", "CraneHydraulics", BASE_STEP),
         InstanceSpec("winch", "WinchHydraulics", BASE_STEP),

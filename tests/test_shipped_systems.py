@@ -27,3 +27,17 @@ def test_shipped_system_loads_with_power_bonds_and_runs(name):
     result = sim.run(stop_time=0.5, outputs=["crane.*"])
     assert result.ok, result.summary["error"]
     assert result.summary["worst_bond_energy_residual_J"] is not None
+
+
+def test_a_10_ms_ship_moves_the_crane_as_a_1_ms_ship_does():
+    parameters = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0}
+    ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
+    fine = Simulation.from_ssd(ssd, parameters, step_sizes={"ship": 0.001}).run(stop_time=8.0, outputs=["crane.*"])
+    coarse = Simulation.from_ssd(ssd, parameters, step_sizes={"ship": 0.01}).run(stop_time=8.0, outputs=["crane.*"])
+    import numpy as np
+
+    # The crane extrapolates the held deck motion to 2nd order: the error is (w h)^3 / 6 of the
+    # heave amplitude, 4e-8 m for a 10 s heave and a 10 ms ship; the rest is the start-up ramp.
+    assert np.max(np.abs(fine.arrays["crane.base.z"] - coarse.arrays["crane.base.z"])) < 1e-6
+    tension = fine.arrays["crane.wire.tension"]
+    assert np.max(np.abs(tension - coarse.arrays["crane.wire.tension"])) < 1e-3 * np.ptp(tension)

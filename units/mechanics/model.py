@@ -168,6 +168,8 @@ class CraneMultibodyModel:
         self._min_cyl = (p.geometry.boom_cylinder.min_length, p.geometry.jib_cylinder.min_length)
         self.steps = 0
         self._clock = _CLOCK_START
+        self._deck_sample: tuple[float, ...] = ()
+        self._deck_age = 0.0
 
     def bind(self, inputs: Any, outputs: Any) -> None:
         """Read inputs from and write outputs to other objects with the same attribute names.
@@ -193,6 +195,7 @@ class CraneMultibodyModel:
         # MuJoCo answers a bad state (NaN, huge accelerations) by silently resetting the data,
         # clock included; starting the clock at 1 s lets step() tell a reset from progress.
         d.time = self._clock = _CLOCK_START
+        self._deck_sample, self._deck_age = (), 0.0
         self._residual = [0.0] * self._n_prescribed
         angles = [slew, boom, jib]
         limits = [g.slew_range, g.boom_range, g.jib_range]
@@ -364,6 +367,14 @@ class CraneMultibodyModel:
         if m.opt.timestep != h:
             m.opt.timestep = h
         inp, ctrl, act = self.inputs, self._ctrl, self._act
+        # The deck inputs may come from a slower unit (ShipMotion at 10 ms): while they are held,
+        # extrapolate from the time they were sampled, not from this step's start.
+        deck = (inp.heave, inp.heave_rate, inp.heave_acc, inp.pitch, inp.pitch_rate, inp.pitch_acc,
+                inp.roll, inp.roll_rate, inp.roll_acc)
+        if deck != self._deck_sample:
+            self._deck_sample = deck
+            self._deck_age = 0.0
+        age = self._deck_age
         if not self.params.locked:  # a locked crane ignores its efforts (ctrl stays 0)
             ctrl[act["slew"]] = inp.slew_torque
             ctrl[act["boom_cyl"]] = inp.boom_cyl_force
@@ -373,7 +384,7 @@ class CraneMultibodyModel:
         npre = self._n_prescribed
         for k in range(n):
             tau = k * h
-            self._set_prescribed(tau)
+            self._set_prescribed(age + tau)
             self._set_wire(tau)
             self._set_water()
             mujoco.mj_step(m, d)
@@ -384,13 +395,14 @@ class CraneMultibodyModel:
             self._clock = d.time
             raise RuntimeError(f"MuJoCo diverged (bad qacc/qpos/qvel) within the step ending at t={d.time:.6g} s: "
                                "the state was reset; reduce solver.max_step or check the efforts")
-        self._finish(dt)
+        self._deck_age = age + dt
+        self._finish(dt, age + dt)
         self.steps += 1
 
-    def _finish(self, tau: float) -> None:
-        """Prescribed joints to their values at tau, kinematics, outputs."""
+    def _finish(self, tau: float, deck_tau: float | None = None) -> None:
+        """Prescribed joints to their values at deck_tau (default tau), kinematics, outputs."""
         m, d, p, inp, out = self.model, self.data, self.params, self.inputs, self.outputs
-        self._set_prescribed(tau)
+        self._set_prescribed(tau if deck_tau is None else deck_tau)
         self._set_water()
         mujoco.mj_step1(m, d)
         (out.slew_angle, out.boom_angle, out.jib_angle, out.slew_rate, out.boom_rate, out.jib_rate,
@@ -427,6 +439,7 @@ class CraneMultibodyModel:
         mujoco.mj_getState(m, d, state, spec)
         return {"mj": state.tolist(), "residual": list(self._residual), "angles0": list(self._angles0),
                 "steps": self.steps, "clock": self._clock, "timestep": float(m.opt.timestep),
+                "deck_sample": list(self._deck_sample), "deck_age": self._deck_age,
                 "inputs": {n: getattr(self.inputs, n) for n in INPUT_NAMES},
                 "outputs": {n: getattr(self.outputs, n) for n in OUTPUT_NAMES}}
 
@@ -439,6 +452,8 @@ class CraneMultibodyModel:
         self._angles0 = tuple(float(x) for x in state["angles0"])
         self.steps = int(state["steps"])
         self._clock = float(state["clock"])
+        self._deck_sample = tuple(float(x) for x in state["deck_sample"])
+        self._deck_age = float(state["deck_age"])
         m.opt.timestep = float(state["timestep"])
         for name, value in state["inputs"].items():
             setattr(self.inputs, name, float(value))
