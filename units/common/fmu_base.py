@@ -83,6 +83,7 @@ class CranesimSlave(Fmi2Slave):
         self._fmi_state = "instantiated"
         self._specs: dict[str, VariableSpec] = {}
         self._real_attr: dict[int, str] = {}
+        self._real_settable: dict[int, str] = {}
         self._int_attr: dict[int, str] = {}
         self._bool_attr: dict[int, str] = {}
         self._str_attr: dict[int, str] = {}
@@ -148,6 +149,8 @@ class CranesimSlave(Fmi2Slave):
         vr = var.value_reference
         {"Real": self._real_attr, "Integer": self._int_attr, "Boolean": self._bool_attr,
          "String": self._str_attr}[type_name][vr] = attr
+        if type_name == "Real" and causality != "output":
+            self._real_settable[vr] = attr
         self._specs[name] = VariableSpec(name, attr, type_name, causality, variability, unit,
                                          description, minimum, maximum, tuple(depends_on))
 
@@ -201,10 +204,9 @@ class CranesimSlave(Fmi2Slave):
         return [getattr(self, table[vr]) for vr in vrs]
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        table = self._real_attr
+        # Outputs are not in the settable table: setting one raises (an FMI error status).
+        table = self._real_settable
         for vr, value in zip(vrs, values, strict=True):
-            if self.vars[vr].setter is None:
-                raise TypeError(f"valueReference {vr} is an output and cannot be set")
             setattr(self, table[vr], value)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
