@@ -185,6 +185,17 @@ def _child_sequence(fmu: str, stop_time: float, step_size: float, start_values: 
                         reference.set_values(type_name, [v.valueReference], [_start_of(v)])
                     except FmiCallError as exc:
                         problems.append(f"input {v.name} cannot be set: {exc}")
+        # Reset returns the instance to its just-instantiated state: the same run again.
+        reference.terminate()
+        reference.reset()
+        for vname, value in start_values.items():
+            var = next(v for v in md.modelVariables if v.name == vname)
+            reference.set_values(var.type, [var.valueReference], [value])
+        reference.setup_experiment(0.0, None)
+        reference.enter_initialization_mode()
+        reference.exit_initialization_mode()
+        if run(reference, 0, steps) != ref_rows:
+            problems.append("after fmi2Reset the same run gives a different trajectory")
         reference.terminate()
         reference.free()
         fresh = SlaveInstance(md, unzip, "parameters")

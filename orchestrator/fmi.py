@@ -131,6 +131,9 @@ class SlaveInstance:
     def terminate(self) -> None:
         self._fmu.terminate()
 
+    def reset(self) -> None:
+        self._check("fmi2Reset", self._fmu.fmi2Reset(self._fmu.component))
+
     def free(self) -> None:
         if self._instantiated:
             self._instantiated = False
