@@ -115,6 +115,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress = _Progress(stop) if (sys.stderr.isatty() and not args.quiet) else None
     result = sim.run(stop_time=stop, out_dir=out_dir, outputs=args.output or None,
                      output_interval=args.output_interval, keep_in_memory=False, progress=progress)
+    from orchestrator.scenario import write_replay_if_possible
+
+    write_replay_if_possible(out_dir)
     return _report(result)
 
 
@@ -299,7 +302,11 @@ def build_parser() -> argparse.ArgumentParser:
     bondgraph.add_argument("unit")
     bondgraph.set_defaults(func=cmd_bondgraph)
     from orchestrator.sweep import add_sweep_parser
+
     add_sweep_parser(sub)
+    from orchestrator.replay import add_replay_parsers
+
+    add_replay_parsers(sub)
     return parser
 
 

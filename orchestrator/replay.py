@@ -38,6 +38,7 @@ import math
 import os
 import re
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,8 @@ _CRANE_MODEL = "CraneMultibody"
 _SHIP_MODEL = "ShipMotion"
 _POSE_SIGNALS = ("slew.angle", "boom.angle", "jib.angle", "load.x", "load.y", "load.z",
                  "load.qw", "load.qx", "load.qy", "load.qz")
+_CRANE_SIGNALS = (*_POSE_SIGNALS, "tip.x", "tip.y", "tip.z", "sway.x", "sway.y", "wire.tension", "wire.distance")
+_SHIP_SIGNALS = ("heave", "roll", "pitch", "wave_elevation")
 
 
 # ---------------------------------------------------------------------- reading a run
@@ -98,7 +101,7 @@ class RunData:
         return self.parameters.get(f"{instance}.{name}", default) if instance else default
 
 
-def _instance_of(summary: dict[str, Any], columns: dict[str, np.ndarray], model: str, probe: str) -> str | None:
+def _instance_of(summary: dict[str, Any], columns: dict[str, Any], model: str, probe: str) -> str | None:
     for name, unit in (summary.get("units") or {}).items():
         if isinstance(unit, dict) and unit.get("model") == model and f"{name}.{probe}" in columns:
             return str(name)
@@ -111,8 +114,6 @@ def _instance_of(summary: dict[str, Any], columns: dict[str, np.ndarray], model:
 
 def load_run(run_dir: Path) -> RunData:
     """Read a run folder; :class:`InputError` when it holds no usable crane results."""
-    from orchestrator.recording import read_csv
-
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise InputError("no such results folder", file=str(run_dir), expected="a run's results folder")
@@ -130,15 +131,30 @@ def load_run(run_dir: Path) -> RunData:
         if not isinstance(summary, dict):
             raise InputError("summary.json is not a JSON object", file=str(summary_file))
     try:
-        columns = read_csv(csv)
-    except (OSError, ValueError) as exc:
+        with open(csv, encoding="utf-8") as f:
+            header = f.readline().strip().split(",")
+    except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"results.csv cannot be read: {exc}", file=str(csv)) from None
-    if "time" not in columns:
+    if header[0] != "time":
         raise InputError("results.csv has no time column", file=str(csv), expected="time,instance.variable,...")
-    crane = _instance_of(summary, columns, _CRANE_MODEL, "boom.angle")
+    names = dict.fromkeys(header)
+    crane = _instance_of(summary, names, _CRANE_MODEL, "boom.angle")
     if crane is None:
         raise InputError("results.csv records no crane (no <crane>.boom.angle column)", file=str(csv),
                          expected="a run of a system with a CraneMultibody unit")
+    ship = _instance_of(summary, names, _SHIP_MODEL, "heave")
+    # only the columns drawn are parsed: a long run's file is large and has many other signals
+    wanted = ["time", *(f"{crane}.{n}" for n in _CRANE_SIGNALS), *(f"{ship}.{n}" for n in _SHIP_SIGNALS if ship)]
+    used = [i for i, name in enumerate(header) if name in set(wanted)]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # numpy warns about a header-only file
+            table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2, usecols=used)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"results.csv cannot be read: {exc}", file=str(csv)) from None
+    if table.size == 0:
+        raise InputError("results.csv holds no results", file=str(csv), expected="at least one recorded step")
+    columns = {header[i]: table[:, k] for k, i in enumerate(used)}
     # a failed run may end in NaN: draw the rows whose pose is known
     keep = np.isfinite(columns["time"])
     for name in _POSE_SIGNALS:
@@ -147,7 +163,6 @@ def load_run(run_dir: Path) -> RunData:
     if keep.sum() < 1:
         raise InputError("results.csv holds no results", file=str(csv), expected="at least one recorded step")
     columns = {k: v[keep] for k, v in columns.items()}
-    ship = _instance_of(summary, columns, _SHIP_MODEL, "heave")
     params = summary.get("parameters") if isinstance(summary.get("parameters"), dict) else {}
     return RunData(run_dir=run_dir, summary=summary, columns=columns, crane=crane, ship=ship, parameters=params)
 
@@ -431,8 +446,14 @@ def three_bundle() -> Path | None:
 
 
 def _script_safe(text: str) -> str:
-    # inside <script>, only "</script" (any case) ends the element early; "<\/" means the same in JS and JSON
-    return text.replace("</", "<\\/")
+    # inside <script> only "</script" (any case) and "<!--" change how HTML parses it; inside JS
+    # strings, regular expressions and comments "<\/" and "<\!" mean the same as "</" and "<!"
+    return re.sub(r"</(script)", r"<\\/\1", text, flags=re.IGNORECASE).replace("<!--", "<\\!--")
+
+
+def _json_safe(text: str) -> str:
+    # "<" only occurs inside JSON strings, where \u003c is the same character
+    return text.replace("<", "\\u003c")
 
 
 def render_page(data: dict[str, Any], renderer: str = "auto") -> str:
@@ -441,7 +462,8 @@ def render_page(data: dict[str, Any], renderer: str = "auto") -> str:
         raise InputError(f"unknown renderer {renderer!r}", expected=" or ".join(RENDERERS))
     bundle = three_bundle() if renderer != "canvas" else None
     if renderer == "three" and bundle is None:
-        raise InputError("three.js is not installed for the replay page", file=str(THREE_BUNDLE),
+        raise InputError("three.js is not installed for the replay page",
+                         file=os.environ.get("CRANESIM_THREE_JS") or str(THREE_BUNDLE),
                          expected="run `npm ci` in the cranesim checkout (it installs and bundles three.js), "
                                   "or set CRANESIM_THREE_JS to a bundle defining THREE")
     try:
@@ -456,7 +478,7 @@ def render_page(data: dict[str, Any], renderer: str = "auto") -> str:
         three = "/* three.js not bundled: the built-in canvas renderer draws this page (run `npm ci`) */"
         library = "canvas"
     values = {"TITLE": _html_escape(f"cranesim replay: {data['meta']['title']}"), "LIBRARY": library,
-              "DATA_JSON": _script_safe(json.dumps(data, separators=(",", ":"), allow_nan=False)),
+              "DATA_JSON": _json_safe(json.dumps(data, separators=(",", ":"), allow_nan=False)),
               "THREE_JS": _script_safe(three), "REPLAY_JS": _script_safe(script)}
     # one pass over the template: text put in is never searched for placeholders again
     return re.sub(r"\{\{([A-Z_]+)\}\}", lambda m: values[m.group(1)], template)
@@ -532,7 +554,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     folder = Path(args.folder)
     out = Path(args.out) if args.out else folder / "replay.mp4"
-    report = render_video(folder, out, fps=args.fps, size=args.size)
+    report = render_video(folder, out, fps=args.fps, size=args.size, shadows=args.shadows,
+                          progress=sys.stderr.isatty())
     print(f"{report.path}: {report.frames} frames, {report.size[0]}x{report.size[1]} at {report.fps:g} fps "
           f"({report.backend}, {report.seconds:.1f} s, {report.frames / max(report.seconds, 1e-9):.1f} frames/s)")
     return 0
@@ -552,4 +575,5 @@ def add_replay_parsers(subparsers: Any) -> None:
     render.add_argument("--out", help="video file (default FOLDER/replay.mp4)")
     render.add_argument("--fps", type=float, default=DEFAULT_FPS)
     render.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="frame size (default 640x480)")
+    render.add_argument("--shadows", action="store_true", help="draw shadows (about 4x slower in software GL)")
     render.set_defaults(func=cmd_render)

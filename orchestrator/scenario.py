@@ -262,8 +262,24 @@ class Scenario:
             from orchestrator.plots import make_plots
 
             summary["plots"] = [p.name for p in make_plots(arrays, Path(out_dir), self.name)]
+            replay = write_replay_if_possible(Path(out_dir))
+            if replay is not None:
+                summary["replay"] = replay.name
         write_summary(Path(out_dir), summary)
         return result, kpis, assertions
+
+
+def write_replay_if_possible(out_dir: Path) -> Path | None:
+    """The run's 3D replay page, when the system has a crane to draw (None otherwise)."""
+    import logging
+
+    from orchestrator.replay import write_replay
+
+    try:
+        return write_replay(out_dir)
+    except InputError as exc:
+        logging.getLogger("cranesim").info("no replay page: %s", exc)
+        return None
 
 
 def _matches_any(system, pattern: str) -> bool:  # noqa: ANN001

@@ -19,7 +19,7 @@
   const T1 = T[N - 1];
   const FPS = D.meta.fps;
   const FOV = 45; // vertical field of view (deg), the same in both renderers and in project()
-  const SEA_SIZE = 260;
+  const SEA_SIZE = 500; // m, centred on the ship; the fog hides its edge
   const SKY = "#cfe0ee";
   const params = new URLSearchParams(window.location.search);
 
@@ -196,6 +196,7 @@
   const ROD_RGBA = [0.86, 0.88, 0.9, 1];
   const WIRE_RGBA = [0.08, 0.08, 0.08, 1];
   const SEA_RGBA = [0.16, 0.42, 0.6, 0.72];
+  const SEA_OPAQUE = [0.27, 0.5, 0.66, 1]; // SEA_RGBA over the sky colour
   const WIRE_RADIUS = 0.06; // drawn thicker than the real wire so it shows at a distance
 
   function cylinderParts(name, s) { // barrel from the lower pin, rod out to the upper pin
@@ -217,7 +218,7 @@
     renderer.outputColorSpace = THREE.SRGBColorSpace;
     const scene = new THREE.Scene();
     scene.background = new THREE.Color(SKY);
-    scene.fog = new THREE.Fog(SKY, 300, 900);
+    scene.fog = new THREE.Fog(SKY, 150, 240);
     const hemi = new THREE.HemisphereLight(0xffffff, 0x4a6a88, 1.5);
     hemi.position.set(0, 0, 1);
     scene.add(hemi);
@@ -273,7 +274,7 @@
     for (const name of Object.keys(D.cylinders)) cylMeshes[name] = [rodMesh(BARREL_RGBA), rodMesh(ROD_RGBA)];
     const wire = rodMesh(WIRE_RGBA);
 
-    const seaSegments = seaField ? 96 : 1;
+    const seaSegments = seaField ? 128 : 1;
     const seaGeometry = new THREE.PlaneGeometry(SEA_SIZE, SEA_SIZE, seaSegments, seaSegments); // in x-y, normal +z
     const seaMesh = new THREE.Mesh(seaGeometry, new THREE.MeshLambertMaterial({
       color: color(SEA_RGBA), transparent: true, opacity: SEA_RGBA[3], side: THREE.DoubleSide,
@@ -306,6 +307,8 @@
         seaMesh.position.z = s.eta;
       }
       const b = cameraBasis(w, h);
+      scene.fog.near = view.distance + 80; // the sea's edge fades out at any zoom
+      scene.fog.far = view.distance + 220;
       camera.aspect = w / Math.max(h, 1);
       camera.position.set(b.eye[0], b.eye[1], b.eye[2]);
       camera.lookAt(view.target[0], view.target[1], view.target[2]);
@@ -394,6 +397,9 @@
         items.push({ depth, line: [screen(ca), screen(cb)], width: Math.max(1, (2 * seg.r * b.focal) / depth),
           stroke: rgbCss(seg.rgba) });
       }
+      // The sea goes first, opaque, and everything else over it: depth-sorting the big hull
+      // faces against sea tiles cannot be right both above and below the waterline.
+      const objects = items.splice(0, items.length);
       const g = 28;
       const step = SEA_SIZE / g;
       if (seaField) seaField.update(s.t);
@@ -403,11 +409,14 @@
           const x0 = -0.5 * SEA_SIZE + i * step;
           const y0 = -0.5 * SEA_SIZE + j * step;
           const quad = [[x0, y0], [x0 + step, y0], [x0 + step, y0 + step], [x0, y0 + step]].map(([x, y]) => [x, y, height(x, y)]);
-          addPolygon(quad, SEA_RGBA, false);
+          addPolygon(quad, SEA_OPAQUE, false);
         }
       }
       items.sort((p, q) => q.depth - p.depth);
+      objects.sort((p, q) => q.depth - p.depth);
+      items.push(...objects);
       ctx.lineCap = "round";
+      ctx.lineJoin = "round";
       for (const it of items) {
         if (it.line) {
           ctx.strokeStyle = it.stroke;
@@ -422,6 +431,9 @@
           it.pts.forEach((p, k) => (k ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1])));
           ctx.closePath();
           ctx.fill();
+          ctx.strokeStyle = it.fill; // hides the hairline seams antialiasing leaves between tiles
+          ctx.lineWidth = 0.6;
+          ctx.stroke();
         }
       }
     };
