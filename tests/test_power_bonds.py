@@ -81,3 +81,21 @@ def test_ecco_meets_the_residual_of_a_fine_fixed_step_with_fewer_steps(system_bu
     print(f"ECCO: {ecco_steps} steps, residual {ecco_residual:.3g} J; fixed: {fixed}")
     assert ecco_steps < needed, (ecco_steps, ecco_residual, fixed)
     assert ecco.summary["macro_steps"]["max"] > 10 * ecco.summary["macro_steps"]["min"]
+
+
+def test_crane_system_reports_the_worst_bond_and_ecco_reduces_it():
+    from orchestrator.shipped import SYSTEMS_DIR
+
+    ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
+    parameters = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0, "control.mode.ahc": 2}
+    fixed = Simulation.from_ssd(ssd, parameters).run(stop_time=10.0)
+    assert set(fixed.summary["power_bonds"]) == {"slew", "boom_cyl", "jib_cyl", "wire"}
+    worst_fixed = fixed.summary["worst_bond_energy_residual_J"]
+    assert worst_fixed == max(b["max_abs_energy_residual_J"] for b in fixed.summary["power_bonds"].values())
+    ecco = Simulation.from_ssd(ssd, parameters, algorithm="ecco",
+                               ecco={"initial_step": 0.001, "min_step": 0.0002, "max_step": 0.01,
+                                     "abs_tolerance": 1e-3, "rel_tolerance": 1e-3}).run(stop_time=10.0)
+    assert ecco.ok, ecco.summary["error"]
+    print(f"crane: fixed 1 ms worst bond {worst_fixed:.3g} J; ECCO {ecco.summary['worst_bond_energy_residual_J']:.3g} J "
+          f"in {ecco.summary['macro_steps']}")
+    assert ecco.summary["worst_bond_energy_residual_J"] < worst_fixed
