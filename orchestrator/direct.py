@@ -168,7 +168,14 @@ class DirectSlave:
             return put_generic
         slave = self.slave
         pairs = list(enumerate(attrs))
-        convert = {"Real": float, "Integer": int, "Boolean": bool}[buffer.type_name]
+        if buffer.type_name == "Real":  # a ctypes double array already yields Python floats
+            def put_real() -> int:
+                for i, attr in pairs:
+                    setattr(slave, attr, values[i])
+                return FMI_OK
+
+            return put_real
+        convert = int if buffer.type_name == "Integer" else bool
 
         def put() -> int:
             for i, attr in pairs:
