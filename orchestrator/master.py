@@ -347,6 +347,8 @@ class EccoParameters:
     i_gain: float = 0.15
     min_change_rate: float = 0.2
     max_change_rate: float = 1.5
+    rollback: float = 0.0  # 1: a step that misses the tolerance is undone (FMU state) and retaken smaller
+    max_retries: float = 8
 
 
 class EccoAlgorithm:
@@ -369,6 +371,9 @@ class EccoAlgorithm:
         self._previous_error = 0.0
         self.steps = 0
         self.step_sizes: list[float] = []
+        self.over_tolerance = 0
+        self.over_tolerance_above_min = 0
+        self.rejected = 0
 
     def prepare(self, execution: Execution) -> None:
         from orchestrator.energy import EnergyMonitor
@@ -386,20 +391,40 @@ class EccoAlgorithm:
 
     def step(self, execution: Execution) -> None:
         t = execution.clock
+        p = self.params
         h = min(self.step_size, (execution.stop_time or math.inf) - t)
-        for unit in execution.runtimes:
-            status = unit.step(t, h)
-            if status > FMI_WARNING or status < 0:
-                execution.fail_step(unit, status, t)
+        retries = 0
+        while True:
+            saved = [rt.slave.get_state() for rt in execution.runtimes] if p.rollback else None
+            for unit in execution.runtimes:
+                status = unit.step(t, h)
+                if status > FMI_WARNING or status < 0:
+                    execution.fail_step(unit, status, t)
+            error = self._error(h)
+            if saved is None or error <= 1.0 or h <= p.min_step * (1 + 1e-9) or retries >= p.max_retries:
+                break
+            # Undo the step in every unit and retake it with the step the error asks for.
+            for rt, state in zip(execution.runtimes, saved, strict=True):
+                rt.slave.set_state(state)
+                rt.slave.free_state(state)
+                rt.get_outputs()
+            retries += 1
+            self.rejected += 1
+            shrink = max(p.min_change_rate, p.safety_factor * error ** -0.5)
+            h = max(p.min_step, h * shrink)
+        if saved is not None:
+            for rt, state in zip(execution.runtimes, saved, strict=True):
+                rt.slave.free_state(state)
         execution.step_index += 1
         execution.clock = t + h
         for tr in execution.transfers:
             tr.apply()
         self.steps += 1
         self.step_sizes.append(h)
-        self.step_size = self._next_step(h)
+        self.step_size = self._next_step(h, error)
 
-    def _next_step(self, h: float) -> float:
+    def _error(self, h: float) -> float:
+        """RMS over the bonds of the step's energy residual relative to abs + rel * level."""
         p = self.params
         monitor = self.monitor
         # The monitor (an observer) has not seen this step yet: estimate the residual from its latch.
@@ -411,10 +436,18 @@ class EccoAlgorithm:
             p_in = st.held_e * 0.5 * (st.prev_f + f_now)
             residuals.append(abs(p_out - p_in) * h)
         if not residuals:
-            return h
+            return 0.0
         level = max(residuals)
         scale = p.abs_tolerance + p.rel_tolerance * level
-        error = math.sqrt(sum((r / scale) ** 2 for r in residuals) / len(residuals))
+        return math.sqrt(sum((r / scale) ** 2 for r in residuals) / len(residuals))
+
+    def _next_step(self, h: float, error: float) -> float:
+        p = self.params
+        if error > 1.0:
+            # The step just taken missed the tolerance; at the minimum step nothing smaller is allowed.
+            self.over_tolerance += 1
+            if h > p.min_step * (1 + 1e-9):
+                self.over_tolerance_above_min += 1
         if error == 0.0 or self._previous_error == 0.0:
             self._previous_error = error
             return min(max(h, p.min_step), p.max_step)

@@ -347,6 +347,7 @@ def realtime_plugins(rtf: float | None = 1.0, device: str | None = None, mapping
         dev = open_device(device, operator_mapping)
         operator = OperatorManipulator(dev, operator_mapping)
         manipulators.append(operator)
+        observers.append(operator)  # its finish() closes the device
         help_text = getattr(dev, "help", None)
         if help_text:
             announce(help_text)

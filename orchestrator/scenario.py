@@ -45,7 +45,7 @@ from orchestrator.yaml_lines import LineDict, LineList, load_yaml
 _FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "ecco",
            "parameters", "initial", "operator", "events", "outputs", "kpis", "assert")
 _ECCO_FIELDS = ("initial_step", "min_step", "max_step", "abs_tolerance", "rel_tolerance", "safety_factor", "p_gain",
-                "i_gain", "min_change_rate", "max_change_rate")
+                "i_gain", "min_change_rate", "max_change_rate", "rollback", "max_retries")
 
 
 @dataclass

@@ -157,7 +157,10 @@ class Simulation:
             sizes = algorithm.step_sizes
             summary["macro_steps"] = {"count": len(sizes), "min": min(sizes, default=None),
                                       "max": max(sizes, default=None),
-                                      "mean": (sum(sizes) / len(sizes)) if sizes else None}
+                                      "mean": (sum(sizes) / len(sizes)) if sizes else None,
+                                      "over_tolerance": algorithm.over_tolerance,
+                                      "over_tolerance_above_min_step": algorithm.over_tolerance_above_min,
+                                      "rejected": algorithm.rejected}
         if extra_summary:
             summary.update(extra_summary)
         arrays = memory.arrays() if memory is not None else {}

@@ -83,19 +83,27 @@ def test_ecco_meets_the_residual_of_a_fine_fixed_step_with_fewer_steps(system_bu
     assert ecco.summary["macro_steps"]["max"] > 10 * ecco.summary["macro_steps"]["min"]
 
 
-def test_crane_system_reports_the_worst_bond_and_ecco_reduces_it():
+def test_crane_system_reports_the_worst_bond_and_ecco_keeps_every_step_within_tolerance():
     from orchestrator.shipped import SYSTEMS_DIR
 
     ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
     parameters = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0, "control.mode.ahc": 2}
-    fixed = Simulation.from_ssd(ssd, parameters).run(stop_time=10.0)
+    stop = 6.0
+    fixed = Simulation.from_ssd(ssd, parameters).run(stop_time=stop)
     assert set(fixed.summary["power_bonds"]) == {"slew", "boom_cyl", "jib_cyl", "wire"}
     worst_fixed = fixed.summary["worst_bond_energy_residual_J"]
     assert worst_fixed == max(b["max_abs_energy_residual_J"] for b in fixed.summary["power_bonds"].values())
-    ecco = Simulation.from_ssd(ssd, parameters, algorithm="ecco",
-                               ecco={"initial_step": 0.001, "min_step": 0.0002, "max_step": 0.01,
-                                     "abs_tolerance": 1e-3, "rel_tolerance": 1e-3}).run(stop_time=10.0)
-    assert ecco.ok, ecco.summary["error"]
-    print(f"crane: fixed 1 ms worst bond {worst_fixed:.3g} J; ECCO {ecco.summary['worst_bond_energy_residual_J']:.3g} J "
-          f"in {ecco.summary['macro_steps']}")
-    assert ecco.summary["worst_bond_energy_residual_J"] < worst_fixed
+    limits = {"initial_step": 0.001, "min_step": 0.0002, "max_step": 0.01, "abs_tolerance": 1e-3,
+              "rel_tolerance": 1e-3}
+    plain = Simulation.from_ssd(ssd, parameters, algorithm="ecco", ecco=limits).run(stop_time=stop)
+    rollback = Simulation.from_ssd(ssd, parameters, algorithm="ecco", ecco={**limits, "rollback": 1}).run(stop_time=stop)
+    assert plain.ok and rollback.ok, (plain.summary["error"], rollback.summary["error"])
+    print(f"crane: fixed 1 ms worst bond {worst_fixed:.3g} J; ECCO {plain.summary['worst_bond_energy_residual_J']:.3g} J "
+          f"{plain.summary['macro_steps']}; with rollback {rollback.summary['worst_bond_energy_residual_J']:.3g} J "
+          f"{rollback.summary['macro_steps']}")
+    # Non-iterative ECCO misses the tolerance on some steps (it only adapts the next one);
+    # with rollback every step above the minimum step is retaken until it meets it.
+    assert plain.summary["macro_steps"]["over_tolerance_above_min_step"] > 0
+    assert rollback.summary["macro_steps"]["over_tolerance_above_min_step"] == 0
+    assert rollback.summary["macro_steps"]["rejected"] > 0
+    assert rollback.summary["worst_bond_energy_residual_J"] < plain.summary["worst_bond_energy_residual_J"] < worst_fixed
