@@ -96,14 +96,16 @@ def test_crane_system_reports_the_worst_bond_and_ecco_keeps_every_step_within_to
     limits = {"initial_step": 0.001, "min_step": 0.0002, "max_step": 0.01, "abs_tolerance": 1e-3,
               "rel_tolerance": 1e-3}
     plain = Simulation.from_ssd(ssd, parameters, algorithm="ecco", ecco=limits).run(stop_time=stop)
-    rollback = Simulation.from_ssd(ssd, parameters, algorithm="ecco", ecco={**limits, "rollback": 1}).run(stop_time=stop)
+    rollback = Simulation.from_ssd(ssd, parameters, algorithm="ecco",
+                                   ecco={**limits, "rollback": 1}).run(stop_time=stop)
     assert plain.ok and rollback.ok, (plain.summary["error"], rollback.summary["error"])
-    print(f"crane: fixed 1 ms worst bond {worst_fixed:.3g} J; ECCO {plain.summary['worst_bond_energy_residual_J']:.3g} J "
-          f"{plain.summary['macro_steps']}; with rollback {rollback.summary['worst_bond_energy_residual_J']:.3g} J "
-          f"{rollback.summary['macro_steps']}")
+    print(f"crane: fixed 1 ms worst bond {worst_fixed:.3g} J; "
+          f"ECCO {plain.summary['worst_bond_energy_residual_J']:.3g} J {plain.summary['macro_steps']}; "
+          f"with rollback {rollback.summary['worst_bond_energy_residual_J']:.3g} J {rollback.summary['macro_steps']}")
     # Non-iterative ECCO misses the tolerance on some steps (it only adapts the next one);
     # with rollback every step above the minimum step is retaken until it meets it.
     assert plain.summary["macro_steps"]["over_tolerance_above_min_step"] > 0
     assert rollback.summary["macro_steps"]["over_tolerance_above_min_step"] == 0
     assert rollback.summary["macro_steps"]["rejected"] > 0
-    assert rollback.summary["worst_bond_energy_residual_J"] < plain.summary["worst_bond_energy_residual_J"] < worst_fixed
+    worst_plain = plain.summary["worst_bond_energy_residual_J"]
+    assert rollback.summary["worst_bond_energy_residual_J"] < worst_plain < worst_fixed
