@@ -40,7 +40,7 @@ from orchestrator.events import (
 )
 from orchestrator.expressions import ExpressionError, compile_expression
 from orchestrator.kpis import KPI_NAMES, compute_kpis, signals_needed
-from orchestrator.yaml_lines import LineDict, LineList, load_yaml
+from orchestrator.yaml_lines import LineDict, LineList, check_keys, load_mapping
 
 _FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "ecco",
            "parameters", "initial", "operator", "events", "outputs", "kpis", "assert")
@@ -80,15 +80,8 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
         path = Path(path)
-        doc = load_yaml(path)
+        doc = load_mapping(path, _FIELDS, "a scenario", "system:, stop_time:, operator:")
         file = str(path)
-        if not isinstance(doc, LineDict):
-            raise InputError("a scenario is a YAML mapping", file=file, line=getattr(doc, "line", 1),
-                             expected="keys such as system:, stop_time:, operator:")
-        for key in doc:
-            if key not in _FIELDS:
-                raise InputError(f"unknown field {key!r}", file=file, line=doc.lines[key],
-                                 expected="one of " + ", ".join(_FIELDS))
         for required in ("system", "stop_time"):
             if required not in doc:
                 raise InputError(f"missing field {required!r}", file=file, line=doc.line,
@@ -108,11 +101,8 @@ class Scenario:
             sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
         if "ecco" in doc:
             ecco = v.mapping("ecco")
-            for key in ecco:
-                if key not in _ECCO_FIELDS:
-                    raise InputError(f"unknown field ecco.{key}", file=file, line=ecco.lines[key],
-                                     expected="one of " + ", ".join(_ECCO_FIELDS))
-                sc.ecco[key] = v.positive_in(ecco, key, "ecco")
+            check_keys(ecco, _ECCO_FIELDS, file, "ecco")
+            sc.ecco = {key: v.positive_in(ecco, key, "ecco") for key in ecco}
         for section in ("parameters", "initial"):
             if section in doc:
                 params = v.mapping(section)
@@ -131,10 +121,7 @@ class Scenario:
             _events(v, sc)
         if "outputs" in doc:
             outputs = v.mapping("outputs")
-            for key in outputs:
-                if key not in ("interval", "variables"):
-                    raise InputError(f"unknown field outputs.{key}", file=file, line=outputs.lines[key],
-                                     expected="interval or variables")
+            check_keys(outputs, ("interval", "variables"), file, "outputs")
             if "interval" in outputs:
                 sc.output_interval = v.positive_in(outputs, "interval", "outputs")
             if "variables" in outputs:
@@ -145,10 +132,7 @@ class Scenario:
                 sc.output_patterns = list(patterns)
         if "kpis" in doc:
             kpis = v.mapping("kpis")
-            for key in kpis:
-                if key not in ("window", "compute"):
-                    raise InputError(f"unknown field kpis.{key}", file=file, line=kpis.lines[key],
-                                     expected="window or compute")
+            check_keys(kpis, ("window", "compute"), file, "kpis")
             if "window" in kpis:
                 window = kpis["window"]
                 ok = isinstance(window, list) and len(window) == 2 and _is_number(window[0]) and \

@@ -38,7 +38,7 @@ from typing import Any
 from orchestrator.errors import InputError
 from orchestrator.expressions import Expression, ExpressionError, compile_expression
 from orchestrator.kpis import KPI_NAMES
-from orchestrator.yaml_lines import LineDict, LineList, load_yaml
+from orchestrator.yaml_lines import LineDict, LineList, load_mapping
 
 FIELDS = ("name", "description", "scenario", "stop_time", "parameters", "axes", "combination", "seeds",
           "criteria", "operability", "plots")
@@ -181,15 +181,8 @@ def _fmt(value: Any) -> str:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep file (not yet against the system: see :func:`check_against_system`)."""
     path = Path(path)
-    doc = load_yaml(path)
+    doc = load_mapping(path, FIELDS, "a sweep file", "scenario:, axes:, seeds:, criteria:")
     file = str(path)
-    if not isinstance(doc, LineDict):
-        raise InputError("a sweep file is a YAML mapping", file=file, line=getattr(doc, "line", 1),
-                         expected="keys such as scenario:, axes:, seeds:, criteria:")
-    for key in doc:
-        if key not in FIELDS:
-            raise InputError(f"unknown field {key!r}", file=file, line=doc.lines[key],
-                             expected="one of " + ", ".join(FIELDS))
     if "scenario" not in doc:
         raise InputError("missing field 'scenario'", file=file, line=doc.line,
                          expected="scenario: a scenario .yaml path relative to the sweep file")
