@@ -47,7 +47,9 @@ _UNITS = (
                "Load-sensing pump, proportional valves, slew motor and cylinders (bond graph)", _ACTUATOR_PORTS),
     UnitSource("WinchHydraulics", UNITS_ROOT / "hydraulics" / "cranesim_winch_hydraulics.py",
                "Winch pump, valve, motor, gear, drum and brake (bond graph)",
-               (_WIRE_PORT, Port("drum", "angular", "motor.torque", "drum.speed"))),
+               # No drum port: the unit outputs the motor's torque and the drum's speed, which
+               # are not a power pair (the gear ratio lies between them).
+               (_WIRE_PORT,)),
     UnitSource("IdealActuators", UNITS_ROOT / "hydraulics" / "cranesim_ideal_actuators.py",
                "Effort sources in PID velocity loops, ideal winch", _ACTUATOR_PORTS + (_WIRE_PORT,)),
     UnitSource("CraneController", UNITS_ROOT / "control" / "cranesim_crane_controller.py",

@@ -11,6 +11,26 @@ from collections.abc import Callable
 from units.bondgraph.examples import hydraulic_bench, mass_spring_damper, series_rlc, tf_gy_chain, winch_chain
 from units.bondgraph.graph import BondGraph
 
+
+def _crane_hydraulics() -> BondGraph:
+    # imported when drawn: the kernel does not depend on the units built from it
+    from units.hydraulics.crane_circuit import crane_hydraulics_graph
+
+    return crane_hydraulics_graph()
+
+
+def _winch_hydraulics() -> BondGraph:
+    from units.hydraulics.winch_circuit import winch_hydraulics_graph
+
+    return winch_hydraulics_graph()
+
+
+def _ideal_actuators() -> BondGraph:
+    from units.hydraulics.ideal import bond_graph
+
+    return bond_graph()
+
+
 GRAPHS: dict[str, Callable[[], BondGraph]] = {
     "WinchChain": winch_chain,
     "WinchChainFlowDriven": lambda: winch_chain(drive="flow"),
@@ -18,4 +38,7 @@ GRAPHS: dict[str, Callable[[], BondGraph]] = {
     "MassSpringDamper": mass_spring_damper,
     "SeriesRLC": series_rlc,
     "TFGYChain": tf_gy_chain,
+    "CraneHydraulics": _crane_hydraulics,
+    "WinchHydraulics": _winch_hydraulics,
+    "IdealActuators": _ideal_actuators,
 }

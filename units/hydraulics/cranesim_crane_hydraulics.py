@@ -1,0 +1,183 @@
+"""CraneHydraulics FMU slave: a thin FMI layer over :class:`units.hydraulics.crane_circuit.CraneHydraulicsModel`.
+
+Efforts out, flows in (ARCHITECTURE.md): velocities, strokes and the slew rate come from
+CraneMultibody, the demanded velocities from CraneController; forces, torque and every
+pressure go out. Pressures are absolute (Pa). Parameters are read once, when
+initialisation ends; the outputs are valid from then on (t = 0). A pressure below
+``cavitation.pressure`` sets the ``cavitation`` output and logs a warning (once per episode).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import traceback
+from typing import Any
+
+from pythonfmu.enums import Fmi2Status
+
+from units.common.fmu_base import CranesimSlave
+from units.hydraulics.components import CylinderParams, Fluid, PumpParams
+from units.hydraulics.crane_circuit import (
+    OUTPUT_NAMES,
+    CraneHydraulicsModel,
+    CraneHydraulicsParams,
+    CraneHydraulicsState,
+    CraneInputs,
+    SlewDriveParams,
+)
+
+_D = CraneHydraulicsParams()
+
+_INPUTS = (
+    ("slew.rate_ref", "rad/s", "Demanded slew rate"),
+    ("boom_cyl.velocity_ref", "m/s", "Demanded boom cylinder velocity, extending positive"),
+    ("jib_cyl.velocity_ref", "m/s", "Demanded jib cylinder velocity, extending positive"),
+    ("slew.rate", "rad/s", "Measured slew rate"),
+    ("boom_cyl.stroke", "m", "Boom cylinder stroke, 0 fully retracted (sets the chamber volumes)"),
+    ("boom_cyl.velocity", "m/s", "Boom cylinder velocity, extending positive"),
+    ("jib_cyl.stroke", "m", "Jib cylinder stroke, 0 fully retracted (sets the chamber volumes)"),
+    ("jib_cyl.velocity", "m/s", "Jib cylinder velocity, extending positive"),
+)
+_OUTPUTS = (
+    ("slew.torque", "N.m", "Slew drive torque on the slewing ring"),
+    ("boom_cyl.force", "N", "Boom cylinder force, pushing positive"),
+    ("jib_cyl.force", "N", "Jib cylinder force, pushing positive"),
+    ("pump.pressure", "Pa", "Pump line pressure, absolute"),
+    ("pump.flow", "m3/s", "Pump flow"),
+    ("pump.power", "W", "Hydraulic power the pump delivers (pressure x flow)"),
+    ("boom_cyl.p_a", "Pa", "Boom cylinder piston-side pressure, absolute"),
+    ("boom_cyl.p_b", "Pa", "Boom cylinder rod-side pressure, absolute"),
+    ("jib_cyl.p_a", "Pa", "Jib cylinder piston-side pressure, absolute"),
+    ("jib_cyl.p_b", "Pa", "Jib cylinder rod-side pressure, absolute"),
+    ("slew.p_a", "Pa", "Slew motor line A pressure (drives positive slewing), absolute"),
+    ("slew.p_b", "Pa", "Slew motor line B pressure, absolute"),
+    ("pump.set_pressure", "Pa", "Load-sensing set point: highest load pressure + margin, at most the maximum"),
+    ("boom_cyl.spool", "1", "Boom valve meter-in command (mean over the last step), -1..1"),
+    ("jib_cyl.spool", "1", "Jib valve meter-in command (mean over the last step), -1..1"),
+    ("slew.spool", "1", "Slew valve meter-in command (mean over the last step), -1..1"),
+    ("pressure.min", "Pa", "Lowest pressure in the circuit at the end of the step, absolute"),
+    ("pressure.max", "Pa", "Highest pressure in the circuit at the end of the step, absolute"),
+    ("pump.energy", "J", "Hydraulic energy the pump has delivered since t = 0"),
+)
+# (FMU name, unit, description, minimum, getter from the defaults)
+_PARAMETERS = (
+    ("fluid.bulk_modulus", "Pa", "Effective bulk modulus of the oil, hoses included", 1.0, _D.fluid.bulk_modulus),
+    ("fluid.density", "kg/m3", "Oil density", 1.0, _D.fluid.density),
+    ("tank.pressure", "Pa", "Tank pressure, absolute", 0.0, _D.fluid.tank_pressure),
+    ("pump.flow_max", "m3/s", "Largest pump flow", 0.0, _D.pump.flow_max),
+    ("pump.pressure_max", "Pa", "Pump pressure compensator setting, absolute", 0.0, _D.pump.pressure_max),
+    ("pump.ls_margin", "Pa", "Load-sensing margin above the highest load pressure", 0.0, _D.pump.ls_margin),
+    ("relief.pressure", "Pa", "Port relief valves' cracking pressure, absolute", 0.0, _D.relief_pressure),
+    ("valve.spool_time_constant", "s", "Spool first-order lag", 0.0, _D.spool_time_constant),
+    ("valve.damping_gain", "1", "Valve drivers' dynamic pressure feedback (command change per 100 bar); 0 off", 0.0,
+     _D.damping_gain),
+    ("boom_cyl.velocity_rated", "m/s", "Boom cylinder speed at full spool (valve sizing)", 0.0,
+     _D.boom_velocity_rated),
+    ("jib_cyl.velocity_rated", "m/s", "Jib cylinder speed at full spool (valve sizing)", 0.0, _D.jib_velocity_rated),
+    ("slew.rate_rated", "rad/s", "Slew rate at full spool (valve sizing)", 0.0, _D.slew_rate_rated),
+    ("boom_cyl.force0", "N", "Boom cylinder force at t = 0 (sets the start pressures)", None, _D.boom_force0),
+    ("jib_cyl.force0", "N", "Jib cylinder force at t = 0 (sets the start pressures)", None, _D.jib_force0),
+    ("slew.torque0", "N.m", "Slew torque at t = 0 (sets the start pressures)", None, _D.slew_torque0),
+    ("cylinder.dead_volume", "m3", "Oil volume of each cylinder side at its end of stroke, hoses included", 0.0,
+     _D.boom.dead_volume),
+    ("slew.displacement", "m3/rad", "Slew motor displacement per radian of the motor shaft", 0.0,
+     _D.slew.displacement),
+    ("slew.gear_ratio", "1", "Slew motor turns per slewing ring turn", 0.0, _D.slew.gear_ratio),
+    ("cavitation.pressure", "Pa", "Absolute pressure below which the cavitation warning is raised", None,
+     _D.cavitation_pressure),
+    ("solver.rtol", "1", "Integrator relative tolerance", 0.0, _D.rtol),
+)
+
+
+class CraneHydraulics(CranesimSlave):
+    description = "Load-sensing pump, proportional valves, slew motor and cylinders (bond graph)"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        d = self.declare
+        for name, unit, description in _INPUTS:
+            d(name, "input", 0.0, unit=unit, description=description)
+        for name, unit, description in _OUTPUTS:
+            d(name, "output", 0.0, unit=unit, description=description)
+        d("cavitation", "output", False,
+          description="A pressure is below cavitation.pressure (absolute): the oil cannot follow")
+        for name, unit, description, minimum, default in _PARAMETERS:
+            d(name, "parameter", default, unit=unit, description=description, minimum=minimum)
+        self._model: CraneHydraulicsModel | None = None
+        self._state: CraneHydraulicsState | None = None
+        self._error: str | None = None
+        self._input_attrs = tuple(name.replace(".", "_") for name, _, _ in _INPUTS)
+        self._cavitating = False
+
+    # ------------------------------------------------------------------ set-up
+    def _parameters(self) -> CraneHydraulicsParams:
+        fluid = Fluid(bulk_modulus=float(self.fluid_bulk_modulus), density=float(self.fluid_density),
+                      tank_pressure=float(self.tank_pressure))
+        pump = PumpParams(flow_max=float(self.pump_flow_max), pressure_max=float(self.pump_pressure_max),
+                          ls_margin=float(self.pump_ls_margin), relief_pressure=float(self.relief_pressure))
+
+        def cylinder(c: CylinderParams) -> CylinderParams:
+            return dataclasses.replace(c, dead_volume=float(self.cylinder_dead_volume))
+
+        slew = SlewDriveParams(displacement=float(self.slew_displacement), gear_ratio=float(self.slew_gear_ratio))
+        return CraneHydraulicsParams(
+            fluid=fluid, pump=pump, boom=cylinder(_D.boom), jib=cylinder(_D.jib), slew=slew,
+            boom_velocity_rated=float(self.boom_cyl_velocity_rated),
+            jib_velocity_rated=float(self.jib_cyl_velocity_rated),
+            slew_rate_rated=float(self.slew_rate_rated), spool_time_constant=float(self.valve_spool_time_constant),
+            relief_pressure=float(self.relief_pressure), boom_force0=float(self.boom_cyl_force0),
+            jib_force0=float(self.jib_cyl_force0), slew_torque0=float(self.slew_torque0),
+            cavitation_pressure=float(self.cavitation_pressure), damping_gain=float(self.valve_damping_gain),
+            rtol=float(self.solver_rtol))
+
+    def _inputs(self) -> CraneInputs:
+        return CraneInputs(*(float(getattr(self, a)) for a in self._input_attrs))
+
+    def _publish(self) -> None:
+        o = self._state.outputs  # type: ignore[union-attr]
+        for name in OUTPUT_NAMES:
+            setattr(self, name, getattr(o, name))
+
+    def exit_initialization_mode(self) -> None:
+        # an exception here would become fmi2Fatal: report it and fail the first step instead
+        try:
+            self._model = CraneHydraulicsModel(self._parameters())
+            self._state = self._model.make_state(self._inputs())
+            self._error = None
+            self._publish()
+        except Exception as exc:  # noqa: BLE001
+            self._model = self._state = None
+            self._error = f"CraneHydraulics set-up failed: {exc}"
+            self.log(f"{self._error}\n{traceback.format_exc()}", Fmi2Status.error)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, current_time: float, step_size: float) -> bool:
+        if self._model is None or self._state is None:
+            self.log(self._error or "CraneHydraulics was not initialised", Fmi2Status.error)
+            return False
+        o = self._model.step(self._state, self._inputs(), step_size)
+        self._publish()
+        if o.cavitation and not self._cavitating:
+            self.log(f"cavitation at t={current_time + step_size:.4f} s: lowest pressure {o.pressure_min / 1e5:.3f} "
+                     f"bar absolute (warning threshold {self._model.params.cavitation_pressure / 1e5:.3f} bar)",
+                     Fmi2Status.warning)
+        elif self._cavitating and not o.cavitation:
+            self.log(f"cavitation over at t={current_time + step_size:.4f} s", Fmi2Status.ok)
+        self._cavitating = o.cavitation
+        return True
+
+    # ------------------------------------------------------------------ FMU state
+    def internal_state(self) -> dict[str, Any]:
+        if self._model is None or self._state is None:
+            return {"initialised": False, "error": self._error}
+        return {"initialised": True, "state": self._model.checkpoint(self._state), "cavitating": self._cavitating}
+
+    def restore_internal_state(self, state: dict[str, Any]) -> None:
+        if not state.get("initialised"):
+            self._model = self._state = None
+            self._error = state.get("error")
+            return
+        self._model = CraneHydraulicsModel(self._parameters())
+        self._state = self._model.restore(state["state"])
+        self._cavitating = bool(state["cavitating"])
+        self._error = None
