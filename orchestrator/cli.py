@@ -113,8 +113,18 @@ def cmd_run(args: argparse.Namespace) -> int:
                          expected="--stop-time SECONDS")
     out_dir = Path(args.out) if args.out else _default_out_dir(target.stem)
     progress = _Progress(stop) if (sys.stderr.isatty() and not args.quiet) else None
+    from orchestrator.realtime import realtime_from_args
+
+    realtime = realtime_from_args(args)
     result = sim.run(stop_time=stop, out_dir=out_dir, outputs=args.output or None,
-                     output_interval=args.output_interval, keep_in_memory=False, progress=progress)
+                     output_interval=args.output_interval, keep_in_memory=False, progress=progress,
+                     observers=list(realtime.observers) if realtime else (),
+                     manipulators=list(realtime.manipulators) if realtime else ())
+    if realtime is not None:
+        from orchestrator.simulation import write_summary
+
+        result.summary.update(realtime.summary())
+        write_summary(out_dir, result.summary)
     from orchestrator.scenario import write_replay_if_possible
 
     write_replay_if_possible(out_dir)
@@ -275,6 +285,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--direct", action="store_true",
                      help="fast path: step PythonFMU units as Python objects, without FMI marshalling")
     run.add_argument("--profile", metavar="FILE", help="write a cProfile profile of the run (pstats format)")
+    from orchestrator.realtime import add_realtime_arguments
+
+    add_realtime_arguments(run)
     run.set_defaults(func=cmd_run)
 
     build = sub.add_parser("build", help="build the units' FMUs into the cache")

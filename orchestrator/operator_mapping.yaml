@@ -12,16 +12,17 @@
 #   axis      device axis index
 #   input     instance.variable of an input of the system
 #   scale     input value at full deflection (sign included); e.g. m/s
-#   deadzone  |value| below this is 0; above it the range is stretched back to 0..1 (default 0.1)
+#   deadzone  |value| below this is 0; above it the range is stretched back to 0..1 (default 0.1;
+#             not applied to the keyboard devices, whose levers sit exactly where the keys put them)
 #   Several entries on one input add up (and momentary buttons on it add their value).
 # buttons: each entry maps one device button
 #   button    device button index
 #   input     instance.variable (not needed with action: stop)
-#   mode      toggle: a press sets `value`, or `off` if the input already has `value`
+#   mode      toggle: a press sets `value`, or `rest` if the input already has `value`
 #             set: a press sets `value`
-#             momentary: `value` while held, `off` when released
+#             momentary: `value` while held, `rest` when released
 #   value     value to set (numbers, or true/false for Boolean inputs)
-#   off       value when toggled or released off (default 0)
+#   rest      value when toggled off or released (default 0)
 #   action    stop: a press ends the run (as Ctrl-C does, results kept)
 # An input fed by axes is the operator's from the first poll on (0 at rest); an input fed
 # only by toggle/set buttons keeps whatever the system or scenario gives it until the first press.
@@ -45,9 +46,9 @@ axes:
   - {axis: 3, input: control.cmd.winch_speed, scale: 0.5, deadzone: 0.15}  # right stick right: pay out (lower)
 
 buttons:
-  - {button: 0, input: control.mode.ahc, mode: toggle, value: 2, off: 0}   # A: heave compensation by winch
-  - {button: 1, input: control.mode.ahc, mode: toggle, value: 1, off: 0}   # B: heave compensation by crane
-  - {button: 2, input: control.mode.antisway, mode: toggle, value: true, off: false}  # X: anti-sway
+  - {button: 0, input: control.mode.ahc, mode: toggle, value: 2, rest: 0}   # A: heave compensation by winch
+  - {button: 1, input: control.mode.ahc, mode: toggle, value: 1, rest: 0}   # B: heave compensation by crane
+  - {button: 2, input: control.mode.antisway, mode: toggle, value: true, rest: false}  # X: anti-sway
   - {button: 6, action: stop}                                              # Back: end the run
 
 keyboard:

@@ -1,5 +1,5 @@
 """Real-time mode: the master paced to the wall clock, an operator on a joystick or keyboard,
-a live view in the browser (issue 14).
+a live view in the browser.
 
 Three plug-ins on the master's observer/manipulator interfaces, nothing in the master itself:
 
@@ -24,6 +24,7 @@ Three plug-ins on the master's observer/manipulator interfaces, nothing in the m
 from __future__ import annotations
 
 import argparse
+import gc
 import heapq
 import logging
 import math
@@ -63,9 +64,13 @@ class _LateEpisode:
         self.unit_cost = 0.0
 
     def as_dict(self, budgets: dict[str, float]) -> dict[str, Any]:
+        budget = budgets.get(self.unit) if self.unit else None
+        # A late step whose costliest unit stayed within its own budget was made late by
+        # something else: the master, an observer, or the OS not scheduling the process.
+        cause = "unit over its budget" if budget is not None and self.unit_cost > budget else "outside the unit steps"
         return {"start_time": self.start, "end_time": self.end, "steps": self.steps, "peak_lag_s": self.peak_lag,
-                "costliest_unit": self.unit, "costliest_step_s": self.unit_cost,
-                "costliest_budget_s": budgets.get(self.unit) if self.unit else None}
+                "costliest_unit": self.unit, "costliest_step_s": self.unit_cost, "costliest_budget_s": budget,
+                "cause": cause}
 
 
 class RealTimePacer:
@@ -73,11 +78,13 @@ class RealTimePacer:
 
     ``max_lag``: lag (s) past which the reference clock is moved instead of catching up.
     ``warn_lag``: a late episode whose lag reaches this is logged (at most once a second).
-    ``clock``/``sleep`` are injectable for tests of the bookkeeping.
+    ``freeze_gc``: move the objects that exist at the start out of the garbage collector's
+    reach for the run (``gc.freeze``). ``clock``/``sleep`` are injectable for tests.
     """
 
     def __init__(self, rtf: float = 1.0, max_lag: float = 1.0, warn_lag: float = 0.01,
-                 clock: Callable[[], float] = _time.perf_counter, sleep: Callable[[float], None] = _time.sleep) -> None:
+                 clock: Callable[[], float] = _time.perf_counter, sleep: Callable[[float], None] = _time.sleep,
+                 freeze_gc: bool = True) -> None:
         if not (isinstance(rtf, (int, float)) and math.isfinite(rtf) and rtf > 0):
             raise InputError(f"real-time factor must be positive and finite, got {rtf!r}", place="--rtf",
                              expected="e.g. --rtf 1 (real time) or --rtf 0.5 (half speed)")
@@ -86,12 +93,15 @@ class RealTimePacer:
         self.rtf = float(rtf)
         self.max_lag = float(max_lag)
         self.warn_lag = float(warn_lag)
+        self.freeze_gc = freeze_gc
         self._clock = clock
         self._sleep = sleep
         self._reset()
 
     def _reset(self) -> None:
-        self._t0_wall: float | None = None
+        self._t0_wall: float | None = None  # the reference; moved only by a resync
+        self._start_wall = 0.0
+        self._last_wall = 0.0
         self._t0_sim = 0.0
         self._last_time = 0.0
         self._end_wall: float | None = None
@@ -99,6 +109,7 @@ class RealTimePacer:
         self._keep_every = 1
         self._seen = 0
         self.max_lag_seen = 0.0
+        self.last_lag: float | None = None
         self._lag_sum = 0.0
         self.paced_steps = 0
         self.deadline_misses = 0
@@ -120,6 +131,11 @@ class RealTimePacer:
     # ------------------------------------------------------------------ observer
     def start(self, execution: Execution) -> None:
         self._reset()
+        if self.freeze_gc:
+            # Everything loaded so far (numpy, scipy, MuJoCo, the units) lives for the whole
+            # run: keep it out of the collector, so a full collection during the run scans
+            # only what the run allocated (tens of milliseconds less, a lag spike less).
+            gc.freeze()
         base = execution.base_step
         self._units = list(execution.runtimes)
         for rt in self._units:
@@ -134,6 +150,7 @@ class RealTimePacer:
             # The reference is the first observation (after initialization), not the start of
             # start(): instantiating and initializing the units is not simulated time.
             self._t0_wall, self._t0_sim, self._last_time = now, time, time
+            self._start_wall = self._last_wall = now
             self._last_seconds = [rt.stats.seconds for rt in self._units]
             return
         costliest, cost_max = self._account_units(time)
@@ -149,14 +166,19 @@ class RealTimePacer:
         else:
             self._end_episode()
             self._wait_until(target, now)
-            lag = self._clock() - target
+            now = self._clock()
+            lag = now - target
         self._record_lag(lag)
         self._last_time = time
+        self._last_wall = now
 
     def finish(self, execution: Execution) -> None:
         self._end_episode()
-        self._end_wall = self._clock()
-        self._last_time = execution.time if self._t0_wall is not None else self._last_time
+        # The run's end is its last paced step, not this call: observers finished before
+        # this one (a server closing its connections) are not the simulation's time.
+        self._end_wall = self._last_wall
+        if self.freeze_gc:
+            gc.unfreeze()
 
     # ------------------------------------------------------------------ pacing
     def _wait_until(self, target: float, now: float) -> None:
@@ -248,6 +270,7 @@ class RealTimePacer:
 
     def _record_lag(self, lag: float) -> None:
         self.paced_steps += 1
+        self.last_lag = lag
         self._lag_sum += lag
         if lag > self.max_lag_seen:
             self.max_lag_seen = lag
@@ -265,6 +288,13 @@ class RealTimePacer:
     def lag_samples(self) -> array:
         return self._lags
 
+    def live_figures(self, time: float, now: float) -> tuple[float | None, float | None]:
+        """(latest lag in s, real-time factor achieved since the reference) for a live display."""
+        if self._t0_wall is None:
+            return None, None
+        wall = now - self._t0_wall
+        return self.last_lag, ((time - self._t0_sim) / wall if wall > 0.5 else None)
+
     def summary(self) -> dict[str, Any]:
         """What ``summary.json`` gets under ``"realtime"``: lag statistics, deadline misses and
         resyncs, per-unit step costs against their real-time budgets."""
@@ -275,7 +305,7 @@ class RealTimePacer:
             return float(lags[min(n - 1, int(p * n))]) if n else None
 
         simulated = self._last_time - self._t0_sim
-        wall = (self._end_wall if self._end_wall is not None else self._clock()) - self._t0_wall \
+        wall = (self._end_wall if self._end_wall is not None else self._clock()) - self._start_wall \
             if self._t0_wall is not None else 0.0
         expected = simulated / self.rtf
         units = {}
@@ -321,15 +351,18 @@ def _stderr(message: str) -> None:
 
 def realtime_plugins(rtf: float | None = 1.0, device: str | None = None, mapping: Path | str | None = None,
                      live: bool = False, port: int = DEFAULT_PORT, *, max_lag: float = 1.0,
-                     announce: Callable[[str], None] = _stderr) -> RealtimePlugins:
+                     record: Path | str | None = None, announce: Callable[[str], None] = _stderr
+                     ) -> RealtimePlugins:
     """Observers, manipulators and a summary function for a real-time run.
 
     ``rtf`` None: no pacing (a live view of a run at full speed). ``device``: None,
     ``"keyboard"`` (a pygame window if a display is there, else the terminal),
     ``"joystick"``/``"joystick:N"``, ``"terminal"`` or ``"script:FILE"``. ``mapping``: a
     mapping file, default the shipped ``operator_mapping.yaml``. ``live``: serve the live
-    page on 127.0.0.1:``port`` (0: any free port). ``announce`` gets one-line messages for
-    the user (the page's address, the device's keys).
+    page on 127.0.0.1:``port`` (0: any free port). ``record``: write the device's states
+    there when the run ends, a scripted-device file that replays the session
+    (``--device script:FILE``). ``announce`` gets one-line messages for the user (the
+    page's address, the device's keys).
 
     The pacer is the last observer: put the returned observers after the recorders, and the
     manipulators after a scenario's own, so the operator has the last word on the inputs the
@@ -345,14 +378,15 @@ def realtime_plugins(rtf: float | None = 1.0, device: str | None = None, mapping
 
         operator_mapping = load_mapping(mapping)
         dev = open_device(device, operator_mapping)
-        operator = OperatorManipulator(dev, operator_mapping)
+        operator = OperatorManipulator(dev, operator_mapping, record=record)
         manipulators.append(operator)
         observers.append(operator)  # its finish() closes the device
         help_text = getattr(dev, "help", None)
         if help_text:
             announce(help_text)
-    elif mapping is not None:
-        raise InputError("--mapping needs --device", place="command line", expected="--device joystick|keyboard")
+    elif mapping is not None or record is not None:
+        raise InputError(f"{'--mapping' if mapping is not None else '--record-operator'} needs --device",
+                         place="command line", expected="--device joystick|keyboard|script:FILE")
     if live:
         from orchestrator.realtime_live import LiveServer
 
@@ -406,8 +440,9 @@ def _port(text: str) -> int:
 
 
 def add_realtime_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--realtime --rtf --max-lag --device --mapping --live --port`` to a (sub)parser."""
-    group = parser.add_argument_group("real time (issue 14)")
+    """Add ``--realtime --rtf --max-lag --device --mapping --record-operator --live --port`` to a
+    (sub)parser."""
+    group = parser.add_argument_group("real time")
     group.add_argument("--realtime", action="store_true",
                        help="pace the run to the wall clock (implied by --rtf and --device)")
     group.add_argument("--rtf", type=_positive_float, default=None, metavar="FACTOR",
@@ -421,6 +456,8 @@ def add_realtime_arguments(parser: argparse.ArgumentParser) -> None:
                             "(a scripted device timeline, YAML)")
     group.add_argument("--mapping", type=Path, default=None, metavar="FILE",
                        help="operator mapping file (default: orchestrator/operator_mapping.yaml)")
+    group.add_argument("--record-operator", type=Path, default=None, metavar="FILE",
+                       help="write the operator device's session to FILE (replay: --device script:FILE)")
     group.add_argument("--live", action="store_true",
                        help="serve a live view (numbers and 3-D crane) on http://127.0.0.1:PORT/")
     group.add_argument("--port", type=_port, default=DEFAULT_PORT,
@@ -443,4 +480,4 @@ def realtime_from_args(args: argparse.Namespace, announce: Callable[[str], None]
     paced = args.realtime or args.rtf is not None or args.device is not None
     rtf = (args.rtf if args.rtf is not None else 1.0) if paced else None
     return realtime_plugins(rtf, args.device, args.mapping, args.live, args.port, max_lag=args.max_lag,
-                            announce=announce)
+                            record=args.record_operator, announce=announce)

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
-from orchestrator.errors import InputError
+from orchestrator.errors import InputError, SimulationError
 from orchestrator.yaml_lines import LineDict, LineList, load_yaml
 
 if TYPE_CHECKING:
@@ -64,7 +64,8 @@ class DeviceState:
 class InputDevice(Protocol):
     """What the operator manipulator polls. ``time`` is the simulation time of the poll:
     scripted devices play their timeline on it (so a test gives the same run at any pace);
-    live devices ignore it."""
+    live devices ignore it. A device may set ``analog = False`` (the keyboards): its axes
+    are then taken as they are, without the mapping's deadzones."""
 
     name: str
 
@@ -81,8 +82,10 @@ class AxisBinding:
     deadzone: float = 0.1
     line: int | None = None
 
-    def value(self, raw: float) -> float:
+    def value(self, raw: float, deadzone: bool = True) -> float:
         raw = max(-1.0, min(1.0, raw))
+        if not deadzone:  # a keyboard's lever sits exactly where the keys put it
+            return raw * self.scale
         magnitude = abs(raw)
         if magnitude <= self.deadzone:
             return 0.0
@@ -97,7 +100,7 @@ class ButtonBinding:
     input: str | None
     mode: str = "toggle"
     value: float = 1.0
-    off: float = 0.0
+    rest: float = 0.0
     action: str | None = None
     line: int | None = None
 
@@ -216,7 +219,7 @@ def parse_mapping(data: Any, file: str = "<mapping>") -> OperatorMapping:
             raise InputError("a buttons entry is not a mapping", file=file, line=line,
                              expected="{button: 0, input: control.mode.ahc, mode: toggle, value: 2}")
         if isinstance(entry, LineDict):
-            _check_keys(entry, {"button", "input", "mode", "value", "off", "action"}, file)
+            _check_keys(entry, {"button", "input", "mode", "value", "rest", "action"}, file)
         if "button" not in entry:
             raise InputError("buttons entry has no 'button'", file=file, line=line, expected="button: INDEX")
         button = _index(entry["button"], "button", file, line)
@@ -238,7 +241,7 @@ def parse_mapping(data: Any, file: str = "<mapping>") -> OperatorMapping:
             raise InputError(f"{name} is driven by an axis: a {mode} button cannot latch it", file=file, line=line,
                              expected="mode: momentary (adds its value while held) or another input")
         mapping.buttons.append(ButtonBinding(button, name, mode, _number(entry.get("value", 1), "value", file, line),
-                                             _number(entry.get("off", 0), "off", file, line), None, line))
+                                             _number(entry.get("rest", 0), "rest", file, line), None, line))
     keyboard = data.get("keyboard") or {}
     if not isinstance(keyboard, dict):
         raise InputError("keyboard is not a mapping", file=file, line=top_line.get("keyboard"),
@@ -476,15 +479,20 @@ class PygameKeyboard:
     deflection of its axis, as a stick pushed to its stop; the window shows the keys."""
 
     name = "keyboard (pygame window)"
+    analog = False
 
     def __init__(self, mapping: OperatorMapping, size: tuple[int, int] = (560, 200)) -> None:
         pygame = self._pg = _import_pygame("the keyboard window")
-        _init_pygame_events(pygame)
         self.mapping = mapping
+        try:
+            _init_pygame_events(pygame)
+            self.screen = pygame.display.set_mode(size)
+        except pygame.error as exc:  # a DISPLAY that is set but not there
+            raise InputError(f"the keyboard window cannot open: {exc}", place="--device",
+                             expected="a display, or --device terminal") from None
         self._axis_keys = {a: (self._code(k[0]), self._code(k[1])) for a, k in mapping.keyboard_axes.items()}
         self._button_keys = {b: self._code(k) for b, k in mapping.keyboard_buttons.items()}
         self._held: set[int] = set()
-        self.screen = pygame.display.set_mode(size)
         pygame.display.set_caption("cranesim operator")
         self.help = f"operator: keyboard in the 'cranesim operator' window ({mapping.key_help()})"
         self._n_axes = 1 + max(self._axis_keys, default=-1)
@@ -585,6 +593,7 @@ class TerminalKeyboard:
     press held for one poll."""
 
     name = "keyboard (terminal)"
+    analog = False
 
     def __init__(self, mapping: OperatorMapping, fd: int | None = None) -> None:
         self.mapping = mapping
@@ -680,6 +689,15 @@ def open_device(spec: str, mapping: OperatorMapping) -> InputDevice:
                      expected="keyboard, terminal, joystick[:N] or script:FILE")
 
 
+def _yaml_float(value: float) -> str:
+    """A float as YAML reads it back exactly (PyYAML takes ``1e-05`` for a string: it wants a dot)."""
+    text = repr(float(value))
+    if "e" in text and "." not in text:
+        mantissa, exponent = text.split("e")
+        text = f"{mantissa}.0e{exponent}"
+    return text
+
+
 # ---------------------------------------------------------------------- manipulator
 class OperatorManipulator:
     """Polls a device every ``poll_interval`` of simulated time (default the mapping's) and
@@ -692,13 +710,19 @@ class OperatorManipulator:
     """
 
     def __init__(self, device: InputDevice, mapping: OperatorMapping | None = None,
-                 poll_interval: float | None = None) -> None:
+                 poll_interval: float | None = None, record: str | Path | None = None) -> None:
         self.device = device
+        # Deadzones are for sticks resting near, not at, zero; keys give exact deflections.
+        self._deadzone = getattr(device, "analog", True)
+        self.record = Path(record) if record is not None else None
+        self._keyframes: list[str] = []
+        self._recorded: tuple[tuple[float, ...], tuple[bool, ...]] = ((), ())
         self.mapping = mapping or load_mapping()
         self.poll_interval = poll_interval if poll_interval is not None else self.mapping.poll_interval
         self._next_poll: float | None = None
         self._bound = False
         self._current: dict[str, float] = {}
+        self._owned: dict[str, tuple[Any, int, Any]] = {}
         self._latched: dict[str, float] = {}
         self._held: set[int] = set()
         self.polls = 0
@@ -727,6 +751,12 @@ class OperatorManipulator:
 
     def before_step(self, execution: Execution, step_index: int, time: float) -> None:
         if self._next_poll is not None and time < self._next_poll - 1e-9:
+            # Between polls, a manipulator before this one (a scenario's timeline on the same
+            # input) may have overridden an input the operator holds: the operator wins.
+            for name, (values, index, value) in self._owned.items():
+                if values[index] != value:
+                    instance, _, variable = name.partition(".")
+                    execution.override_input(instance, variable, value)
             return
         if not self._bound:
             self._bind(execution)
@@ -736,16 +766,65 @@ class OperatorManipulator:
             self._next_poll = time + self.poll_interval
         try:
             state = self.device.poll(time)
-        except Exception:
+        except Exception as exc:
             for name in self._analog:
                 self._set(execution, name, 0.0, time)
-            raise
+            # A SimulationError ends the run as "failed" with its results and summary kept.
+            raise SimulationError(f"the operator device failed at t={time:g} s: {exc}", time=time,
+                                  detail=f"{type(exc).__name__}: {exc}") from exc
         self.polls += 1
+        if self.record is not None:
+            self._record(state, time)
         self._apply(execution, state, time)
 
+    def _record(self, state: DeviceState, time: float) -> None:
+        """Keep the device's states as ScriptedDevice keyframes: replayed with
+        ``--device script:FILE`` they give the same run (polls fall on the same instants)."""
+        axes_before, buttons_before = self._recorded
+        axes = {i: v for i, v in enumerate(state.axes)
+                if v != (axes_before[i] if i < len(axes_before) else 0.0)}
+        held = {i: on for i, on in enumerate(state.buttons)
+                if on != (buttons_before[i] if i < len(buttons_before) else False)}
+        # A press that came and went between two polls: down, then up at the same instant;
+        # a held button released and pressed again between them: up, then down.
+        taps = sorted(b for b in state.pressed if not state.button(b))
+        again = sorted(b for b in state.pressed if state.button(b) and b < len(buttons_before) and buttons_before[b])
+        if again:
+            ups = ", ".join(f"{b}: false" for b in again)
+            self._keyframes.append(f"- {{time: {_yaml_float(time)}, buttons: {{{ups}}}}}")
+            held.update({b: True for b in again})
+        if axes or held or taps:
+            parts = [f"time: {_yaml_float(time)}"]
+            if axes:
+                parts.append("axes: {" + ", ".join(f"{i}: {_yaml_float(v)}" for i, v in axes.items()) + "}")
+            downs = {**held, **{b: True for b in taps}}
+            if downs:
+                parts.append("buttons: {" + ", ".join(f"{i}: {'true' if v else 'false'}" for i, v in downs.items())
+                             + "}")
+            self._keyframes.append("- {" + ", ".join(parts) + "}")
+            if taps:
+                ups = ", ".join(f"{b}: false" for b in taps)
+                self._keyframes.append(f"- {{time: {_yaml_float(time)}, buttons: {{{ups}}}}}")
+        n_axes = max(len(axes_before), len(state.axes))
+        n_buttons = max(len(buttons_before), len(state.buttons))
+        self._recorded = (tuple(state.axis(i) for i in range(n_axes)),
+                          tuple(state.button(i) for i in range(n_buttons)))
+
+    def write_record(self) -> Path | None:
+        """Write the recorded session (a scripted-device file); returns its path."""
+        if self.record is None:
+            return None
+        self.record.parent.mkdir(parents=True, exist_ok=True)
+        header = (f"# cranesim operator session: {getattr(self.device, 'name', 'device')} through "
+                  f"{self.mapping.file}\n# replay: --device script:{self.record.name} (same mapping)\n")
+        body = "\n".join(self._keyframes) if self._keyframes else "- {time: 0.0}"
+        self.record.write_text(header + body + "\n", encoding="utf-8")
+        return self.record
+
     def _apply(self, execution: Execution, state: DeviceState, time: float) -> None:
+        deadzone = self._deadzone
         for name, (axes, momentary) in self._analog.items():
-            value = sum(b.value(state.axis(b.axis)) for b in axes)
+            value = sum(b.value(state.axis(b.axis), deadzone) for b in axes)
             value += sum(b.value for b in momentary if state.button(b.button))
             self._set(execution, name, value, time)
         self.presses += len(state.pressed)
@@ -760,7 +839,7 @@ class OperatorManipulator:
                 if held and b.button not in self._held:
                     self._latch(execution, b.input, b.value, time)
                 elif not held and b.button in self._held:
-                    self._latch(execution, b.input, b.off, time)
+                    self._latch(execution, b.input, b.rest, time)
                 continue
             if not down:
                 continue
@@ -771,7 +850,7 @@ class OperatorManipulator:
                 if current is None:
                     instance, _, variable = b.input.partition(".")
                     current = float(execution.value(instance, variable))
-                self._latch(execution, b.input, b.off if current == b.value else b.value, time)
+                self._latch(execution, b.input, b.rest if current == b.value else b.value, time)
         self._held = {i for i, on in enumerate(state.buttons) if on} | set(state.pressed)
         if state.stop:
             execution.request_stop("the operator (device closed)")
@@ -781,31 +860,40 @@ class OperatorManipulator:
         self._set(execution, name, value, time, log_change=True)
 
     def _set(self, execution: Execution, name: str, value: float, time: float, log_change: bool = False) -> None:
-        if self._current.get(name) == value:
+        owned = self._owned.get(name)
+        if self._current.get(name) == value and owned is not None and owned[0][owned[1]] == owned[2]:
             return
         self._current[name] = value
         instance, _, variable = name.partition(".")
         execution.override_input(instance, variable, value)
+        buf, index = execution.by_name[instance].in_index[variable]
+        self._owned[name] = (buf.values, index, buf.values[index])  # as the buffer holds it (int for Integer)
         if abs(value) > self.max_abs.get(name, 0.0):
             self.max_abs[name] = abs(value)
         if log_change and len(self.changes) < 1000:
             self.changes.append({"time": time, "input": name, "value": value})
 
-    # Also an observer, only to close the device (a terminal back to its settings, the
-    # pygame window) when the run ends, however it ends.
+    # Also an observer: to check the mapping against the system before the first step, and
+    # to close the device (a terminal back to its settings, the pygame window) and write
+    # the recorded session when the run ends, however it ends.
     def start(self, execution: Execution) -> None:
-        pass
+        if not self._bound:
+            self._bind(execution)  # a mapping that names no input of the system fails before the first step
 
     def observe(self, execution: Execution, step_index: int, time: float) -> None:
         pass
 
     def finish(self, execution: Execution) -> None:
-        self.close()
+        try:
+            self.write_record()
+        finally:
+            self.close()
 
     def summary(self) -> dict[str, Any]:
         return {"device": getattr(self.device, "name", type(self.device).__name__), "mapping": self.mapping.file,
                 "poll_interval_s": self.poll_interval, "polls": self.polls, "button_presses": self.presses,
-                "mode_changes": list(self.changes), "largest_command": dict(self.max_abs)}
+                "mode_changes": list(self.changes), "largest_command": dict(self.max_abs),
+                "recorded_session": str(self.record) if self.record is not None else None}
 
     def close(self) -> None:
         self.device.close()

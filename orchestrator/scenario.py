@@ -203,7 +203,7 @@ class Scenario:
 
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
-            direct: bool = False):  # noqa: ANN201
+            direct: bool = False, realtime: Any = None):  # noqa: ANN201
         from orchestrator.simulation import write_summary
 
         sim = self.simulation(overrides, isolate, direct)
@@ -214,11 +214,18 @@ class Scenario:
         log = EventLog()
         manipulators = [TimelineManipulator(self.timelines),
                         EventManipulator(self.time_events, self.condition_events, log)]
+        observers: list[Any] = []
+        if realtime is not None:
+            # After the scenario's own manipulators: the live operator wins on the inputs it maps.
+            manipulators += list(realtime.manipulators)
+            observers += list(realtime.observers)
         patterns = None
         if self.output_patterns is not None:
             patterns = list(self.output_patterns) + [p for p in signals_needed() if _matches_any(sim.system, p)]
         result = sim.run(stop_time=stop, out_dir=out_dir, outputs=patterns, output_interval=self.output_interval,
-                         manipulators=manipulators, keep_in_memory=False, progress=progress)
+                         manipulators=manipulators, observers=observers, keep_in_memory=False, progress=progress)
+        if realtime is not None:
+            result.summary.update(realtime.summary())
         from orchestrator.recording import read_csv
 
         arrays = read_csv(Path(out_dir) / "results.csv")
@@ -423,9 +430,12 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
         from orchestrator.cli import _Progress
 
         progress = _Progress(stop)
+    from orchestrator.realtime import realtime_from_args
+
     result, kpis, assertions = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
                                             isolate=getattr(args, "isolate", False),
-                                            direct=getattr(args, "direct", False))
+                                            direct=getattr(args, "direct", False),
+                                            realtime=realtime_from_args(args))
     from orchestrator.cli import _report
 
     code = _report(result)
