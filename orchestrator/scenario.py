@@ -72,6 +72,7 @@ class Scenario:
     output_interval: float | None = None
     output_patterns: list[str] | None = None
     kpi_window: tuple[float, float | None] = (0.0, None)
+    kpi_windows: dict[str, tuple[float, float | None]] = field(default_factory=dict)
     kpi_names: list[str] | None = None
     assertions: list[Assertion] = field(default_factory=list)
     lines: dict[str, int] = field(default_factory=dict)
@@ -132,15 +133,17 @@ class Scenario:
                 sc.output_patterns = list(patterns)
         if "kpis" in doc:
             kpis = v.mapping("kpis")
-            check_keys(kpis, ("window", "compute"), file, "kpis")
+            check_keys(kpis, ("window", "windows", "compute"), file, "kpis")
             if "window" in kpis:
-                window = kpis["window"]
-                ok = isinstance(window, list) and len(window) == 2 and _is_number(window[0]) and \
-                    (window[1] is None or _is_number(window[1]))
-                if not ok or (window[1] is not None and window[1] <= window[0]):
-                    raise InputError("kpis.window must be [start, end] seconds with end > start", file=file,
-                                     line=kpis.lines["window"], expected="e.g. [20, 60] or [20, null]")
-                sc.kpi_window = (float(window[0]), None if window[1] is None else float(window[1]))
+                sc.kpi_window = _window(kpis["window"], file, kpis.lines["window"], "kpis.window")
+            if "windows" in kpis:
+                windows = kpis["windows"]
+                if not isinstance(windows, LineDict):
+                    raise InputError("kpis.windows must map KPI names to [start, end]", file=file,
+                                     line=kpis.lines["windows"], expected="e.g. {sway_settle_time_s: [0, 20]}")
+                check_keys(windows, KPI_NAMES, file, "kpis.windows")
+                sc.kpi_windows = {name: _window(w, file, windows.lines[name], f"kpis.windows.{name}")
+                                  for name, w in windows.items()}
             if "compute" in kpis:
                 names = kpis["compute"]
                 if not isinstance(names, list) or any(n not in KPI_NAMES for n in names):
@@ -231,6 +234,12 @@ class Scenario:
         arrays = read_csv(Path(out_dir) / "results.csv")
         load_mass = _load_mass(sim.system)
         kpis = compute_kpis(arrays, self.kpi_window, load_mass)
+        for name, window in self.kpi_windows.items():  # a KPI measured over its own window
+            own = compute_kpis(arrays, window, load_mass)
+            if name in own:
+                kpis[name] = own[name]
+            else:
+                kpis.pop(name, None)
         if result.summary.get("worst_bond_energy_residual_J") is not None:
             kpis["worst_bond_energy_residual_J"] = result.summary["worst_bond_energy_residual_J"]
         if self.kpi_names is not None:
@@ -248,7 +257,9 @@ class Scenario:
                                "values": {n: kpis[n] for n in expr.names}})
         summary = result.summary
         summary.update({"scenario": str(self.path), "scenario_name": self.name, "kpis": kpis,
-                        "kpi_window": list(self.kpi_window), "assertions": assertions, "events": log.fired})
+                        "kpi_window": list(self.kpi_window),
+                        "kpi_windows": {k: list(w) for k, w in self.kpi_windows.items()},
+                        "assertions": assertions, "events": log.fired})
         if plots:
             from orchestrator.plots import make_plots
 
@@ -299,6 +310,15 @@ def _check_input(system, instance: str, variable: str, file: str, line: int | No
     if var.causality != "input":
         raise InputError(f"{instance}.{variable} is a {var.causality}; timelines and events act on inputs",
                          file=file, line=line, expected="an input")
+
+
+def _window(window: Any, file: str, line: int, name: str) -> tuple[float, float | None]:
+    ok = isinstance(window, list) and len(window) == 2 and _is_number(window[0]) and \
+        (window[1] is None or _is_number(window[1]))
+    if not ok or (window[1] is not None and window[1] <= window[0]):
+        raise InputError(f"{name} must be [start, end] seconds with end > start", file=file, line=line,
+                         expected="e.g. [20, 60] or [20, null]")
+    return float(window[0]), None if window[1] is None else float(window[1])
 
 
 def _is_number(x: Any) -> bool:

@@ -39,3 +39,21 @@ def test_demo_is_the_readme_main_job_and_runs_in_under_a_minute():
     readme = (REPO / "README.md").read_text()
     assert "cranesim run scenarios/demo.yaml" in readme
     assert Scenario.load(REPO / "scenarios" / "demo.yaml").stop_time <= 60
+
+
+def test_winch_compensation_beats_crane_compensation_with_hydraulic_actuators(tmp_path):
+    """The paper's finding (section 4.1), on the full hydraulic model."""
+    from orchestrator.kpis import compute_kpis
+    from orchestrator.shipped import SYSTEMS_DIR
+    from orchestrator.simulation import Simulation
+
+    efficiency = {}
+    for mode in (1, 2):
+        parameters = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0,
+                      "ship.ramp_time": 5.0, "control.mode.ahc": mode}
+        result = Simulation.from_ssd(SYSTEMS_DIR / "hydraulic" / "SystemStructure.ssd", parameters).run(
+            stop_time=30.0, outputs=["crane.load.z", "crane.base.z"])
+        assert result.ok, result.summary["error"]
+        efficiency[mode] = compute_kpis(result.arrays, (10.0, 30.0))["heave_compensation_efficiency"]
+    print(f"heave compensation efficiency with hydraulics: crane {efficiency[1]:.4f}, winch {efficiency[2]:.4f}")
+    assert efficiency[2] > efficiency[1] > 0.8
