@@ -226,13 +226,14 @@ def _validate_only(fmu: Path) -> list[str]:
 
 def cmd_bondgraph(args: argparse.Namespace) -> int:
     try:
-        from units.bondgraph.catalog import GRAPHS
+        from units.bondgraph.catalog import DRAWINGS, GRAPHS
     except ImportError:
         raise InputError("the bond graph kernel is not available in this checkout") from None
-    if args.unit not in GRAPHS:
+    graphs = {**GRAPHS, **DRAWINGS}
+    if args.unit not in graphs:
         raise InputError(f"no bond graph named {args.unit!r}", place="command line",
-                         expected="one of " + ", ".join(sorted(GRAPHS)))
-    print(GRAPHS[args.unit]().to_dot())
+                         expected="one of " + ", ".join(sorted(graphs)))
+    print(graphs[args.unit]().to_dot())
     return 0
 
 

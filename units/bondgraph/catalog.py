@@ -40,5 +40,10 @@ GRAPHS: dict[str, Callable[[], BondGraph]] = {
     "TFGYChain": tf_gy_chain,
     "CraneHydraulics": _crane_hydraulics,
     "WinchHydraulics": _winch_hydraulics,
+}
+
+# Graphs drawn for engineers but not simulated from the graph (IdealActuators is PID loops
+# on effort sources: its MSe elements are modulated by two signals each).
+DRAWINGS: dict[str, Callable[[], BondGraph]] = {
     "IdealActuators": _ideal_actuators,
 }
