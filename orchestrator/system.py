@@ -93,7 +93,9 @@ class LoadedSystem:
     bonds: list[ResolvedBond] = field(default_factory=list)
 
 
-_UNPACKED: dict[Path, tuple[ModelDescription, Path]] = {}
+# Keyed by path, size and modification time: a long-lived process (a Dask worker) must not
+# run a stale copy of an FMU rebuilt at the same path.
+_UNPACKED: dict[tuple[Path, int, int], tuple[ModelDescription, Path]] = {}
 
 
 def _unpack_dir(fmu_path: Path) -> Path:
@@ -131,9 +133,11 @@ def _unit_of(md: ModelDescription, var) -> str | None:  # noqa: ANN001 - fmpy Sc
 def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
     """Model description and unpacked folder of an FMU (unpacked once per process)."""
     fmu_path = Path(fmu_path).resolve()
-    if fmu_path not in _UNPACKED:
-        if not fmu_path.is_file():
-            raise InputError("FMU file not found", file=str(fmu_path))
+    if not fmu_path.is_file():
+        raise InputError("FMU file not found", file=str(fmu_path))
+    stat = fmu_path.stat()
+    key = (fmu_path, stat.st_size, stat.st_mtime_ns)
+    if key not in _UNPACKED:
         unzip = _unpack_dir(fmu_path)
         md_file = unzip / "modelDescription.xml"
         if not md_file.is_file():
@@ -153,8 +157,8 @@ def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
         if md.fmiVersion != "2.0" or md.coSimulation is None:
             raise InputError(f"is FMI {md.fmiVersion} {'co-simulation' if md.coSimulation else 'model exchange'}",
                              file=str(fmu_path), expected="an FMI 2.0 co-simulation FMU")
-        _UNPACKED[fmu_path] = (md, unzip)
-    return _UNPACKED[fmu_path]
+        _UNPACKED[key] = (md, unzip)
+    return _UNPACKED[key]
 
 
 def variables_of(md: ModelDescription) -> dict[str, VariableInfo]:

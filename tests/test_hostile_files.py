@@ -63,9 +63,8 @@ def test_fmu_with_traversal_used_in_a_system_is_refused(system_builder):
     with zipfile.ZipFile(evil, "a") as zf:
         zf.writestr("../../planted.txt", "x")
     from orchestrator.simulation import Simulation
-    from orchestrator.system import _UNPACKED
 
-    _UNPACKED.pop(evil.resolve(), None)
+    # The FMU changed on disk (size and time), so it is unpacked and checked again.
     with pytest.raises(InputError, match="points outside the archive"):
         Simulation.from_ssd(ssd)
 
