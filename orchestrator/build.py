@@ -92,11 +92,11 @@ def source_hash(script: Path) -> str:
 def _model_identifier(script: Path) -> str:
     """The slave class name (PythonFMU's model identifier), read without importing."""
     tree = ast.parse(script.read_text(encoding="utf-8"))
-    classes = [n.name for n in tree.body if isinstance(n, ast.ClassDef)
-               and any(getattr(b, "id", None) == "CranesimSlave" or getattr(b, "attr", None) == "CranesimSlave"
-                       for b in n.bases)]
+    # The slave is the one class the script defines with a base class (CranesimSlave or a
+    # unit's own base such as CircuitSlave); PythonFMU names the FMU after it.
+    classes = [n.name for n in tree.body if isinstance(n, ast.ClassDef) and n.bases]
     if len(classes) != 1:
-        raise BuildError(f"expected exactly one class deriving from CranesimSlave, found {classes}",
+        raise BuildError(f"expected exactly one slave class (deriving from CranesimSlave), found {classes}",
                          file=str(script))
     return classes[0]
 

@@ -10,18 +10,14 @@ initialisation ends; the outputs are valid from then on (t = 0). A pressure belo
 from __future__ import annotations
 
 import dataclasses
-import traceback
 from typing import Any
 
-from pythonfmu.enums import Fmi2Status
-
-from units.common.fmu_base import CranesimSlave
+from units.hydraulics.circuit_slave import CircuitSlave
 from units.hydraulics.components import CylinderParams, Fluid, PumpParams
 from units.hydraulics.crane_circuit import (
     OUTPUT_NAMES,
     CraneHydraulicsModel,
     CraneHydraulicsParams,
-    CraneHydraulicsState,
     CraneInputs,
     SlewDriveParams,
 )
@@ -89,25 +85,15 @@ _PARAMETERS = (
 )
 
 
-class CraneHydraulics(CranesimSlave):
+class CraneHydraulics(CircuitSlave):
+    model_class = CraneHydraulicsModel
+    unit_label = "CraneHydraulics"
     description = "Load-sensing pump, proportional valves, slew motor and cylinders (bond graph)"
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        d = self.declare
-        for name, unit, description in _INPUTS:
-            d(name, "input", 0.0, unit=unit, description=description)
-        for name, unit, description in _OUTPUTS:
-            d(name, "output", 0.0, unit=unit, description=description)
-        d("cavitation", "output", False,
-          description="A pressure is below cavitation.pressure (absolute): the oil cannot follow")
-        for name, unit, description, minimum, default in _PARAMETERS:
-            d(name, "parameter", default, unit=unit, description=description, minimum=minimum)
-        self._model: CraneHydraulicsModel | None = None
-        self._state: CraneHydraulicsState | None = None
-        self._error: str | None = None
+        self._declare_tables(_INPUTS, _OUTPUTS, _PARAMETERS)
         self._input_attrs = tuple(name.replace(".", "_") for name, _, _ in _INPUTS)
-        self._cavitating = False
 
     # ------------------------------------------------------------------ set-up
     def _parameters(self) -> CraneHydraulicsParams:
@@ -138,46 +124,3 @@ class CraneHydraulics(CranesimSlave):
         for name in OUTPUT_NAMES:
             setattr(self, name, getattr(o, name))
 
-    def exit_initialization_mode(self) -> None:
-        # an exception here would become fmi2Fatal: report it and fail the first step instead
-        try:
-            self._model = CraneHydraulicsModel(self._parameters())
-            self._state = self._model.make_state(self._inputs())
-            self._error = None
-            self._publish()
-        except Exception as exc:  # noqa: BLE001
-            self._model = self._state = None
-            self._error = f"CraneHydraulics set-up failed: {exc}"
-            self.log(f"{self._error}\n{traceback.format_exc()}", Fmi2Status.error)
-
-    # ------------------------------------------------------------------ stepping
-    def step(self, current_time: float, step_size: float) -> bool:
-        if self._model is None or self._state is None:
-            self.log(self._error or "CraneHydraulics was not initialised", Fmi2Status.error)
-            return False
-        o = self._model.step(self._state, self._inputs(), step_size)
-        self._publish()
-        if o.cavitation and not self._cavitating:
-            self.log(f"cavitation at t={current_time + step_size:.4f} s: lowest pressure {o.pressure_min / 1e5:.3f} "
-                     f"bar absolute (warning threshold {self._model.params.cavitation_pressure / 1e5:.3f} bar)",
-                     Fmi2Status.warning)
-        elif self._cavitating and not o.cavitation:
-            self.log(f"cavitation over at t={current_time + step_size:.4f} s", Fmi2Status.ok)
-        self._cavitating = o.cavitation
-        return True
-
-    # ------------------------------------------------------------------ FMU state
-    def internal_state(self) -> dict[str, Any]:
-        if self._model is None or self._state is None:
-            return {"initialised": False, "error": self._error}
-        return {"initialised": True, "state": self._model.checkpoint(self._state), "cavitating": self._cavitating}
-
-    def restore_internal_state(self, state: dict[str, Any]) -> None:
-        if not state.get("initialised"):
-            self._model = self._state = None
-            self._error = state.get("error")
-            return
-        self._model = CraneHydraulicsModel(self._parameters())
-        self._state = self._model.restore(state["state"])
-        self._cavitating = bool(state["cavitating"])
-        self._error = None
