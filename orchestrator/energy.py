@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from orchestrator.master import Execution
 
 
-@dataclass
+@dataclass(slots=True)
 class BondState:
     bond: ResolvedBond
     e_out: tuple[Any, int]
@@ -79,17 +79,24 @@ class EnergyMonitor:
         if dt <= 0:
             return
         self._t = time
+        # Runs every base step of every run: locals and one pass (latching included) keep it
+        # near 0.2 us a bond.
         for st in self.states:
-            e_now = st.e_out[0][st.e_out[1]]
-            f_now = st.f_out[0][st.f_out[1]]
+            (eb, ei), (fb, fi) = st.e_out, st.f_out
+            e_now, f_now = eb[ei], fb[fi]
             p_out = 0.5 * (st.prev_e + e_now) * st.held_f
-            p_in = st.held_e * 0.5 * (st.prev_f + f_now)
-            st.last_step_residual = dt * (p_out - p_in)
-            st.residual += st.last_step_residual
+            step_residual = dt * (p_out - st.held_e * 0.5 * (st.prev_f + f_now))
+            st.last_step_residual = step_residual
+            residual = st.residual + step_residual
+            st.residual = residual
             st.transferred += dt * p_out
-            if abs(st.residual) > st.max_abs_residual:
-                st.max_abs_residual = abs(st.residual)
-        self._latch()
+            if residual > st.max_abs_residual or -residual > st.max_abs_residual:
+                st.max_abs_residual = abs(residual)
+            st.prev_e, st.prev_f = e_now, f_now
+            hb, hi = st.f_held
+            st.held_f = hb[hi]
+            hb, hi = st.e_held
+            st.held_e = hb[hi]
 
     def finish(self, execution: Execution) -> None:
         pass
