@@ -520,6 +520,7 @@ class Execution:
         self._biases: dict[tuple[str, str], float] = {}
         self.wall_seconds = 0.0
         self.stop_reason: str | None = None
+        self._finite_checks: list = []
         self._initialized = False
 
     @property
@@ -621,6 +622,8 @@ class Execution:
         for rt in self.runtimes:
             rt.used_output_types.add("Real")  # always fetched: the NaN/Inf check reads them
             rt.bind(rt.used_output_types)
+        self._finite_checks = [(rt, rt.decimation, rt.real_out.view) for rt in self.runtimes
+                               if rt.real_out is not None]
         for obs in self.observers:
             obs.observe(self, 0, self.start_time)
 
@@ -766,12 +769,15 @@ class Execution:
         for per_unit in self.overrides.values():
             for buffer, index, value in per_unit.values():
                 buffer[index] = value
-        for rt in self.runtimes:
-            if self.step_index % rt.decimation == 0:
-                bad = rt.first_non_finite_output()
-                if bad is not None:
-                    raise SimulationError(f"output {bad} is not finite at t={self.time:g} s", instance=rt.name,
-                                          variable=bad, time=self.time)
+        k = self.step_index
+        for rt, decimation, view in self._finite_checks:
+            if k % decimation == 0:
+                total = sum(view)  # NaN or Inf anywhere makes the sum non-finite
+                if total - total != 0.0:
+                    bad = rt.first_non_finite_output()
+                    if bad is not None:
+                        raise SimulationError(f"output {bad} is not finite at t={self.time:g} s", instance=rt.name,
+                                              variable=bad, time=self.time)
         t_now = self.time
         for obs in self.observers:
             obs.observe(self, self.step_index, t_now)
