@@ -12,10 +12,8 @@ parameters:
   crane.boom.angle0: 0.5
   crane.jib.angle0: -0.8
   winch.wire.length0: 6.0
-  # Start pressures that hold the crane and its 10 t payload still at this attitude
-  # (orchestrator.shipped.holding_efforts((0, 0.5, -0.8))).
-  hydraulics.boom_cyl.force0: 2378291.8
-  hydraulics.jib_cyl.force0: 1172034.3
+  # The start pressures that hold the crane and its payload still at this attitude are
+  # computed by the scenario runner (orchestrator.scenario.apply_holding_efforts).
 operator:
   hydraulics.boom_cyl.velocity_ref: [[0, 0], [5, 0], [6, 0.04], [40, 0.04], [41, 0], [80, 0], [81, -0.04], [95, -0.04], [96, 0]]
   hydraulics.slew.rate_ref: [[0, 0], [42, 0], [43, 0.05], [71, 0.05], [72, 0]]

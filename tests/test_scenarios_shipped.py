@@ -57,3 +57,23 @@ def test_winch_compensation_beats_crane_compensation_with_hydraulic_actuators(tm
         efficiency[mode] = compute_kpis(result.arrays, (10.0, 30.0))["heave_compensation_efficiency"]
     print(f"heave compensation efficiency with hydraulics: crane {efficiency[1]:.4f}, winch {efficiency[2]:.4f}")
     assert efficiency[2] > efficiency[1] > 0.8
+
+
+def test_start_efforts_hold_the_crane_at_a_scenario_attitude_unless_given(tmp_path):
+    import numpy as np
+
+    from orchestrator.recording import read_csv
+
+    body = ("system: {system}\nstop_time: 2\nparameters:\n  ship.heave.amplitude: 0.0\n"
+            "  crane.boom.angle0: 0.5\n  crane.jib.angle0: -0.8\n  actuators.wire.length0: 6.0\n{extra}")
+    drift = {}
+    for case, extra in (("computed", ""), ("given", "  actuators.boom_cyl.force0: 0.0\n")):
+        path = tmp_path / f"{case}.yaml"
+        path.write_text(body.format(system=REPO / "scenarios/systems/ideal/SystemStructure.ssd", extra=extra))
+        Scenario.load(path).run(tmp_path / case, plots=False)
+        boom = read_csv(tmp_path / case / "results.csv")["crane.boom.angle"]
+        drift[case] = float(np.ptp(boom))
+    # Computed by virtual work (the payload hanging, 6 m below the tip), the start efforts hold
+    # the boom still to 1e-10 rad; a zero start force lets it sag a millirad before the PI
+    # loops catch it.
+    assert drift["computed"] < 1e-6 and drift["given"] > 1e-4, drift
