@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import fnmatch
 import io
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -142,7 +141,3 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
     if data.size == 0:
         return {name: np.zeros(0) for name in header}
     return {name: data[:, i] for i, name in enumerate(header)}
-
-
-def finite_or_none(x: float) -> float | None:
-    return x if isinstance(x, float) and math.isfinite(x) else None
