@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import importlib
 import inspect
+import keyword
 import operator
 import sys
 import traceback
@@ -195,6 +196,41 @@ class DirectSlave:
             return FMI_OK if ok else FMI_DISCARD
 
         return do_step
+
+
+    # Inlined into the master's generated phase code (orchestrator.master.compile_phase): the same
+    # attribute traffic as the bound calls above, without a Python call per unit and buffer.
+    def inline_set(self, buffer: Buffer, bind: Callable[[Any, str], str]) -> list[str] | None:
+        attrs = self._attrs(buffer)
+        if attrs is None or not all(map(_plain_name, attrs)) or type(self.slave).set_real is not _base_set_real():
+            return None
+        slave, values = bind(self.slave, "o"), bind(buffer.view, "v")
+        convert = _CONVERT[buffer.type_name]
+        return [f"    {slave}.{attr} = {convert}({values}[{i}])" for i, attr in enumerate(attrs)]
+
+    def inline_get(self, buffer: Buffer, bind: Callable[[Any, str], str]) -> list[str] | None:
+        attrs = self._attrs(buffer)
+        if attrs is None or type(self.slave).get_real is not _base_get_real():
+            return None
+        values, slave = bind(buffer.values, "a"), bind(self.slave, "o")
+        if len(attrs) == 1 and _plain_name(attrs[0]):
+            return [f"    {values}[0] = {slave}.{attrs[0]}"]
+        return [f"    {values}[0:{len(attrs)}] = {bind(operator.attrgetter(*attrs), 'f')}({slave})"]
+
+    def inline_step(self, bind: Callable[[Any, str], str], h: float, index: int) -> list[str]:
+        slave = bind(self.slave, "o")
+        return [f"    ok = {bind(self.slave.do_step, 'd')}(t, {h!r})",
+                f"    if {slave}.log_queue: {bind(self._drain_log, 'l')}()",
+                f"    if not ok: return ({index}, {FMI_DISCARD})"]
+
+
+# Real values need no conversion (a double view yields floats); Integer and Boolean inputs are
+# held as C ints and converted as the FMI wrapper would.
+_CONVERT = {"Real": "", "Integer": "int", "Boolean": "bool"}
+
+
+def _plain_name(attr: str) -> bool:
+    return attr.isidentifier() and not keyword.iskeyword(attr)
 
 
 def _base_get_real():  # noqa: ANN202

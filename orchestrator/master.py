@@ -249,12 +249,20 @@ class JacobiAlgorithm:
 
     With ``extrapolate`` the held value is replaced by a linear extrapolation of the last two
     transferred samples to the midpoint of the target's coming step.
+
+    Without extrapolation the base steps repeat with the period L (lcm of all decimations):
+    each distinct phase of that cycle runs as one generated straight-line function (the due
+    units' set/doStep/get calls, their timing, the due transfers and the finite-output check).
+    ``compiled=False`` keeps the plain loop, the reference the generated code is tested against.
     """
 
     name = "jacobi"
+    max_cycle = 10_000  # longer cycles (odd decimations) run the plain loop
 
-    def __init__(self, extrapolate: bool = False) -> None:
+    def __init__(self, extrapolate: bool = False, compiled: bool = True) -> None:
         self.extrapolate = extrapolate
+        self.compiled = compiled and not extrapolate
+        self.checks_finite = False
         if extrapolate:
             self.name = "jacobi-extrapolated"
 
@@ -266,18 +274,61 @@ class JacobiAlgorithm:
         self._extrapolated = [tr for tr in execution.transfers
                               if isinstance(tr, Transfer) and tr.connection.type_name == "Real"] \
             if self.extrapolate else []
-        # One generated function per period: straight-line assignments between the buffers
-        # cost a third of calling Transfer.apply per connection (transfers are the master's
-        # largest per-step cost).
+        self._execution = execution
+        self._cycle = 0
+        if self.compiled:
+            cycle = 1
+            for n in [u.decimation for u in execution.runtimes] + self._periods:
+                cycle = math.lcm(cycle, n)
+            self._cycle = cycle if cycle <= self.max_cycle else 0
+        self.checks_finite = self._cycle > 0
         self.recompile()
 
     def recompile(self) -> None:
+        """Regenerate after transfers or bound calls changed (biases, resets, newly exposed outputs)."""
+        # One generated function per period: straight-line assignments between the buffers
+        # cost a third of calling Transfer.apply per connection.
         self._compiled = {period: compile_transfers(trs) for period, trs in self._by_period.items()}
+        self._phases: list[Callable[[float], Any]] | None = None
+
+    def _build_phases(self) -> list[Callable[[float], Any]]:
+        execution = self._execution
+        by_signature: dict[tuple, Callable[[float], Any]] = {}
+        phases = []
+        for j in range(self._cycle):
+            due = tuple(i for i, u in enumerate(execution.runtimes) if j % u.decimation == 0)
+            periods = tuple(p for p in self._periods if (j + 1) % p == 0)
+            checked = tuple(i for i, u in enumerate(execution.runtimes)
+                            if (j + 1) % u.decimation == 0 and u.real_out is not None)
+            signature = (due, periods, checked)
+            if signature not in by_signature:
+                by_signature[signature] = compile_phase(execution, due, [self._by_period[p] for p in periods],
+                                                        checked)
+            phases.append(by_signature[signature])
+        return phases
 
     def step(self, execution: Execution) -> None:
         k = execution.step_index
         base = execution.base_step
         t = execution.start_time + k * base
+        if self._cycle:
+            phases = self._phases
+            if phases is None:
+                phases = self._phases = self._build_phases()
+            failed = phases[k % self._cycle](t)
+            execution.step_index = k + 1
+            if failed is not None:
+                index, status = failed
+                rt = execution.runtimes[index]
+                if status is None:
+                    # a sum can overflow with finite values: raise only for a truly non-finite output
+                    for other in [rt] + execution.runtimes:
+                        if other.real_out is not None:
+                            execution.raise_non_finite(other)
+                    return
+                execution.step_index = k
+                execution.fail_step(rt, status, t)
+            return
         for unit in execution.runtimes:
             if k % unit.decimation == 0:
                 if self._extrapolated:
@@ -305,6 +356,76 @@ class JacobiAlgorithm:
             (k0, v0), (k1, v1) = tr.history
             midpoint = k + 0.5 * decimation
             tr.target_buffer[tr.target_index] = v1 + (v1 - v0) * (midpoint - k1) / (k1 - k0)
+
+
+def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str]) -> list[str]:
+    """Set inputs, doStep, get outputs for one unit; a slave that can inline its calls does."""
+    slave = rt.slave
+    inline = getattr(slave, "inline_step", None) is not None and rt._set_calls_in_step is rt._set_calls
+    lines: list[str] = []
+    # an isolated unit moves its values inside its step call: no separate set/get calls then
+    set_buffers = list(rt.inputs.values()) if rt._set_calls_in_step else []
+    get_buffers = rt._get_buffers if rt._get_calls_in_step else []
+    for buffer, call in zip(set_buffers, rt._set_calls_in_step, strict=True):
+        code = slave.inline_set(buffer, bind) if inline else None
+        lines += code if code is not None else [f"    if {bind(call, 's')}() > 1: return ({i}, -1)"]
+    if inline:
+        lines += slave.inline_step(bind, h, i)
+    else:
+        lines += [f"    st = {bind(rt._do_step, 'd')}(t, {h!r})", f"    if st > 1 or st < 0: return ({i}, st)"]
+    for buffer, call in zip(get_buffers, rt._get_calls_in_step, strict=True):
+        code = slave.inline_get(buffer, bind) if inline else None
+        lines += code if code is not None else [f"    if {bind(call, 'g')}() > 1: return ({i}, -2)"]
+    return lines
+
+
+def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: list[list],
+                  checked: tuple[int, ...]) -> Callable[[float], Any]:
+    """One base step of a fixed cycle as generated code.
+
+    Returns None, or ``(unit index, status)`` for a failed FMI call (-1 set, -2 get, else the
+    doStep status), or ``(unit index, None)`` for a non-finite output. A unit's time runs from
+    the end of the previous unit's calls to the end of its own, so one clock read per unit.
+    """
+    names: dict[int, str] = {}
+    args: dict[str, Any] = {"perf": _time.perf_counter}
+
+    def bind(obj: Any, prefix: str) -> str:
+        key = id(obj)
+        if key not in names:
+            names[key] = f"{prefix}{len(names)}"
+            args[names[key]] = obj
+        return names[key]
+
+    base = execution.base_step
+    lines = ["    p0 = perf()"] if due else []
+    for i in due:
+        rt = execution.runtimes[i]
+        lines += _unit_step_code(rt, i, rt.decimation * base, bind)
+        stats = bind(rt.stats, "u")
+        lines += ["    p1 = perf()", "    spent = p1 - p0", "    p0 = p1", f"    {stats}.steps += 1",
+                  f"    {stats}.seconds += spent",
+                  f"    if spent > {stats}.max_step_seconds: {stats}.max_step_seconds = spent"]
+    for group in transfer_groups:
+        for tr in group:
+            if not isinstance(tr, Transfer):
+                lines.append(f"    {bind(tr, 'x')}.apply()")
+                continue
+            value = f"{bind(tr.source_buffer, 'b')}[{tr.source_index}]"
+            if tr.linear:
+                value = f"{value} * {tr.factor!r} + {tr.offset + tr.bias!r}"
+            lines.append(f"    {bind(tr.target_buffer, 'b')}[{tr.target_index}] = {value}")
+    for i in checked:
+        view = bind(execution.runtimes[i].real_out.view, "v")
+        # NaN or Inf anywhere makes the sum non-finite
+        lines += [f"    total = sum({view})", f"    if total - total != 0.0: return ({i}, None)"]
+    signature = ", ".join(["t"] + [f"{n}={n}" for n in args])
+    source = f"def phase({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
+    namespace: dict[str, Any] = dict(args)
+    exec(compile(source, "<cranesim phase>", "exec"), namespace)  # noqa: S102 - our own generated code
+    phase = namespace["phase"]
+    phase.source = source
+    return phase
 
 
 class GaussSeidelAlgorithm:
@@ -521,6 +642,7 @@ class Execution:
         self.wall_seconds = 0.0
         self.stop_reason: str | None = None
         self._finite_checks: list = []
+        self.algorithm_checks_finite = False
         self._initialized = False
 
     @property
@@ -624,6 +746,8 @@ class Execution:
             rt.bind(rt.used_output_types)
         self._finite_checks = [(rt, rt.decimation, rt.real_out.view) for rt in self.runtimes
                                if rt.real_out is not None]
+        self._transfers_changed()  # the calls were bound anew
+        self.algorithm_checks_finite = bool(getattr(self.algorithm, "checks_finite", False))
         for obs in self.observers:
             obs.observe(self, 0, self.start_time)
 
@@ -750,6 +874,7 @@ class Execution:
                 rt.used_output_types.add(type_name)
                 if self._initialized:
                     rt.bind(rt.used_output_types)
+                    self._transfers_changed()
 
     def value(self, instance: str, variable: str) -> Any:
         rt = self.by_name[instance]
@@ -769,18 +894,22 @@ class Execution:
         for per_unit in self.overrides.values():
             for buffer, index, value in per_unit.values():
                 buffer[index] = value
-        k = self.step_index
-        for rt, decimation, view in self._finite_checks:
-            if k % decimation == 0:
-                total = sum(view)  # NaN or Inf anywhere makes the sum non-finite
-                if total - total != 0.0:
-                    bad = rt.first_non_finite_output()
-                    if bad is not None:
-                        raise SimulationError(f"output {bad} is not finite at t={self.time:g} s", instance=rt.name,
-                                              variable=bad, time=self.time)
+        if not self.algorithm_checks_finite:
+            k = self.step_index
+            for rt, decimation, view in self._finite_checks:
+                if k % decimation == 0:
+                    total = sum(view)  # NaN or Inf anywhere makes the sum non-finite
+                    if total - total != 0.0:
+                        self.raise_non_finite(rt)
         t_now = self.time
         for obs in self.observers:
             obs.observe(self, self.step_index, t_now)
+
+    def raise_non_finite(self, rt: UnitRuntime) -> None:
+        bad = rt.first_non_finite_output()
+        if bad is not None:
+            raise SimulationError(f"output {bad} is not finite at t={self.time:g} s", instance=rt.name,
+                                  variable=bad, time=self.time)
 
     def simulate_until(self, stop_time: float) -> None:
         if not self._initialized:

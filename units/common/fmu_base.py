@@ -14,7 +14,9 @@ logs it through the FMI logger and returns False (fmi2Error).
 from __future__ import annotations
 
 import math
+import operator
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement
@@ -28,6 +30,7 @@ from units.common.si_units import UNIT_EXPONENTS
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CAUSALITY = {c.name: c for c in Fmi2Causality}
 _VARIABILITY = {v.name: v for v in Fmi2Variability}
+_CACHE_LIMIT = 256  # distinct value-reference lists kept per instance; a master uses a handful
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,12 @@ class CranesimSlave(Fmi2Slave):
         self._int_attr: dict[int, str] = {}
         self._bool_attr: dict[int, str] = {}
         self._str_attr: dict[int, str] = {}
+        self._int_settable: dict[int, str] = {}
+        self._bool_settable: dict[int, str] = {}
+        self._str_settable: dict[int, str] = {}
+        self._get_cache: dict[tuple, Callable[[Any], Any]] = {}
+        self._set_cache: dict[tuple, tuple[str, ...]] = {}
+        self._init_error: str | None = None
 
     # ------------------------------------------------------------------ declaring
     def declare(
@@ -149,8 +158,9 @@ class CranesimSlave(Fmi2Slave):
         vr = var.value_reference
         {"Real": self._real_attr, "Integer": self._int_attr, "Boolean": self._bool_attr,
          "String": self._str_attr}[type_name][vr] = attr
-        if type_name == "Real" and causality != "output":
-            self._real_settable[vr] = attr
+        if causality != "output":
+            {"Real": self._real_settable, "Integer": self._int_settable, "Boolean": self._bool_settable,
+             "String": self._str_settable}[type_name][vr] = attr
         self._specs[name] = VariableSpec(name, attr, type_name, causality, variability, unit,
                                          description, minimum, maximum, tuple(depends_on))
 
@@ -177,70 +187,98 @@ class CranesimSlave(Fmi2Slave):
         """Set up from parameters when initialization ends (override; outputs valid at t=0)."""
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        state = getattr(self, "_fmi_state", "stepping")
-        if state != "stepping":
-            self.log(f"fmi2DoStep called while {state}; it is allowed after fmi2ExitInitializationMode only",
-                     Fmi2Status.error)
-            return False
-        if getattr(self, "_init_error", None):
-            self.log(f"initialization had failed: {self._init_error}", Fmi2Status.error)
+        # The common case costs two comparisons: this runs once per unit and step.
+        if self._fmi_state != "stepping" or self._init_error is not None:
+            return self._refuse_step()
+        if not 0.0 < step_size < math.inf:  # NaN fails this too
+            self.log(f"step size {step_size!r} must be positive and finite", Fmi2Status.error)
             return False
         try:
-            if not (step_size > 0.0) or not math.isfinite(step_size):
-                self.log(f"step size {step_size!r} must be positive and finite", Fmi2Status.error)
-                return False
-            ok = self.step(current_time, step_size)
-            return ok is not False
+            return self.step(current_time, step_size) is not False
         except Exception as exc:  # noqa: BLE001 - an escaping exception would become fmi2Fatal
             self.log(f"{type(exc).__name__}: {exc} (in {type(self).__name__}.step at t={current_time})\n"
                      f"{traceback.format_exc()}", Fmi2Status.error)
             return False
 
+    def _refuse_step(self) -> bool:
+        if self._fmi_state != "stepping":
+            self.log(f"fmi2DoStep called while {self._fmi_state}; it is allowed after fmi2ExitInitializationMode "
+                     "only", Fmi2Status.error)
+        else:
+            self.log(f"initialization had failed: {self._init_error}", Fmi2Status.error)
+        return False
+
     def step(self, current_time: float, step_size: float) -> bool | None:
         raise NotImplementedError
 
+    # PythonFMU's wrapper passes a fresh list of value references on every call, but a master asks
+    # for the same few lists again and again: each distinct list is resolved to attribute names
+    # once (an unknown or read-only reference raises then, an FMI error) and kept.
+    def _getter(self, kind: str, vrs: list[int]) -> Callable[[Any], Any]:
+        cache = self._get_cache
+        key = (kind, *vrs)
+        fetch = cache.get(key)
+        if fetch is None:
+            table = {"Real": self._real_attr, "Integer": self._int_attr, "Boolean": self._bool_attr,
+                     "String": self._str_attr}[kind]
+            fetch = operator.attrgetter(*[table[vr] for vr in vrs]) if vrs else (lambda _slave: ())
+            if len(cache) < _CACHE_LIMIT:
+                cache[key] = fetch
+        return fetch
+
+    def _setter_names(self, kind: str, vrs: list[int]) -> tuple[str, ...]:
+        cache = self._set_cache
+        key = (kind, *vrs)
+        names = cache.get(key)
+        if names is None:
+            table = {"Real": self._real_settable, "Integer": self._int_settable, "Boolean": self._bool_settable,
+                     "String": self._str_settable}[kind]
+            unknown = [vr for vr in vrs if vr not in table]
+            if unknown:
+                raise TypeError(f"valueReference {unknown[0]} is not a settable {kind} variable of "
+                                f"{type(self).__name__}")
+            names = tuple(table[vr] for vr in vrs)
+            if len(cache) < _CACHE_LIMIT:
+                cache[key] = names
+        return names
+
     def get_real(self, vrs: list[int]) -> list[float]:
-        table = self._real_attr
-        return [getattr(self, table[vr]) for vr in vrs]
+        if len(vrs) == 1:
+            return [self._getter("Real", vrs)(self)]
+        return list(self._getter("Real", vrs)(self))
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        # Outputs are not in the settable table: setting one raises (an FMI error status).
-        table = self._real_settable
-        for vr, value in zip(vrs, values, strict=True):
-            setattr(self, table[vr], value)
+        names = self._setter_names("Real", vrs)
+        # Variables are plain instance attributes (declare() sets them), so one dict update
+        # does what a setattr per value would.
+        self.__dict__.update(zip(names, values, strict=True))
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        table = self._int_attr
-        return [int(getattr(self, table[vr])) for vr in vrs]
+        if len(vrs) == 1:
+            return [int(self._getter("Integer", vrs)(self))]
+        return [int(v) for v in self._getter("Integer", vrs)(self)]
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
-        table = self._int_attr
-        for vr, value in zip(vrs, values, strict=True):
-            if self.vars[vr].setter is None:
-                raise TypeError(f"valueReference {vr} is an output and cannot be set")
-            setattr(self, table[vr], int(value))
+        names = self._setter_names("Integer", vrs)
+        self.__dict__.update(zip(names, map(int, values), strict=True))
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        table = self._bool_attr
-        return [bool(getattr(self, table[vr])) for vr in vrs]
+        if len(vrs) == 1:
+            return [bool(self._getter("Boolean", vrs)(self))]
+        return [bool(v) for v in self._getter("Boolean", vrs)(self)]
 
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
-        table = self._bool_attr
-        for vr, value in zip(vrs, values, strict=True):
-            if self.vars[vr].setter is None:
-                raise TypeError(f"valueReference {vr} is an output and cannot be set")
-            setattr(self, table[vr], bool(value))
+        names = self._setter_names("Boolean", vrs)
+        self.__dict__.update(zip(names, map(bool, values), strict=True))
 
     def get_string(self, vrs: list[int]) -> list[str]:
-        table = self._str_attr
-        return [str(getattr(self, table[vr])) for vr in vrs]
+        if len(vrs) == 1:
+            return [str(self._getter("String", vrs)(self))]
+        return [str(v) for v in self._getter("String", vrs)(self)]
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
-        table = self._str_attr
-        for vr, value in zip(vrs, values, strict=True):
-            if self.vars[vr].setter is None:
-                raise TypeError(f"valueReference {vr} is an output and cannot be set")
-            setattr(self, table[vr], str(value))
+        names = self._setter_names("String", vrs)
+        self.__dict__.update(zip(names, map(str, values), strict=True))
 
     # ------------------------------------------------------------------ FMU state
     def internal_state(self) -> dict[str, Any]:
