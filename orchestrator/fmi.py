@@ -54,6 +54,16 @@ class Buffer:
         self.view = memoryview(self.values).cast("B").cast("d" if self.type_name == "Real" else "i")
 
 
+_GET_SET_ARGS = (ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
+_DO_STEP_ARGS = (ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+_HOT_NATIVE = (ctypes.CFUNCTYPE(*_GET_SET_ARGS), ctypes.CFUNCTYPE(*_DO_STEP_ARGS))
+_HOT_PYTHON = (ctypes.PYFUNCTYPE(*_GET_SET_ARGS), ctypes.PYFUNCTYPE(*_DO_STEP_ARGS))
+
+
+def _address(dll: ctypes.CDLL, symbol: str) -> int:
+    return ctypes.cast(getattr(dll, symbol), ctypes.c_void_p).value
+
+
 class FmiCallError(Exception):
     def __init__(self, function: str, status: int) -> None:
         self.function = function
@@ -86,12 +96,15 @@ class SlaveInstance:
         except Exception:  # noqa: BLE001 - without the proxy messages arrive unformatted
             pass
         self._instantiated = False
-        functions = self._fmu._functions
-        self._do_step = functions["fmi2DoStep"]
-        self._get = {"Real": functions["fmi2GetReal"], "Integer": functions["fmi2GetInteger"],
-                     "Boolean": functions["fmi2GetBoolean"]}
-        self._set = {"Real": functions["fmi2SetReal"], "Integer": functions["fmi2SetInteger"],
-                     "Boolean": functions["fmi2SetBoolean"]}
+        # The hot calls get prototypes of plain addresses: converting ints costs ctypes less than
+        # checking pointer objects against typed argtypes (0.15 us a call here). A PythonFMU unit
+        # runs in this interpreter and takes the GIL back at once: it is kept over its calls.
+        dll = self._fmu.dll
+        python_unit = (model_description.generationTool or "").startswith("PythonFMU")
+        get_set, do_step = _HOT_PYTHON if python_unit else _HOT_NATIVE
+        self._do_step = do_step(_address(dll, "fmi2DoStep"))
+        self._get = {t: get_set(_address(dll, f"fmi2Get{t}")) for t in ("Real", "Integer", "Boolean")}
+        self._set = {t: get_set(_address(dll, f"fmi2Set{t}")) for t in ("Real", "Integer", "Boolean")}
         self.component: ctypes.c_void_p | None = None
 
     def _on_log(self, env, instance, status, category, message) -> None:  # noqa: ANN001 - C callback
@@ -155,20 +168,24 @@ class SlaveInstance:
         self._fmu.freeFMUstate(state)
 
     # -------------------------------------------------------------- hot path
+    def _component_address(self) -> int:
+        comp = self.component
+        return comp.value if isinstance(comp, ctypes.c_void_p) else int(comp)
+
     def bind_get(self, buffer: Buffer) -> Callable[[], int]:
         """A zero-argument call filling ``buffer.values`` in one batched fmi2Get*."""
-        fn, comp, vrs, n, values = self._get[buffer.type_name], self.component, buffer.vr_array, len(buffer.vrs), \
-            buffer.values
+        fn, comp, n = self._get[buffer.type_name], self._component_address(), len(buffer.vrs)
+        vrs, values = ctypes.addressof(buffer.vr_array), ctypes.addressof(buffer.values)
         return lambda: fn(comp, vrs, n, values)
 
     def bind_set(self, buffer: Buffer) -> Callable[[], int]:
         """A zero-argument call passing ``buffer.values`` in one batched fmi2Set*."""
-        fn, comp, vrs, n, values = self._set[buffer.type_name], self.component, buffer.vr_array, len(buffer.vrs), \
-            buffer.values
+        fn, comp, n = self._set[buffer.type_name], self._component_address(), len(buffer.vrs)
+        vrs, values = ctypes.addressof(buffer.vr_array), ctypes.addressof(buffer.values)
         return lambda: fn(comp, vrs, n, values)
 
     def bind_do_step(self) -> Callable[[float, float], int]:
-        fn, comp = self._do_step, self.component
+        fn, comp = self._do_step, self._component_address()
         return lambda t, h: fn(comp, t, h, 1)
 
     def set_values(self, type_name: str, vrs: list[int], values: list) -> None:
