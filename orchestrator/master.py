@@ -42,31 +42,42 @@ class UnitStats:
 class UnitRuntime:
     """One unit in a running execution: its slave, value buffers and bound FMI calls."""
 
-    def __init__(self, unit: UnitInstance, slave: SlaveInstance) -> None:
+    def __init__(self, unit: UnitInstance, slave: SlaveInstance, input_periods: dict[str, int] | None = None) -> None:
+        """``input_periods``: how often (in base steps) the master writes each input, 0 for never
+        (unconnected: only start values and scenario actions). Inputs are grouped by it into
+        one buffer each, so that a group written less often than the unit steps can be left
+        unsent while it holds what the unit already has."""
         self.unit = unit
         self.name = unit.name
         self.slave = slave
         self.decimation = unit.decimation
         self.stats = UnitStats()
         self.outputs: dict[str, Buffer] = {}
-        self.inputs: dict[str, Buffer] = {}
+        self.inputs: dict[tuple[str, int], Buffer] = {}
         self.out_index: dict[str, tuple[Buffer, int]] = {}
         self.in_index: dict[str, tuple[Buffer, int]] = {}
+        periods = input_periods or {}
         for type_name in _FMI_TYPES:
             outs = [v for v in unit.variables.values() if v.causality == "output" and v.type_name == type_name]
-            ins = [v for v in unit.variables.values() if v.causality == "input" and v.type_name == type_name]
             if outs:
                 buf = Buffer(type_name, [v.vr for v in outs])
                 self.outputs[type_name] = buf
                 for i, v in enumerate(outs):
                     self.out_index[v.name] = (buf, i)
-            if ins:
+            groups: dict[int, list] = {}
+            for v in unit.variables.values():
+                if v.causality == "input" and v.type_name == type_name:
+                    groups.setdefault(periods.get(v.name, self.decimation), []).append(v)
+            for period, ins in sorted(groups.items(), key=lambda item: (item[0] != self.decimation, item[0])):
                 buf = Buffer(type_name, [v.vr for v in ins])
-                self.inputs[type_name] = buf
+                self.inputs[(type_name, period)] = buf
                 for i, v in enumerate(ins):
                     self.in_index[v.name] = (buf, i)
                     value = unit.start_values.get(v.name, v.start)
                     buf.values[i] = _as_c_value(type_name, value)
+        # The bytes last sent of each input buffer that may hold still over a step (None: unknown,
+        # e.g. after an FMU-state restore). A buffer written every step of the unit is always sent.
+        self.sent: dict[tuple[str, int], list] = {key: [None] for key in self.inputs if key[1] != self.decimation}
         self.real_out = self.outputs.get("Real")
         self.used_output_types: set[str] = set()
         self._get_calls: list = []
@@ -94,7 +105,13 @@ class UnitRuntime:
             self._set_calls_in_step = self._set_calls
             self._get_calls_in_step = self._get_calls
 
+    def forget_sent_inputs(self) -> None:
+        """The unit's inputs may differ from what was last sent (its FMU state was restored)."""
+        for cell in self.sent.values():
+            cell[0] = None
+
     def set_inputs(self) -> None:
+        self.forget_sent_inputs()
         for call in self._set_calls:
             status = call()
             if status > FMI_WARNING or status < 0:
@@ -366,9 +383,17 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
     # an isolated unit moves its values inside its step call: no separate set/get calls then
     set_buffers = list(rt.inputs.values()) if rt._set_calls_in_step else []
     get_buffers = rt._get_buffers if rt._get_calls_in_step else []
-    for buffer, call in zip(set_buffers, rt._set_calls_in_step, strict=True):
+    keys = list(rt.inputs) if set_buffers else []
+    for key, buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
         code = slave.inline_set(buffer, bind) if inline else None
-        lines += code if code is not None else [f"    if {bind(call, 's')}() > 1: return ({i}, -1)"]
+        code = code if code is not None else [f"    if {bind(call, 's')}() > 1: return ({i}, -1)"]
+        sent = rt.sent.get(key)
+        if sent is not None:
+            # held since the last send (a slower source, no scenario action): nothing to send
+            raw, cell = f"r{len(lines)}", bind(sent, "c")
+            code = [f"    {raw} = bytes({bind(buffer.values, 'a')})", f"    if {raw} != {cell}[0]:",
+                    f"        {cell}[0] = {raw}"] + ["    " + line for line in code]
+        lines += code
     if inline:
         lines += slave.inline_step(bind, h, i)
     else:
@@ -528,6 +553,7 @@ class EccoAlgorithm:
             for rt, state in zip(execution.runtimes, saved, strict=True):
                 rt.slave.set_state(state)
                 rt.slave.free_state(state)
+                rt.forget_sent_inputs()
                 rt.get_outputs()
             retries += 1
             self.rejected += 1
@@ -658,6 +684,7 @@ class Execution:
             from orchestrator.isolation import RemoteSlave
 
             slave_type = RemoteSlave
+        periods = self._input_periods()
         for unit in self.system.units.values():
             kind = slave_type
             if self.direct:
@@ -666,7 +693,7 @@ class Execution:
                 if is_python_fmu(unit.unzip_dir):
                     kind = DirectSlave
             slave = kind(unit.model_description, unit.unzip_dir, unit.name)
-            runtime = UnitRuntime(unit, slave)
+            runtime = UnitRuntime(unit, slave, periods.get(unit.name))
             self.runtimes.append(runtime)
             self.by_name[unit.name] = runtime
         for unit_rt in self.runtimes:
@@ -694,6 +721,21 @@ class Execution:
                 sbuf, si = src.out_index[var]
                 sources.append((src, sbuf.values, si, factor, offset))
             self.transfers.append(SumTransfer(self, sources, dst, dbuf.values, di, total))
+
+    def _input_periods(self) -> dict[str, dict[str, int]]:
+        """Per unit and input: base steps between the master's writes (libcosim's transfer rule)."""
+        units = self.system.units
+        out: dict[str, dict[str, int]] = {name: {} for name in units}
+        for conn in self.system.connections:
+            out[conn.target][conn.target_variable] = math.lcm(units[conn.source].decimation,
+                                                              units[conn.target].decimation)
+        for total in self.system.sums:
+            out[total.target][total.target_variable] = units[total.target].decimation
+        for name, unit in units.items():
+            for var in unit.variables.values():
+                if var.causality == "input":
+                    out[name].setdefault(var.name, 0)
+        return out
 
     def _apply_start_values(self, rt: UnitRuntime) -> None:
         by_type: dict[str, tuple[list[int], list[Any]]] = {}

@@ -21,11 +21,13 @@ def _run(ssd, stop: float, compiled: bool, monkeypatch, **options):
     return result
 
 
-@pytest.mark.parametrize("direct", [False, True])
-def test_generated_phases_match_the_plain_loop_on_the_shipped_crane(monkeypatch, direct):
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
-    ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
+@pytest.mark.parametrize(("system", "direct"), [("ideal", False), ("ideal", True), ("hydraulic", False)])
+def test_generated_phases_match_the_plain_loop_on_the_shipped_crane(monkeypatch, system, direct):
+    # The generated code leaves unsent the inputs that hold still: a unit that wrote to one of
+    # its own inputs would make the two differ.
+    if system not in available():
+        pytest.skip(f"the {system} system's units are not in this checkout")
+    ssd = SYSTEMS_DIR / system / "SystemStructure.ssd"
     plain = _run(ssd, 0.3, False, monkeypatch, direct=direct)
     generated = _run(ssd, 0.3, True, monkeypatch, direct=direct)
     assert plain.arrays.keys() == generated.arrays.keys()
@@ -49,3 +51,24 @@ def test_a_cycle_too_long_to_generate_runs_the_plain_loop(system_builder, monkey
     ssd = oscillator_pair(system_builder, 0.001, 0.003, 0.001, 0.1)
     result = _run(ssd, 0.1, True, monkeypatch)
     assert result.summary["units"]["b"]["steps"] == 34
+
+
+class _OverrideAt:
+    """Holds g1.u at 2.0 from step 3 and releases it at step 6 (a scenario's override)."""
+
+    def before_step(self, execution, step_index, time):
+        if step_index == 3:
+            execution.override_input("g1", "u", 2.0)
+        if step_index == 6:
+            execution.override_input("g1", "u", None)
+            execution.set_input("g1", "u", -1.0)
+
+
+def test_an_unconnected_input_changed_by_a_scenario_reaches_the_unit(system_builder):
+    # g1.u has no connection: its buffer is sent only when its bytes change.
+    gain = [("u", "input", None), ("y", "output", None)]
+    system_builder.add("g1", "TestGain", 0.01, {"gain": 3.0, "u": 0.0}, connectors=gain)
+    ssd = system_builder.write(0.01, 0.1)
+    result = Simulation.from_ssd(ssd).run(stop_time=0.1, outputs=["g1.y"], manipulators=[_OverrideAt()])
+    assert result.ok, result.summary["error"]
+    assert result.arrays["g1.y"].tolist() == [0.0, 0.0, 0.0, 0.0, 6.0, 6.0, 6.0, -3.0, -3.0, -3.0, -3.0]
