@@ -13,6 +13,7 @@ which is zero when the coupling is exact and O(dt) per unit time under sample-an
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -66,6 +67,7 @@ class EnergyMonitor:
             self.states.append(st)
         self._t = execution.time
         self._latch()
+        self._update = self._compile()
 
     def _latch(self) -> None:
         for st in self.states:
@@ -79,24 +81,36 @@ class EnergyMonitor:
         if dt <= 0:
             return
         self._t = time
-        # Runs every base step of every run: locals and one pass (latching included) keep it
-        # near 0.2 us a bond.
-        for st in self.states:
-            (eb, ei), (fb, fi) = st.e_out, st.f_out
-            e_now, f_now = eb[ei], fb[fi]
-            p_out = 0.5 * (st.prev_e + e_now) * st.held_f
-            step_residual = dt * (p_out - st.held_e * 0.5 * (st.prev_f + f_now))
-            st.last_step_residual = step_residual
-            residual = st.residual + step_residual
-            st.residual = residual
-            st.transferred += dt * p_out
-            if residual > st.max_abs_residual or -residual > st.max_abs_residual:
-                st.max_abs_residual = abs(residual)
-            st.prev_e, st.prev_f = e_now, f_now
-            hb, hi = st.f_held
-            st.held_f = hb[hi]
-            hb, hi = st.e_held
-            st.held_e = hb[hi]
+        self._update(dt)
+
+    def _compile(self) -> Callable[[float], None]:
+        """The per-step update of every bond as generated straight-line code: it runs every base
+        step of every run, and constant buffer indices save the tuple unpacking of a loop."""
+        args: dict[str, Any] = {}
+        lines = []
+        for n, st in enumerate(self.states):
+            for key, (buffer, _index) in (("e", st.e_out), ("f", st.f_out), ("hf", st.f_held), ("he", st.e_held)):
+                args[f"{key}{n}"] = buffer
+            args[f"s{n}"] = st
+            lines += [
+                f"    s, e, f = s{n}, e{n}[{st.e_out[1]}], f{n}[{st.f_out[1]}]",
+                "    p_out = 0.5 * (s.prev_e + e) * s.held_f",
+                "    step_residual = dt * (p_out - s.held_e * 0.5 * (s.prev_f + f))",
+                "    s.last_step_residual = step_residual",
+                "    residual = s.residual + step_residual",
+                "    s.residual = residual",
+                "    s.transferred += dt * p_out",
+                "    if residual > s.max_abs_residual or -residual > s.max_abs_residual:",
+                "        s.max_abs_residual = abs(residual)",
+                "    s.prev_e = e",
+                "    s.prev_f = f",
+                f"    s.held_f = hf{n}[{st.f_held[1]}]",
+                f"    s.held_e = he{n}[{st.e_held[1]}]",
+            ]
+        source = "def update(dt, " + ", ".join(f"{k}={k}" for k in args) + "):\n" + ("\n".join(lines) or "    pass")
+        namespace: dict[str, Any] = dict(args)
+        exec(compile(source + "\n", "<cranesim energy>", "exec"), namespace)  # noqa: S102 - our own generated code
+        return namespace["update"]
 
     def finish(self, execution: Execution) -> None:
         pass
