@@ -127,29 +127,31 @@ class DirectSlave:
         attrs = [self._attr.get(vr) for vr in buffer.vrs]
         return None if any(a is None for a in attrs) else attrs
 
-    def bind_get(self, buffer: Buffer) -> Callable[[], int]:
+    def bind_get(self, buffer: Buffer, start: int = 0, stop: int | None = None) -> Callable[[], int]:
+        stop = len(buffer.vrs) if stop is None else stop
         attrs = self._attrs(buffer)
-        values, n = buffer.values, len(buffer.vrs)
+        values = buffer.values
         if attrs is None or type(self.slave).get_real is not _base_get_real():
             getter = getattr(self.slave, self._GETTERS[buffer.type_name])
-            vrs = list(buffer.vrs)
+            vrs = list(buffer.vrs[start:stop])
 
             def get_generic() -> int:
-                values[0:n] = getter(vrs)
+                values[start:stop] = getter(vrs)
                 return FMI_OK
 
             return get_generic
+        attrs = attrs[start:stop]
         fetch = operator.attrgetter(*attrs)
         slave = self.slave
-        if n == 1:
+        if len(attrs) == 1:
             def get_one() -> int:
-                values[0] = fetch(slave)
+                values[start] = fetch(slave)
                 return FMI_OK
 
             return get_one
 
         def get_many() -> int:
-            values[0:n] = fetch(slave)
+            values[start:stop] = fetch(slave)
             return FMI_OK
 
         return get_many
@@ -208,14 +210,15 @@ class DirectSlave:
         convert = _CONVERT[buffer.type_name]
         return [f"    {slave}.{attr} = {convert}({values}[{i}])" for i, attr in enumerate(attrs)]
 
-    def inline_get(self, buffer: Buffer, bind: Callable[[Any, str], str]) -> list[str] | None:
+    def inline_get(self, buffer: Buffer, start: int, stop: int, bind: Callable[[Any, str], str]) -> list[str] | None:
         attrs = self._attrs(buffer)
         if attrs is None or type(self.slave).get_real is not _base_get_real():
             return None
+        attrs = attrs[start:stop]
         values, slave = bind(buffer.values, "a"), bind(self.slave, "o")
         if len(attrs) == 1 and _plain_name(attrs[0]):
-            return [f"    {values}[0] = {slave}.{attrs[0]}"]
-        return [f"    {values}[0:{len(attrs)}] = {bind(operator.attrgetter(*attrs), 'f')}({slave})"]
+            return [f"    {values}[{start}] = {slave}.{attrs[0]}"]
+        return [f"    {values}[{start}:{stop}] = {bind(operator.attrgetter(*attrs), 'f')}({slave})"]
 
     def inline_step(self, bind: Callable[[Any, str], str], h: float, index: int) -> list[str]:
         slave = bind(self.slave, "o")

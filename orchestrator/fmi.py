@@ -172,10 +172,12 @@ class SlaveInstance:
         comp = self.component
         return comp.value if isinstance(comp, ctypes.c_void_p) else int(comp)
 
-    def bind_get(self, buffer: Buffer) -> Callable[[], int]:
-        """A zero-argument call filling ``buffer.values`` in one batched fmi2Get*."""
-        fn, comp, n = self._get[buffer.type_name], self._component_address(), len(buffer.vrs)
-        vrs, values = ctypes.addressof(buffer.vr_array), ctypes.addressof(buffer.values)
+    def bind_get(self, buffer: Buffer, start: int = 0, stop: int | None = None) -> Callable[[], int]:
+        """A zero-argument call filling ``buffer.values[start:stop]`` in one batched fmi2Get*."""
+        stop = len(buffer.vrs) if stop is None else stop
+        fn, comp, n = self._get[buffer.type_name], self._component_address(), stop - start
+        vrs = ctypes.addressof(buffer.vr_array) + start * ctypes.sizeof(ctypes.c_uint)
+        values = ctypes.addressof(buffer.values) + start * ctypes.sizeof(_CTYPES[buffer.type_name])
         return lambda: fn(comp, vrs, n, values)
 
     def bind_set(self, buffer: Buffer) -> Callable[[], int]:

@@ -171,7 +171,9 @@ class RemoteSlave:
         self._call("set_string", vrs, values)
 
     # hot path: buffers are registered once; a step sends inputs and receives outputs
-    def bind_get(self, buffer: Buffer) -> Callable[[], int]:
+    def bind_get(self, buffer: Buffer, start: int = 0, stop: int | None = None) -> Callable[[], int]:
+        if start != 0 or stop not in (None, len(buffer.vrs)):
+            raise ValueError("an isolated unit moves whole output buffers")
         self._gets[buffer.type_name] = buffer
         self._sync_buffers()
 

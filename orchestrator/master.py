@@ -42,11 +42,17 @@ class UnitStats:
 class UnitRuntime:
     """One unit in a running execution: its slave, value buffers and bound FMI calls."""
 
-    def __init__(self, unit: UnitInstance, slave: SlaveInstance, input_periods: dict[str, int] | None = None) -> None:
+    def __init__(self, unit: UnitInstance, slave: SlaveInstance, input_periods: dict[str, int] | None = None,
+                 output_periods: dict[str, int] | None = None) -> None:
         """``input_periods``: how often (in base steps) the master writes each input, 0 for never
         (unconnected: only start values and scenario actions). Inputs are grouped by it into
         one buffer each, so that a group written less often than the unit steps can be left
-        unsent while it holds what the unit already has."""
+        unsent while it holds what the unit already has.
+
+        ``output_periods``: how often a connection reads each output (absent: none does). An
+        output buffer is ordered by it, so that the outputs read after every step are one
+        contiguous slice, fetched alone when nothing reads the others (every value fetched
+        costs a PythonFMU unit about 0.05 us)."""
         self.unit = unit
         self.name = unit.name
         self.slave = slave
@@ -56,19 +62,32 @@ class UnitRuntime:
         self.inputs: dict[tuple[str, int], Buffer] = {}
         self.out_index: dict[str, tuple[Buffer, int]] = {}
         self.in_index: dict[str, tuple[Buffer, int]] = {}
-        periods = input_periods or {}
+        self._out_names: dict[str, list[str]] = {}
+        if getattr(slave, "combined_step", False):
+            # a unit in another process moves whole buffers, one per type, in each round trip
+            input_periods = output_periods = None
+        in_periods = input_periods or {}
+        self.out_periods = dict(output_periods or {})
+        dec = self.decimation
+
+        def output_order(v: Any) -> tuple[int, int]:
+            period = self.out_periods.get(v.name)
+            return (0, 0) if period == dec else (1, period) if period is not None else (2, 0)
+
         for type_name in _FMI_TYPES:
-            outs = [v for v in unit.variables.values() if v.causality == "output" and v.type_name == type_name]
+            outs = sorted((v for v in unit.variables.values() if v.causality == "output" and v.type_name == type_name),
+                          key=output_order)
             if outs:
                 buf = Buffer(type_name, [v.vr for v in outs])
                 self.outputs[type_name] = buf
+                self._out_names[type_name] = [v.name for v in outs]
                 for i, v in enumerate(outs):
                     self.out_index[v.name] = (buf, i)
             groups: dict[int, list] = {}
             for v in unit.variables.values():
                 if v.causality == "input" and v.type_name == type_name:
-                    groups.setdefault(periods.get(v.name, self.decimation), []).append(v)
-            for period, ins in sorted(groups.items(), key=lambda item: (item[0] != self.decimation, item[0])):
+                    groups.setdefault(in_periods.get(v.name, dec), []).append(v)
+            for period, ins in sorted(groups.items(), key=lambda item: (item[0] != dec, item[0])):
                 buf = Buffer(type_name, [v.vr for v in ins])
                 self.inputs[(type_name, period)] = buf
                 for i, v in enumerate(ins):
@@ -77,22 +96,45 @@ class UnitRuntime:
                     buf.values[i] = _as_c_value(type_name, value)
         # The bytes last sent of each input buffer that may hold still over a step (None: unknown,
         # e.g. after an FMU-state restore). A buffer written every step of the unit is always sent.
-        self.sent: dict[tuple[str, int], list] = {key: [None] for key in self.inputs if key[1] != self.decimation}
+        self.sent: dict[tuple[str, int], list] = {key: [None] for key in self.inputs if key[1] != dec}
         self.real_out = self.outputs.get("Real")
-        self.used_output_types: set[str] = set()
+        # outputs read after every step by something other than a connection (observers, events)
+        self.exposed: set[str] = set()
+        # periods of the connections reading this unit's outputs less often than it steps
+        self.slow_periods = sorted({p for p in self.out_periods.values() if p != dec})
         self._get_calls: list = []
+        self._get_calls_frequent: list = []
         self._set_calls: list = []
         self._get_buffers: list = []
+        self._get_slices: list[tuple[Buffer, int, int]] = []
+        self._get_slices_frequent: list[tuple[Buffer, int, int]] = []
         self._do_step = None
 
-    def bind(self, used_output_types: set[str] | None = None) -> None:
+    def _slices(self, every_step: bool) -> list[tuple[Buffer, int, int]]:
+        """Per output buffer, the smallest contiguous slice holding what is read (every step only)."""
+        out = []
+        for type_name, buf in self.outputs.items():
+            read = [i for i, name in enumerate(self._out_names[type_name]) if name in self.exposed
+                    or (self.out_periods.get(name) == self.decimation if every_step else name in self.out_periods)]
+            if read:
+                out.append((buf, min(read), max(read) + 1))
+        return out
+
+    def bind(self, everything: bool = False) -> None:
         """Bind the hot-path FMI calls (after instantiation, when the component pointer exists).
 
-        With ``used_output_types``, only output buffers something reads (a connection, a
-        recorder, an event) are fetched each step: every batched get costs a PythonFMU call.
+        ``everything`` fetches every output (initialisation); otherwise only what a connection,
+        an observer or an event reads: every batched get costs a PythonFMU call.
         """
-        self._get_buffers = [b for t, b in self.outputs.items() if used_output_types is None or t in used_output_types]
-        self._get_calls = [self.slave.bind_get(b) for b in self._get_buffers]
+        if everything or getattr(self.slave, "combined_step", False):
+            self._get_slices = [(b, 0, len(b.vrs)) for b in self.outputs.values()]
+            self._get_slices_frequent = self._get_slices
+        else:
+            self._get_slices = self._slices(every_step=False)
+            self._get_slices_frequent = self._slices(every_step=True)
+        self._get_buffers = [b for b, _, _ in self._get_slices]
+        self._get_calls = [self.slave.bind_get(*piece) for piece in self._get_slices]
+        self._get_calls_frequent = [self.slave.bind_get(*piece) for piece in self._get_slices_frequent]
         self._set_calls = [self.slave.bind_set(b) for b in self.inputs.values()]
         if getattr(self.slave, "combined_step", False):
             # A unit in another process: inputs, doStep and outputs travel in one round trip.
@@ -317,10 +359,12 @@ class JacobiAlgorithm:
             periods = tuple(p for p in self._periods if (j + 1) % p == 0)
             checked = tuple(i for i, u in enumerate(execution.runtimes)
                             if (j + 1) % u.decimation == 0 and u.real_out is not None)
-            signature = (due, periods, checked)
+            slow_reads = tuple(i for i in due for p in execution.runtimes[i].slow_periods
+                               if (j + execution.runtimes[i].decimation) % p == 0)
+            signature = (due, periods, checked, slow_reads)
             if signature not in by_signature:
                 by_signature[signature] = compile_phase(execution, due, [self._by_period[p] for p in periods],
-                                                        checked)
+                                                        checked, j)
             phases.append(by_signature[signature])
         return phases
 
@@ -375,14 +419,20 @@ class JacobiAlgorithm:
             tr.target_buffer[tr.target_index] = v1 + (v1 - v0) * (midpoint - k1) / (k1 - k0)
 
 
-def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str]) -> list[str]:
+def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int) -> list[str]:
     """Set inputs, doStep, get outputs for one unit; a slave that can inline its calls does."""
     slave = rt.slave
     inline = getattr(slave, "inline_step", None) is not None and rt._set_calls_in_step is rt._set_calls
     lines: list[str] = []
     # an isolated unit moves its values inside its step call: no separate set/get calls then
     set_buffers = list(rt.inputs.values()) if rt._set_calls_in_step else []
-    get_buffers = rt._get_buffers if rt._get_calls_in_step else []
+    # Outputs read only by slower connections are fetched only when one of them reads next,
+    # at the end of this unit step.
+    slow_read = any((phase + rt.decimation) % period == 0 for period in rt.slow_periods)
+    get_slices, get_calls = (rt._get_slices, rt._get_calls) if slow_read else \
+        (rt._get_slices_frequent, rt._get_calls_frequent)
+    if not rt._get_calls_in_step:
+        get_slices, get_calls = [], []
     keys = list(rt.inputs) if set_buffers else []
     for key, buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
         code = slave.inline_set(buffer, bind) if inline else None
@@ -398,14 +448,14 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
         lines += slave.inline_step(bind, h, i)
     else:
         lines += [f"    st = {bind(rt._do_step, 'd')}(t, {h!r})", f"    if st > 1 or st < 0: return ({i}, st)"]
-    for buffer, call in zip(get_buffers, rt._get_calls_in_step, strict=True):
-        code = slave.inline_get(buffer, bind) if inline else None
+    for piece, call in zip(get_slices, get_calls, strict=True):
+        code = slave.inline_get(*piece, bind) if inline else None
         lines += code if code is not None else [f"    if {bind(call, 'g')}() > 1: return ({i}, -2)"]
     return lines
 
 
 def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: list[list],
-                  checked: tuple[int, ...]) -> Callable[[float], Any]:
+                  checked: tuple[int, ...], phase: int) -> Callable[[float], Any]:
     """One base step of a fixed cycle as generated code.
 
     Returns None, or ``(unit index, status)`` for a failed FMI call (-1 set, -2 get, else the
@@ -426,7 +476,7 @@ def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: l
     lines = ["    p0 = perf()"] if due else []
     for i in due:
         rt = execution.runtimes[i]
-        lines += _unit_step_code(rt, i, rt.decimation * base, bind)
+        lines += _unit_step_code(rt, i, rt.decimation * base, bind, phase)
         stats = bind(rt.stats, "u")
         lines += ["    p1 = perf()", "    spent = p1 - p0", "    p0 = p1", f"    {stats}.steps += 1",
                   f"    {stats}.seconds += spent",
@@ -684,7 +734,7 @@ class Execution:
             from orchestrator.isolation import RemoteSlave
 
             slave_type = RemoteSlave
-        periods = self._input_periods()
+        periods, read_periods = self._input_periods(), self._output_periods()
         for unit in self.system.units.values():
             kind = slave_type
             if self.direct:
@@ -693,7 +743,7 @@ class Execution:
                 if is_python_fmu(unit.unzip_dir):
                     kind = DirectSlave
             slave = kind(unit.model_description, unit.unzip_dir, unit.name)
-            runtime = UnitRuntime(unit, slave, periods.get(unit.name))
+            runtime = UnitRuntime(unit, slave, periods.get(unit.name), read_periods.get(unit.name))
             self.runtimes.append(runtime)
             self.by_name[unit.name] = runtime
         for unit_rt in self.runtimes:
@@ -702,7 +752,7 @@ class Execution:
             except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception, a remote one its own
                 raise SimulationError(f"could not instantiate: {exc}", instance=unit_rt.name, time=self.start_time,
                                       ) from None
-            unit_rt.bind()
+            unit_rt.bind(everything=True)
             self._apply_start_values(unit_rt)
         for conn in self.system.connections:
             src, dst = self.by_name[conn.source], self.by_name[conn.target]
@@ -735,6 +785,23 @@ class Execution:
             for var in unit.variables.values():
                 if var.causality == "input":
                     out[name].setdefault(var.name, 0)
+        return out
+
+    def _output_periods(self) -> dict[str, dict[str, int]]:
+        """Per unit and output: base steps between the reads of its most frequent connection."""
+        units = self.system.units
+        out: dict[str, dict[str, int]] = {name: {} for name in units}
+
+        def read(source: str, variable: str, period: int) -> None:
+            previous = out[source].get(variable)
+            out[source][variable] = period if previous is None else min(previous, period)
+
+        for conn in self.system.connections:
+            read(conn.source, conn.source_variable, math.lcm(units[conn.source].decimation,
+                                                             units[conn.target].decimation))
+        for total in self.system.sums:
+            for inst, var, _factor, _offset in total.sources:
+                read(inst, var, math.lcm(units[inst].decimation, units[total.target].decimation))
         return out
 
     def _apply_start_values(self, rt: UnitRuntime) -> None:
@@ -775,17 +842,10 @@ class Execution:
             tr.history.append((0, tr.target_buffer[tr.target_index]))
         self.algorithm.prepare(self)
         self._initialized = True
-        for tr in self.transfers:
-            if isinstance(tr, SumTransfer):
-                for src, *_ in tr.sources:
-                    src.used_output_types.add("Real")
-            else:
-                tr.source.used_output_types.add(tr.connection.type_name)
         for obs in self.observers:
             obs.start(self)
         for rt in self.runtimes:
-            rt.used_output_types.add("Real")  # always fetched: the NaN/Inf check reads them
-            rt.bind(rt.used_output_types)
+            rt.bind()
         self._finite_checks = [(rt, rt.decimation, rt.real_out.view) for rt in self.runtimes
                                if rt.real_out is not None]
         self._transfers_changed()  # the calls were bound anew
@@ -910,13 +970,11 @@ class Execution:
     def expose(self, instance: str, variable: str) -> None:
         """Make sure an output is fetched every step (observers and events call this)."""
         rt = self.by_name[instance]
-        if variable in rt.out_index:
-            type_name = rt.out_index[variable][0].type_name
-            if type_name not in rt.used_output_types:
-                rt.used_output_types.add(type_name)
-                if self._initialized:
-                    rt.bind(rt.used_output_types)
-                    self._transfers_changed()
+        if variable in rt.out_index and variable not in rt.exposed:
+            rt.exposed.add(variable)
+            if self._initialized:
+                rt.bind()
+                self._transfers_changed()
 
     def value(self, instance: str, variable: str) -> Any:
         rt = self.by_name[instance]
