@@ -95,6 +95,8 @@ class CranesimSlave(Fmi2Slave):
         self._str_settable: dict[int, str] = {}
         self._get_cache: dict[tuple, Callable[[Any], Any]] = {}
         self._set_cache: dict[tuple, tuple[str, ...]] = {}
+        self._real_get: dict[tuple, Callable[[Any], Any]] = {}
+        self._real_set: dict[tuple, tuple[str, ...]] = {}
         self._init_error: str | None = None
 
     # ------------------------------------------------------------------ declaring
@@ -242,13 +244,23 @@ class CranesimSlave(Fmi2Slave):
                 cache[key] = names
         return names
 
+    # Real values go through on every step: these two look their list up directly (a list as a
+    # key costs a tuple, not a method call) and fall back to the resolving helpers once.
     def get_real(self, vrs: list[int]) -> list[float]:
+        fetch = self._real_get.get(tuple(vrs))
+        if fetch is None:
+            fetch = self._real_get.setdefault(tuple(vrs), self._getter("Real", vrs)) \
+                if len(self._real_get) < _CACHE_LIMIT else self._getter("Real", vrs)
         if len(vrs) == 1:
-            return [self._getter("Real", vrs)(self)]
-        return list(self._getter("Real", vrs)(self))
+            return [fetch(self)]
+        return list(fetch(self))
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        names = self._setter_names("Real", vrs)
+        names = self._real_set.get(tuple(vrs))
+        if names is None:
+            names = self._setter_names("Real", vrs)
+            if len(self._real_set) < _CACHE_LIMIT:
+                self._real_set[tuple(vrs)] = names
         # Variables are plain instance attributes (declare() sets them), so one dict update
         # does what a setattr per value would.
         self.__dict__.update(zip(names, values, strict=True))
