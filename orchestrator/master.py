@@ -311,7 +311,8 @@ class JacobiAlgorithm:
 
     Without extrapolation the base steps repeat with the period L (lcm of all decimations):
     each distinct phase of that cycle runs as one generated straight-line function (the due
-    units' set/doStep/get calls, their timing, the due transfers and the finite-output check).
+    units' set/doStep/get calls, their timing, the finite check of what was fetched, the due
+    transfers).
     ``compiled=False`` keeps the plain loop, the reference the generated code is tested against.
     """
 
@@ -357,14 +358,11 @@ class JacobiAlgorithm:
         for j in range(self._cycle):
             due = tuple(i for i, u in enumerate(execution.runtimes) if j % u.decimation == 0)
             periods = tuple(p for p in self._periods if (j + 1) % p == 0)
-            checked = tuple(i for i, u in enumerate(execution.runtimes)
-                            if (j + 1) % u.decimation == 0 and u.real_out is not None)
             slow_reads = tuple(i for i in due for p in execution.runtimes[i].slow_periods
                                if (j + execution.runtimes[i].decimation) % p == 0)
-            signature = (due, periods, checked, slow_reads)
+            signature = (due, periods, slow_reads)
             if signature not in by_signature:
-                by_signature[signature] = compile_phase(execution, due, [self._by_period[p] for p in periods],
-                                                        checked, j)
+                by_signature[signature] = compile_phase(execution, due, [self._by_period[p] for p in periods], j)
             phases.append(by_signature[signature])
         return phases
 
@@ -382,11 +380,11 @@ class JacobiAlgorithm:
                 index, status = failed
                 rt = execution.runtimes[index]
                 if status is None:
-                    # a sum can overflow with finite values: raise only for a truly non-finite output
-                    for other in [rt] + execution.runtimes:
-                        if other.real_out is not None:
-                            execution.raise_non_finite(other)
-                    return
+                    end = t + rt.decimation * base
+                    execution.raise_non_finite(rt, end)
+                    # finite values whose sum overflows: near 1e308, no physical quantity in SI
+                    raise SimulationError(f"outputs beyond the floating-point range at t={end:g} s", instance=rt.name,
+                                          time=end)
                 execution.step_index = k
                 execution.fail_step(rt, status, t)
             return
@@ -451,11 +449,16 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
     for piece, call in zip(get_slices, get_calls, strict=True):
         code = slave.inline_get(*piece, bind) if inline else None
         lines += code if code is not None else [f"    if {bind(call, 'g')}() > 1: return ({i}, -2)"]
+        buffer, start, stop = piece
+        if buffer.type_name == "Real":
+            # NaN or Inf anywhere in what was fetched makes the sum non-finite
+            fetched = bind(buffer.view[start:stop], "v")
+            lines += [f"    total = sum({fetched})", f"    if total - total != 0.0: return ({i}, None)"]
     return lines
 
 
 def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: list[list],
-                  checked: tuple[int, ...], phase: int) -> Callable[[float], Any]:
+                  phase: int) -> Callable[[float], Any]:
     """One base step of a fixed cycle as generated code.
 
     Returns None, or ``(unit index, status)`` for a failed FMI call (-1 set, -2 get, else the
@@ -490,10 +493,6 @@ def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: l
             if tr.linear:
                 value = f"{value} * {tr.factor!r} + {tr.offset + tr.bias!r}"
             lines.append(f"    {bind(tr.target_buffer, 'b')}[{tr.target_index}] = {value}")
-    for i in checked:
-        view = bind(execution.runtimes[i].real_out.view, "v")
-        # NaN or Inf anywhere makes the sum non-finite
-        lines += [f"    total = sum({view})", f"    if total - total != 0.0: return ({i}, None)"]
     signature = ", ".join(["t"] + [f"{n}={n}" for n in args])
     source = f"def phase({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
     namespace: dict[str, Any] = dict(args)
@@ -1005,11 +1004,13 @@ class Execution:
         for obs in self.observers:
             obs.observe(self, self.step_index, t_now)
 
-    def raise_non_finite(self, rt: UnitRuntime) -> None:
+    def raise_non_finite(self, rt: UnitRuntime, time: float | None = None) -> None:
+        """Raise for the unit's first non-finite output, if it has one (at ``time``, default now)."""
         bad = rt.first_non_finite_output()
         if bad is not None:
-            raise SimulationError(f"output {bad} is not finite at t={self.time:g} s", instance=rt.name,
-                                  variable=bad, time=self.time)
+            time = self.time if time is None else time
+            raise SimulationError(f"output {bad} is not finite at t={time:g} s", instance=rt.name,
+                                  variable=bad, time=time)
 
     def simulate_until(self, stop_time: float) -> None:
         if not self._initialized:
