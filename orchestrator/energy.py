@@ -14,7 +14,7 @@ which is zero when the coupling is exact and O(dt) per unit time under sample-an
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from orchestrator.system import ResolvedBond
@@ -23,21 +23,37 @@ if TYPE_CHECKING:
     from orchestrator.master import Execution
 
 
+_FIELDS = ("prev_e", "prev_f", "held_f", "held_e", "residual", "max_abs_residual", "transferred")
+
+
 @dataclass(slots=True)
 class BondState:
+    """One bond's slots in the buffers and its running sums.
+
+    The sums live in one list (``values``, in ``_FIELDS`` order): the per-step update unpacks
+    and stores it whole, a fraction of the cost of an attribute access per field.
+    """
+
     bond: ResolvedBond
     e_out: tuple[Any, int]
     f_held: tuple[Any, int]
     f_out: tuple[Any, int]
     e_held: tuple[Any, int]
-    prev_e: float = 0.0
-    prev_f: float = 0.0
-    held_f: float = 0.0
-    held_e: float = 0.0
-    residual: float = 0.0
-    max_abs_residual: float = 0.0
-    transferred: float = 0.0
-    last_step_residual: float = 0.0
+    values: list[float] = field(default_factory=lambda: [0.0] * len(_FIELDS))
+
+
+def _field(index: int) -> property:
+    def get(self: BondState) -> float:
+        return self.values[index]
+
+    def put(self: BondState, value: float) -> None:
+        self.values[index] = value
+
+    return property(get, put)
+
+
+for _index, _name in enumerate(_FIELDS):
+    setattr(BondState, _name, _field(_index))
 
 
 class EnergyMonitor:
@@ -91,21 +107,16 @@ class EnergyMonitor:
         for n, st in enumerate(self.states):
             for key, (buffer, _index) in (("e", st.e_out), ("f", st.f_out), ("hf", st.f_held), ("he", st.e_held)):
                 args[f"{key}{n}"] = buffer
-            args[f"s{n}"] = st
+            args[f"s{n}"] = st.values
             lines += [
-                f"    s, e, f = s{n}, e{n}[{st.e_out[1]}], f{n}[{st.f_out[1]}]",
-                "    p_out = 0.5 * (s.prev_e + e) * s.held_f",
-                "    step_residual = dt * (p_out - s.held_e * 0.5 * (s.prev_f + f))",
-                "    s.last_step_residual = step_residual",
-                "    residual = s.residual + step_residual",
-                "    s.residual = residual",
-                "    s.transferred += dt * p_out",
-                "    if residual > s.max_abs_residual or -residual > s.max_abs_residual:",
-                "        s.max_abs_residual = abs(residual)",
-                "    s.prev_e = e",
-                "    s.prev_f = f",
-                f"    s.held_f = hf{n}[{st.f_held[1]}]",
-                f"    s.held_e = he{n}[{st.e_held[1]}]",
+                f"    prev_e, prev_f, held_f, held_e, residual, worst, transferred = s{n}",
+                f"    e, f = e{n}[{st.e_out[1]}], f{n}[{st.f_out[1]}]",
+                "    p_out = 0.5 * (prev_e + e) * held_f",
+                "    residual += dt * (p_out - held_e * 0.5 * (prev_f + f))",
+                "    if residual > worst or -residual > worst:",
+                "        worst = abs(residual)",
+                f"    s{n}[:] = (e, f, hf{n}[{st.f_held[1]}], he{n}[{st.e_held[1]}], residual, worst, "
+                "transferred + dt * p_out)",
             ]
         source = "def update(dt, " + ", ".join(f"{k}={k}" for k in args) + "):\n" + ("\n".join(lines) or "    pass")
         namespace: dict[str, Any] = dict(args)
