@@ -7,7 +7,10 @@ wiring, is outside the timed part):
 
 * ``hanging``: 10 t on 20 m of wire over the side, 1 m / 10 s heave with 3 deg roll;
 * ``on deck``: the payload resting on the deck (four box contacts), slack wire;
-* ``submerged``: the payload 5 m under water (buoyancy, drag, added mass), same heave.
+* ``submerged``: the payload 5 m under water (buoyancy, drag, added mass), same heave;
+* ``hanging, 10 ms deck``: ``hanging`` with the deck inputs sampled every 10 steps, as the
+  shipped systems' ShipMotion (10 ms) gives them: while a sample is held, the model skips the
+  repeated position pass (``mj_step2`` after the previous step's ``mj_step1``).
 
 Figures, microseconds per 1 ms step, best and median of the repeats, on the wall clock and
 on this thread's CPU clock (best is the least disturbed by other work on a shared machine;
@@ -38,10 +41,11 @@ from units.mechanics.params import MultibodyParams  # noqa: E402
 
 DT = 0.001
 OMEGA = 2 * math.pi / 10.0
-SCENARIOS = {  # name: (slew/boom/jib, wire length, heave amplitude)
-    "hanging": (v.OVER_SIDE, 20.0, 1.0),
-    "on deck": (v.OVER_DECK, 13.5, 0.0),
-    "submerged": (v.OVER_SIDE, 35.0, 1.0),
+SCENARIOS = {  # name: (slew/boom/jib, wire length, heave amplitude, deck sample period in steps)
+    "hanging": (v.OVER_SIDE, 20.0, 1.0, 1),
+    "on deck": (v.OVER_DECK, 13.5, 0.0, 1),
+    "submerged": (v.OVER_SIDE, 35.0, 1.0, 1),
+    "hanging, 10 ms deck": (v.OVER_SIDE, 20.0, 1.0, 10),
 }
 FMU_INPUTS = ("heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc", "pitch", "pitch_rate",
               "pitch_acc", "slew.torque", "boom_cyl.force", "jib_cyl.force", "wire.length", "wire.length_rate",
@@ -80,15 +84,21 @@ def ship(t: float, amplitude: float, inp: object) -> None:
     inp.roll_acc = -roll * (0.8 * OMEGA) ** 2 * math.sin(0.8 * OMEGA * t)
 
 
+def ship_sampled(i: int, every: int, amplitude: float, inp: object) -> None:
+    """The deck inputs at step i, resampled every ``every`` steps and held in between."""
+    if i % every == 0:
+        ship(i * DT, amplitude, inp)
+
+
 def prepared(name: str) -> tuple[CraneMultibodyModel, v.HoldingActuators]:
-    angles, length, amplitude = SCENARIOS[name]
+    angles, length, amplitude, every = SCENARIOS[name]
     model = CraneMultibodyModel(MultibodyParams())
     model.inputs.wire_length = length
     ship(0.0, amplitude, model.inputs)
     model.reset(*angles)
     hold = v.hold_at(model, stiffness=1.0e8, damping=1.0e7)
     for i in range(1000):  # past the first second: landed, settled
-        ship(i * DT, amplitude, model.inputs)
+        ship_sampled(i, every, amplitude, model.inputs)
         hold.apply(model)
         model.step(DT)
     return model, hold
@@ -96,10 +106,10 @@ def prepared(name: str) -> tuple[CraneMultibodyModel, v.HoldingActuators]:
 
 def time_model(name: str, steps: int) -> tuple[float, float]:
     model, hold = prepared(name)
-    amplitude = SCENARIOS[name][2]
+    amplitude, every = SCENARIOS[name][2:]
     clock = Clock()
     for i in range(steps):
-        ship((1000 + i) * DT, amplitude, model.inputs)
+        ship_sampled(1000 + i, every, amplitude, model.inputs)
         hold.apply(model)
         clock.start()
         model.step(DT)
@@ -110,7 +120,7 @@ def time_model(name: str, steps: int) -> tuple[float, float]:
 def time_slave(name: str, steps: int) -> tuple[float, float]:
     from units.mechanics.cranesim_crane_multibody import CraneMultibody
 
-    angles, length, amplitude = SCENARIOS[name]
+    angles, length, amplitude, every = SCENARIOS[name]
     slave = CraneMultibody(instance_name="crane")
     slave.slew_angle0, slave.boom_angle0, slave.jib_angle0 = angles
     slave.wire_length = length
@@ -120,7 +130,7 @@ def time_slave(name: str, steps: int) -> tuple[float, float]:
     clock = Clock()
     for i in range(1000 + steps):
         t = i * DT
-        ship(t, amplitude, slave)
+        ship_sampled(i, every, amplitude, slave)
         slave.slew_torque, slave.boom_cyl_force, slave.jib_cyl_force = hold.efforts(slave)
         if i >= 1000:
             clock.start()
@@ -137,7 +147,7 @@ def time_fmu(name: str, steps: int) -> tuple[float, float]:
     from orchestrator.build import ensure_fmu
     from orchestrator.fmi import Buffer, SlaveInstance
 
-    angles, length, amplitude = SCENARIOS[name]
+    angles, length, amplitude, every = SCENARIOS[name]
     path = ensure_fmu("CraneMultibody")
     md = read_model_description(str(path))
     vr = {var.name: var.valueReference for var in md.modelVariables}
@@ -173,7 +183,7 @@ def time_fmu(name: str, steps: int) -> tuple[float, float]:
         total = 1000 + steps
         for i in range(total):
             t = i * DT
-            ship(t, amplitude, inp)
+            ship_sampled(i, every, amplitude, inp)
             inp.wire_length = length
             inp.slew_torque, inp.boom_cyl_force, inp.jib_cyl_force = hold.efforts(view)
             for k, attr in enumerate(INPUT_NAMES):

@@ -374,8 +374,9 @@ class JacobiAlgorithm:
             phases = self._phases
             if phases is None:
                 phases = self._phases = self._build_phases()
-            failed = phases[k % self._cycle](t)
+            # transfers inside the phase (a Sum's latching) see the step counter after the step
             execution.step_index = k + 1
+            failed = phases[k % self._cycle](t)
             if failed is not None:
                 index, status = failed
                 rt = execution.runtimes[index]

@@ -107,6 +107,9 @@ _GEOM_KIND = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_C
 
 _CLOCK_START = 1.0
 
+_mj_step, _mj_step1, _mj_step2 = mujoco.mj_step, mujoco.mj_step1, mujoco.mj_step2
+_sqrt, _atan2 = math.sqrt, math.atan2
+
 
 def _quat_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of the smallest rotation taking unit vector a to b."""
@@ -145,17 +148,31 @@ class CraneMultibodyModel:
         self._load_dof = jid("load")
         self._load_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "load")
         self._wire_act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "wire")
-        self._act = {name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
-                     for name in ("slew", "boom_cyl", "jib_cyl")}
+        self._act_ids = tuple(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+                              for name in ("slew", "boom_cyl", "jib_cyl"))
         if m.nsensordata != 24:
             raise RuntimeError("unexpected sensor layout in the generated MJCF")
         self._n_prescribed = 6 if p.locked else 3
         # cached views into MuJoCo's buffers: each attribute access would build a new array
         d = self.data
         self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
-        self._qfrc_applied, self._xfrc = d.qfrc_applied, d.xfrc_applied
-        self._ctrl, self._sensordata = d.ctrl, d.sensordata
-        self._biasprm, self._body_mass, self._dof_m0 = m.actuator_biasprm, m.body_mass, m.dof_M0
+        self._qfrc_applied, self._sensordata = d.qfrc_applied, d.sensordata
+        self._body_mass, self._dof_m0 = m.body_mass, m.dof_M0
+        # The per-step scalar traffic goes through memoryviews of the same buffers: they take and
+        # give Python floats at half numpy's cost per element, and no float64 arithmetic follows.
+        self._qpos_mv, self._qvel_mv, self._qacc_mv = memoryview(d.qpos), memoryview(d.qvel), memoryview(d.qacc)
+        self._qfrc_mv, self._ctrl_mv = memoryview(d.qfrc_applied), memoryview(d.ctrl)
+        self._xfrc_mv = memoryview(d.xfrc_applied[self._load_body])
+        self._wire_bias_mv = memoryview(m.actuator_biasprm[self._wire_act])
+        self._load_pose = d.qpos[self._load_qpos:self._load_qpos + 7]
+        self._load_vel = d.qvel[self._load_dof:self._load_dof + 3]
+        self._opt = m.opt
+        self._euler = int(m.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_EULER)
+        self._locked = p.locked
+        self._arm = p.prescribed_armature
+        self._lz = p.load_size[2]
+        # c = (xi 2) sqrt(k m): the product in the order the formula reads, so (xi 2) can be kept
+        self._wire = (p.wire_EA, p.wire_min_length, p.load_mass, p.wire_damping_ratio * 2.0)
         self._residual = [0.0] * self._n_prescribed
         self._angles0 = (0.0, 0.0, 0.0)
         self._added_mass = 0.0
@@ -170,6 +187,12 @@ class CraneMultibodyModel:
         self._clock = _CLOCK_START
         self._deck_sample: tuple[float, ...] = ()
         self._deck_age = 0.0
+        self._water_eta = math.nan  # wave elevation _set_water last used
+        self._plan_dt = math.nan  # step size the substep plan (_plan_n, _plan_h) is for
+        self._plan_n, self._plan_h = 1, math.nan
+        # True while MjData holds mj_step1's results for the current state, taken by _finish (or
+        # set_state) with the deck joints already where the next step starts: see step().
+        self._primed = False
 
     def bind(self, inputs: Any, outputs: Any) -> None:
         """Read inputs from and write outputs to other objects with the same attribute names.
@@ -192,6 +215,7 @@ class CraneMultibodyModel:
         m, d, p, g = self.model, self.data, self.params, self.params.geometry
         warnings: list[str] = []
         mujoco.mj_resetData(m, d)
+        self._primed = False
         # MuJoCo answers a bad state (NaN, huge accelerations) by silently resetting the data,
         # clock included; starting the clock at 1 s lets step() tell a reset from progress.
         d.time = self._clock = _CLOCK_START
@@ -272,25 +296,30 @@ class CraneMultibodyModel:
         s = (eta - (z - 0.5 * lz)) / lz
         return 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s)
 
-    def _set_prescribed(self, tau: float) -> None:
-        """Overwrite the prescribed joints with the inputs' Taylor extrapolation at tau."""
+    def _deck_inputs(self) -> tuple[float, ...]:
+        """The deck inputs in joint order (heave, pitch, roll), each as value, rate, acceleration."""
         inp = self.inputs
-        qpos, qvel, qfrc = self._qpos, self._qvel, self._qfrc_applied
-        arm = self.params.prescribed_armature
+        return (inp.heave, inp.heave_rate, inp.heave_acc, inp.pitch, inp.pitch_rate, inp.pitch_acc,
+                inp.roll, inp.roll_rate, inp.roll_acc)
+
+    def _set_prescribed(self, tau: float, deck: tuple[float, ...] | None = None) -> None:
+        """Overwrite the prescribed joints with the deck inputs' Taylor extrapolation at tau."""
+        z, zd, zdd, p, pd, pdd, r, rd, rdd = self._deck_inputs() if deck is None else deck
+        qpos, qvel, qfrc = self._qpos_mv, self._qvel_mv, self._qfrc_mv
+        arm = self._arm
         half = 0.5 * tau * tau
         res = self._residual
-        qpos[0] = inp.heave + inp.heave_rate * tau + inp.heave_acc * half
-        qpos[1] = inp.pitch + inp.pitch_rate * tau + inp.pitch_acc * half
-        qpos[2] = inp.roll + inp.roll_rate * tau + inp.roll_acc * half
-        qvel[0] = inp.heave_rate + inp.heave_acc * tau
-        qvel[1] = inp.pitch_rate + inp.pitch_acc * tau
-        qvel[2] = inp.roll_rate + inp.roll_acc * tau
-        qfrc[0] = arm * inp.heave_acc - res[0]
-        qfrc[1] = arm * inp.pitch_acc - res[1]
-        qfrc[2] = arm * inp.roll_acc - res[2]
+        qpos[0] = z + zd * tau + zdd * half
+        qpos[1] = p + pd * tau + pdd * half
+        qpos[2] = r + rd * tau + rdd * half
+        qvel[0] = zd + zdd * tau
+        qvel[1] = pd + pdd * tau
+        qvel[2] = rd + rdd * tau
+        qfrc[0] = arm * zdd - res[0]
+        qfrc[1] = arm * pdd - res[1]
+        qfrc[2] = arm * rdd - res[2]
         if self._n_prescribed == 6:
-            a0 = self._angles0
-            qpos[3], qpos[4], qpos[5] = a0
+            qpos[3], qpos[4], qpos[5] = self._angles0
             qvel[3] = qvel[4] = qvel[5] = 0.0
             qfrc[3], qfrc[4], qfrc[5] = -res[3], -res[4], -res[5]
 
@@ -308,29 +337,33 @@ class CraneMultibodyModel:
         d.qacc_warmstart[:] = 0.0  # keep the first step's solver start as it was before priming
 
     def _set_wire(self, tau: float) -> None:
-        p, inp = self.params, self.inputs
-        length = inp.wire_length + inp.wire_length_rate * tau
-        if length < p.wire_min_length:
-            length = p.wire_min_length
-        k = p.wire_EA / length
-        c = p.wire_damping_ratio * 2.0 * math.sqrt(k * p.load_mass)
-        row = self._wire_act
-        bias = self._biasprm
-        bias[row, 0] = k * length + c * inp.wire_length_rate
-        bias[row, 1] = -k
-        bias[row, 2] = -c
+        inp = self.inputs
+        ea, min_length, mass, c2 = self._wire
+        rate = inp.wire_length_rate
+        length = inp.wire_length + rate * tau
+        if length < min_length:
+            length = min_length
+        k = ea / length
+        c = c2 * _sqrt(k * mass)
+        bias = self._wire_bias_mv
+        bias[0] = k * length + c * rate
+        bias[1] = -k
+        bias[2] = -c
 
     def _set_water(self) -> None:
         """Buoyancy, drag, added mass and slamming on the payload from its current state."""
-        qpos, qvel, xfrc = self._qpos, self._qvel, self._xfrc
-        i, j, b = self._load_qpos, self._load_dof, self._load_body
-        lz = self.params.load_size[2]
-        s = self._submerged_fraction(qpos[i + 2], self.inputs.wave_elevation)
-        if s == 0.0:
+        eta = self._water_eta = self.inputs.wave_elevation
+        lz = self._lz
+        s = (eta - (self._qpos_mv[self._load_qpos + 2] - 0.5 * lz)) / lz
+        if s <= 0.0:
             if self._added_mass != 0.0:
                 self._set_added_mass(0.0)
-                xfrc[b, 0:3] = 0.0
+                xfrc = self._xfrc_mv
+                xfrc[0] = xfrc[1] = xfrc[2] = 0.0
             return
+        if s > 1.0:
+            s = 1.0
+        qvel, j = self._qvel_mv, self._load_dof
         vx, vy, vz = qvel[j], qvel[j + 1], qvel[j + 2]
         cx, cy, cz = self._drag
         added = self._full_added_mass * s
@@ -342,9 +375,10 @@ class CraneMultibodyModel:
             fx -= mdot * vx
             fy -= mdot * vy
             fz -= mdot * vz
-        xfrc[b, 0] = fx
-        xfrc[b, 1] = fy
-        xfrc[b, 2] = fz
+        xfrc = self._xfrc_mv
+        xfrc[0] = fx
+        xfrc[1] = fy
+        xfrc[2] = fz
         if added != self._added_mass:
             self._set_added_mass(added)
 
@@ -357,78 +391,108 @@ class CraneMultibodyModel:
         j = self._load_dof
         self._dof_m0[j] = self._dof_m0[j + 1] = self._dof_m0[j + 2] = mass
 
+    def _plan(self, dt: float) -> None:
+        if not 0.0 < dt < math.inf:  # NaN fails this too
+            raise ValueError(f"step size must be positive and finite, got {dt!r}")
+        n = max(1, math.ceil(dt / self.params.max_step - 1e-9))
+        self._plan_dt, self._plan_n, self._plan_h = dt, n, dt / n
+
     def step(self, dt: float) -> None:
         """Advance by dt (s) in equal substeps no longer than ``params.max_step``."""
-        if not (dt > 0.0 and math.isfinite(dt)):
-            raise ValueError(f"step size must be positive and finite, got {dt!r}")
-        m, d = self.model, self.data
-        n = max(1, math.ceil(dt / self.params.max_step - 1e-9))
-        h = dt / n
-        if m.opt.timestep != h:
-            m.opt.timestep = h
-        inp, ctrl, act = self.inputs, self._ctrl, self._act
+        if dt != self._plan_dt:
+            self._plan(dt)
+        n, h = self._plan_n, self._plan_h
+        m, d, inp = self.model, self.data, self.inputs
         # The deck inputs may come from a slower unit (ShipMotion at 10 ms): while they are held,
         # extrapolate from the time they were sampled, not from this step's start.
         deck = (inp.heave, inp.heave_rate, inp.heave_acc, inp.pitch, inp.pitch_rate, inp.pitch_acc,
                 inp.roll, inp.roll_rate, inp.roll_acc)
-        if deck != self._deck_sample:
+        if not self._locked:  # a locked crane ignores its efforts (ctrl stays 0)
+            ctrl, (i0, i1, i2) = self._ctrl_mv, self._act_ids
+            ctrl[i0] = inp.slew_torque
+            ctrl[i1] = inp.boom_cyl_force
+            ctrl[i2] = inp.jib_cyl_force
+        primed, self._primed = self._primed, False
+        if deck == self._deck_sample:
+            age = self._deck_age
+            held = True
+        else:
             self._deck_sample = deck
-            self._deck_age = 0.0
-        age = self._deck_age
-        if not self.params.locked:  # a locked crane ignores its efforts (ctrl stays 0)
-            ctrl[act["slew"]] = inp.slew_torque
-            ctrl[act["boom_cyl"]] = inp.boom_cyl_force
-            ctrl[act["jib_cyl"]] = inp.jib_cyl_force
-        arm = self.params.prescribed_armature
-        qfrc, qacc, res = self._qfrc_applied, self._qacc, self._residual
-        npre = self._n_prescribed
-        for k in range(n):
-            tau = k * h
-            self._set_prescribed(age + tau)
-            self._set_wire(tau)
-            self._set_water()
-            mujoco.mj_step(m, d)
-            for i in range(npre):
-                res[i] = arm * qacc[i] - qfrc[i]
+            self._deck_age = age = 0.0
+            held = False
+        if held and n == 1 and primed and self._euler and self._opt.timestep == h:
+            # _finish left the deck joints at this step's start (the sample is held) and ran mj_step1
+            # on exactly this state; only what mj_step2 reads can differ: the efforts (ctrl), the
+            # wire (actuator bias), the water forces (xfrc_applied). A new wave elevation can change
+            # the added mass, which mj_step1 reads (mass matrix, gravity): then the full step.
+            self._set_wire(0.0)
+            if inp.wave_elevation != self._water_eta:
+                mass = self._added_mass
+                self._set_water()
+                (_mj_step2 if self._added_mass == mass else _mj_step)(m, d)
+            else:
+                _mj_step2(m, d)
+            self._take_residual()
+        else:
+            if self._opt.timestep != h:
+                self._opt.timestep = h
+            for k in range(n):
+                tau = k * h
+                self._set_prescribed(age + tau, deck)
+                self._set_wire(tau)
+                self._set_water()
+                _mj_step(m, d)
+                self._take_residual()
         self._clock += dt
         if d.time < self._clock - 0.5 * h:  # MuJoCo reset the data to t=0: see reset()
             self._clock = d.time
             raise RuntimeError(f"MuJoCo diverged (bad qacc/qpos/qvel) within the step ending at t={d.time:.6g} s: "
                                "the state was reset; reduce solver.max_step or check the efforts")
-        self._deck_age = age + dt
-        self._finish(dt, age + dt)
+        self._deck_age = age = age + dt
+        self._finish(dt, age, deck)
         self.steps += 1
 
-    def _finish(self, tau: float, deck_tau: float | None = None) -> None:
+    def _take_residual(self) -> None:
+        """R of the substep just taken: the force the prescribed joints gave the rest."""
+        arm, qacc, qfrc = self._arm, self._qacc_mv, self._qfrc_mv
+        if self._n_prescribed == 3:
+            self._residual = [arm * qacc[0] - qfrc[0], arm * qacc[1] - qfrc[1], arm * qacc[2] - qfrc[2]]
+        else:
+            self._residual = [arm * qacc[i] - qfrc[i] for i in range(6)]
+
+    def _finish(self, tau: float, deck_tau: float | None = None, deck: tuple[float, ...] | None = None) -> None:
         """Prescribed joints to their values at deck_tau (default tau), kinematics, outputs."""
-        m, d, p, inp, out = self.model, self.data, self.params, self.inputs, self.outputs
-        self._set_prescribed(tau if deck_tau is None else deck_tau)
+        inp, out = self.inputs, self.outputs
+        self._set_prescribed(tau if deck_tau is None else deck_tau, deck)
         self._set_water()
-        mujoco.mj_step1(m, d)
+        _mj_step1(self.model, self.data)
         (out.slew_angle, out.boom_angle, out.jib_angle, out.slew_rate, out.boom_rate, out.jib_rate,
          boom_len, out.boom_cyl_velocity, jib_len, out.jib_cyl_velocity, dist, dist_rate,
          tx, ty, tz, out.tip_vx, out.tip_vy, out.tip_vz, hx, hy, hz, _bx, _by, out.base_z) = self._sensordata.tolist()
-        out.boom_cyl_stroke = boom_len - self._min_cyl[0]
-        out.jib_cyl_stroke = jib_len - self._min_cyl[1]
+        min_boom, min_jib = self._min_cyl
+        out.boom_cyl_stroke = boom_len - min_boom
+        out.jib_cyl_stroke = jib_len - min_jib
         out.tip_x, out.tip_y, out.tip_z = tx, ty, tz
-        i = self._load_qpos
-        (out.load_x, out.load_y, out.load_z, out.load_qw, out.load_qx, out.load_qy,
-         out.load_qz) = self._qpos[i:i + 7].tolist()
-        j = self._load_dof
-        out.load_vx, out.load_vy, out.load_vz = self._qvel[j:j + 3].tolist()
+        out.load_x, out.load_y, out.load_z, out.load_qw, out.load_qx, out.load_qy, out.load_qz = pose = \
+            self._load_pose.tolist()
+        out.load_vx, out.load_vy, out.load_vz = self._load_vel.tolist()
         wz = hz - tz
-        out.sway_x = math.atan2(hx - tx, -wz)
-        out.sway_y = math.atan2(hy - ty, -wz)
-        length = inp.wire_length + inp.wire_length_rate * tau
-        if length < p.wire_min_length:
-            length = p.wire_min_length
-        k = p.wire_EA / length
-        c = p.wire_damping_ratio * 2.0 * math.sqrt(k * p.load_mass)
-        tension = k * (dist - length) + c * (dist_rate - inp.wire_length_rate)
+        out.sway_x = _atan2(hx - tx, -wz)
+        out.sway_y = _atan2(hy - ty, -wz)
+        ea, min_length, mass, c2 = self._wire
+        rate = inp.wire_length_rate
+        length = inp.wire_length + rate * tau
+        if length < min_length:
+            length = min_length
+        k = ea / length
+        tension = k * (dist - length) + c2 * _sqrt(k * mass) * (dist_rate - rate)
         out.wire_tension = tension if tension > 0.0 else 0.0
         out.wire_distance = dist
-        out.load_submerged = self._submerged_fraction(out.load_z, inp.wave_elevation)
-        out.load_contact = d.ncon > 0
+        lz = self._lz
+        s = (self._water_eta - (pose[2] - 0.5 * lz)) / lz
+        out.load_submerged = 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s)
+        out.load_contact = self.data.ncon > 0
+        self._primed = True
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict[str, Any]:
@@ -462,6 +526,7 @@ class CraneMultibodyModel:
         self._added_mass = -1.0  # force _set_water to rewrite the body mass
         self._set_water()
         mujoco.mj_step1(m, d)
+        self._primed = True  # the deck joints are as _finish left them (they are in the state)
 
     # ------------------------------------------------------------------ diagnostics
     def wire_energy(self) -> float:
