@@ -985,15 +985,17 @@ class Execution:
         return buf.values[index]
 
     def step(self) -> None:
-        k = self.step_index
-        t = self.time
-        for manipulator in self.manipulators:
-            manipulator.before_step(self, k, t)
+        # Runs once per base step: each part is skipped when it has nothing to do.
+        if self.manipulators:
+            k, t = self.step_index, self.time
+            for manipulator in self.manipulators:
+                manipulator.before_step(self, k, t)
         self.algorithm.step(self)
         # Overrides win over the transfers just made, so recorders see what the units will see.
-        for per_unit in self.overrides.values():
-            for buffer, index, value in per_unit.values():
-                buffer[index] = value
+        if self.overrides:
+            for per_unit in self.overrides.values():
+                for buffer, index, value in per_unit.values():
+                    buffer[index] = value
         if not self.algorithm_checks_finite:
             k = self.step_index
             for rt, decimation, view in self._finite_checks:
@@ -1001,9 +1003,11 @@ class Execution:
                     total = sum(view)  # NaN or Inf anywhere makes the sum non-finite
                     if total - total != 0.0:
                         self.raise_non_finite(rt)
-        t_now = self.time
-        for obs in self.observers:
-            obs.observe(self, self.step_index, t_now)
+        if self.observers:
+            k = self.step_index
+            t_now = self.clock if self.clock is not None else self.start_time + k * self.base_step
+            for obs in self.observers:
+                obs.observe(self, k, t_now)
 
     def raise_non_finite(self, rt: UnitRuntime, time: float | None = None) -> None:
         """Raise for the unit's first non-finite output, if it has one (at ``time``, default now)."""
