@@ -143,7 +143,8 @@ def main() -> None:
               f"{row['libcosim_us']:>12.2f} {row['fmpy_us']:>10.2f} "
               f"{row['libcosim_us'] / row['ours_us']:>8.2f} {row['fmpy_us'] / row['ours_us']:>9.2f}")
     print(json.dumps({"master_per_unit_step_us": {r["units"]: round(r["ours_us"], 2) for r in rows},
-                      "direct_master_cost_per_unit_step_us": {r["units"]: round(r["direct_master_us"], 2) for r in rows},
+                      "direct_master_cost_per_unit_step_us": {r["units"]: round(r["direct_master_us"], 2)
+                                                              for r in rows},
                       "libcosim_per_unit_step_us": {r["units"]: round(r["libcosim_us"], 2) for r in rows},
                       "fmpy_per_unit_step_us": {r["units"]: round(r["fmpy_us"], 2) for r in rows}}))
 

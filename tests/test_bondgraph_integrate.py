@@ -164,3 +164,58 @@ def test_per_state_tolerances_from_elements_and_overrides() -> None:
     assert atol[names.index("boom.x")] == 1e-9  # overridden by name
     with pytest.raises(ValueError, match="unknown states"):
         Stepper(model, atol={"nope": 1.0})
+
+
+def _bench_inputs(k: int) -> list[float]:
+    # inputs jumping every step: at nsteps 50 and rtol 1e-9 the kept history fails now and
+    # then and the stepper restarts (17 times in these 300 steps)
+    return [0.01 * (k % 3), 0.3 * math.sin(k), -0.2 * (k % 2), 0.1]
+
+
+def _direct_and_generic(**opts) -> tuple[Stepper, Stepper]:
+    model = hydraulic_bench().compile()
+    direct, generic = Stepper(model, **opts), Stepper(model, **opts)
+    if direct._impl._direct is None:
+        pytest.skip("this scipy's VODE layout is not the one the direct call knows")
+    generic._impl.direct_call = False
+    generic.reset()
+    assert generic._impl._direct is None
+    return direct, generic
+
+
+def test_direct_vode_call_is_bit_identical_to_ode_integrate_through_restarts() -> None:
+    direct, generic = _direct_and_generic(rtol=1e-9, nsteps=50)
+    for k in range(300):
+        u = _bench_inputs(k)
+        assert np.array_equal(direct.advance(1e-3, u), generic.advance(1e-3, u))
+        assert np.array_equal(direct.x, generic.x)
+        if k == 150:  # a restart from outside the stepper: the direct call binds the new work arrays
+            for s in (direct, generic):
+                s._impl.ode.set_initial_value(s.x, s.t)
+    assert direct.stats() == generic.stats()
+    assert direct.stats()["restarts"] > 0
+
+
+def test_direct_vode_call_fails_where_ode_integrate_fails() -> None:
+    direct, generic = _direct_and_generic(rtol=1e-9, nsteps=20)
+    messages = []
+    for s in (direct, generic):
+        with pytest.raises(IntegrationError) as err:
+            for k in range(300):
+                s.advance(1e-3, _bench_inputs(k))
+        messages.append((k, str(err.value)))
+    assert messages[0] == messages[1]
+    assert np.array_equal(direct.x, generic.x) and direct.stats() == generic.stats()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_advance_list_is_advance_without_the_arrays(method: str) -> None:
+    model = hydraulic_bench().compile()
+    a, b = Stepper(model, method), Stepper(model, method)
+    for k in range(50):
+        u = _bench_inputs(k)
+        y = b.advance_list(1e-3, list(u))
+        assert isinstance(y, list) and np.array_equal(a.advance(1e-3, u), np.array(y))
+    assert np.array_equal(a.x, b.x) and a.t == b.t and a.u == b.u
+    with pytest.raises(ValueError, match="positive"):
+        b.advance_list(0.0, list(u))

@@ -155,6 +155,25 @@ def test_meter_out_command_opens_for_the_demanded_flow_plus_margin():
     assert meter_out_command(0.0, 250e5, 10e5, 0.05) == 0.0
 
 
+@pytest.mark.parametrize("reference", [0.0, -0.0, 1e-4, 0.3])
+@pytest.mark.parametrize("positions", [(0.0, 0.0), (-0.0, 0.0), (0.0, -0.0), (5e-4, 0.0), (0.0, -2e-4)])
+def test_valve_driver_held_closed_gives_exactly_what_its_lags_give(reference, positions):
+    # the driver skips the lags' arithmetic for a closed section held closed: same numbers, same signs
+    valve = ValveParams(0.03, 0.02, pressure_feedback=1e-7)
+    d = ValveDriver(valve, 1e5, p_a=150e5, p_b=20e5, now_a=151e5, now_b=19e5)
+    d.meter_in.position, d.meter_out.position = positions
+    lag_in, lag_out = SpoolLag(0.03, positions[0]), SpoolLag(0.03, positions[1])
+    if reference > 0.0:  # inlet A, outlet B, with the pressure feedback
+        in_ref = reference * max(0.0, 1.0 - 1e-7 * (151e5 - 150e5))
+        out_ref = meter_out_command(reference, 20e5 - 1e5, valve.rated_drop, valve.overrun_margin)
+        out_ref = math.copysign(min(1.0, abs(out_ref) * max(0.0, 1.0 + 1e-7 * (19e5 - 20e5))), out_ref)
+    else:  # centred: no feedback, no meter-out opening
+        in_ref, out_ref = reference, 0.0
+    expected = (lag_in.advance(in_ref, 1e-3), lag_out.advance(out_ref, 1e-3), lag_in.position, lag_out.position)
+    got = (*d.advance(reference, 1e-3), d.meter_in.position, d.meter_out.position)
+    assert [repr(v) for v in got] == [repr(v) for v in expected]
+
+
 def test_valve_driver_state_round_trips():
     d = ValveDriver(ValveParams(0.03, 0.02, pressure_feedback=1e-7), 1e5)
     d.observe(200e5, 20e5, 1e-3)

@@ -18,7 +18,7 @@ import pytest
 from units.bondgraph import BondGraph, Stepper
 from units.bondgraph.elements import I, Se
 from units.common.crane_geometry import DEFAULT_GEOMETRY
-from units.hydraulics.components import CylinderParams, Fluid, add_cylinder
+from units.hydraulics.components import CylinderParams, Fluid, add_cylinder, load_sense_pressure, pump_set_pressure
 from units.hydraulics.crane_circuit import (
     DEFAULT_BOOM_FORCE0,
     DEFAULT_JIB_FORCE0,
@@ -271,3 +271,21 @@ def test_checkpoint_and_restore_continue_identically():
     state = r.model.restore(saved)
     again = [dataclasses.astuple(r.model.step(state, r.inputs(0.1, 0.0, 0.05), H)) for _ in range(50)]
     assert again == first
+
+
+def test_set_pressure_output_is_the_pump_laws_set_point_whichever_section_senses():
+    # the step writes load sensing out instead of calling the functions the pump law shares
+    r = rig(boom_force=1.0e6, jib_force=3.0e5)
+    p = r.model.params
+    senses = set()
+    for refs in ((0.1, -0.05, 0.05), (0.0, 0.0, 0.0), (-0.1, 0.05, -0.05), (0.0, 0.1, 0.0), (0.0, 0.0, -0.1)):
+        for _ in range(300):
+            r.run(H, *refs)
+            o = r.state.outputs
+            sections = [(o.boom_cyl_spool, o.boom_cyl_p_a, o.boom_cyl_p_b), (o.jib_cyl_spool, o.jib_cyl_p_a,
+                        o.jib_cyl_p_b), (o.slew_spool, o.slew_p_a, o.slew_p_b)]
+            assert o.pump_set_pressure == pump_set_pressure(p.pump, load_sense_pressure(p.fluid.tank_pressure,
+                                                                                        sections))
+            loads = [(pa if s > 0.0 else pb if s < 0.0 else 0.0) for s, pa, pb in sections]
+            senses.add(int(np.argmax(loads)) if max(loads) > 0.0 else -1)
+    assert senses == {-1, 0, 1, 2}  # standby, and each section the highest once

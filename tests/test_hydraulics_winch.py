@@ -11,7 +11,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from units.hydraulics.components import load_sense_pressure, pump_set_pressure
 from units.hydraulics.winch_circuit import (
+    BrakeState,
     WinchHydraulicsModel,
     WinchHydraulicsParams,
     WinchInputs,
@@ -169,3 +171,29 @@ def test_checkpoint_and_restore_continue_identically():
     _, _, first = run(0.1, 1.0, 10e3 * G, model, state)
     _, _, again = run(0.1, 1.0, 10e3 * G, model, model.restore(saved))
     assert again == first
+
+
+def test_set_pressure_output_is_the_pump_laws_set_point():
+    # the step writes load sensing out instead of calling the functions the pump law shares
+    model, state, spools = WinchHydraulicsModel(), None, set()
+    p = model.params
+    for speed in (-1.0, 0.0, 1.0, 0.0):
+        model, state, _ = run(0.8, speed, 10e3 * G, model, state)
+        o = state.outputs
+        for _ in range(200):
+            o = model.step(state, WinchInputs(speed, 10e3 * G), H)
+            sensed = load_sense_pressure(p.fluid.tank_pressure, [(o.valve_spool, o.motor_p_a, o.motor_p_b)])
+            assert o.pump_set_pressure == pump_set_pressure(p.pump, sensed)
+            spools.add((o.valve_spool > 0.0) - (o.valve_spool < 0.0))
+    assert spools == {-1, 0, 1}
+
+
+@pytest.mark.parametrize("target", [0.0, 1.0])
+def test_brake_held_at_its_target_stays_exactly_there(target):
+    # the brake lag skips its arithmetic at the target: what the lag formula gives there
+    b = BrakeState(target)
+    e = np.exp(-H / 0.005)
+    assert b.advance(target, H, 0.3, 0.005) == target + (target - target) * 0.005 / H * (1.0 - e) == target
+    assert b.engagement == target
+    moving = BrakeState(0.5)
+    assert 0.5 < moving.advance(1.0, H, 0.3, 0.005) < moving.engagement < 1.0

@@ -35,12 +35,14 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from scipy.integrate import _ode as _scipy_ode
 from scipy.integrate import ode
 
 from units.bondgraph.codegen import CompiledModel
 from units.bondgraph.errors import IntegrationError
 
 DEFAULT_METHOD = "vode-bdf"
+_VODE = getattr(_scipy_ode, "vode", None)  # the integrator class whose C call _ScipyOde may make directly
 
 
 def _as_inputs(model: CompiledModel, u: Sequence[float] | np.ndarray | dict[str, float] | None) -> list[float]:
@@ -82,6 +84,10 @@ class _ScipyOde:
         self.tstop_supported = True
         self.restarts = 0
         self._counts = {"steps": 0, "rhs_evals": 0, "jacobians": 0}
+        self._jac = lambda: None  # what ode.integrate passes without a Jacobian (VODE's mf 22 never calls it)
+        self.direct_call = True
+        """Call scipy's C VODE directly where its layout is the known one (see ``_bind_direct``)."""
+        self._direct: tuple[Any, ...] | None = None
 
     def _set_tstop(self, t_end: float) -> bool:
         integ = self.ode._integrator
@@ -93,29 +99,87 @@ class _ScipyOde:
             return True
         return False
 
+    def _bind_direct(self) -> None:
+        """Set up calling scipy's C VODE directly (``self._direct``), where its layout is the known one.
+
+        ``ode.integrate`` costs a few microseconds per 1 ms step around a solver call that
+        itself costs a few: the wrapper, the stop-time update and above all the
+        ``warnings.catch_warnings`` its failure warning needs. The direct call makes the
+        call ``vode.run`` makes (scipy 1.17's C wrapper, the solver state in
+        ``state_doubles`` and ``state_ints``) and its bookkeeping, without the warning:
+        results are bit-identical (tested against the generic path). Where the layout is
+        another, ``_direct`` stays None and the generic path runs. ``integrator.reset``
+        makes new work arrays, so this is redone after every ``set_initial_value``.
+        """
+        self._direct = None
+        integ = self.ode._integrator
+        if (not self.direct_call or self.name != "vode-bdf" or not self.tstop_supported or _VODE is None
+                or type(integ) is not _VODE):
+            return
+        args = getattr(integ, "call_args", None)
+        rwork = getattr(integ, "rwork", None)
+        sd, si = getattr(integ, "state_doubles", None), getattr(integ, "state_ints", None)
+        runner = getattr(integ, "runner", None)
+        if (callable(runner) and isinstance(sd, np.ndarray) and isinstance(si, np.ndarray)
+                and isinstance(args, list) and len(args) == 7 and isinstance(rwork, np.ndarray)
+                and args[4] is rwork):
+            args[2] = 4  # ITASK 4: stop at TCRIT = rwork[0], set per step
+            self._direct = (runner, args, rwork, sd, si, integ)
+
+    def _start(self, x: np.ndarray, t: float) -> None:
+        self.ode.set_initial_value(x, t)
+        self._bind_direct()
+
     def advance(self, t: float, x: np.ndarray, h: float, u: list[float]) -> np.ndarray:
         t_end = t + h
+        direct = self._direct
+        if direct is not None:
+            runner, args, rwork, sd, si, integ = direct
+            if integ.call_args is not args:  # restarted from outside (ode.set_initial_value): new arrays
+                self._bind_direct()
+                return self.advance(t, x, h, u)
+            o = self.ode
+            rwork[0] = t_end
+            y, t_reached, istate = runner(o.f, self._jac, o._y, o.t, t_end, *args, (u,), o.jac_params, sd, si)
+            o._y, o.t = y, t_reached
+            integ.istate = istate
+            if istate >= 0:
+                args[3] = 2  # continue: keep the history (as vode.run does)
+                integ.istate = 2
+                # vode.run leaves success at 0 after a failure until the next restart, and the
+                # generic path below then restarts: so does this one
+                if integ.success == 1:
+                    return y
+            else:
+                integ.success = 0
+            return self._retry(t, x, t_end, u)
         self.ode.set_f_params(u)
         if self.tstop_supported and not self._set_tstop(t_end):
             self.tstop_supported = False
             warnings.warn("scipy ode internals changed: restarting the integrator every step", stacklevel=3)
         if not self.tstop_supported:
             self._bank()
-            self.ode.set_initial_value(x, t)
+            self._start(x, t)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # failures are reported below, by exception
             y = self.ode.integrate(t_end)
-            if not self.ode.successful():
-                # A multistep history built with the previous inputs can fail the error test
-                # after an input jump, most often at tight tolerances. A restart from the
-                # step's start (order 1, fresh step size) handles the jump: retry once.
-                self.restarts += 1
-                self._bank()
-                self.ode.set_initial_value(x, t)
-                self.ode.set_f_params(u)
-                if self.tstop_supported:
-                    self._set_tstop(t_end)
-                y = self.ode.integrate(t_end)
+        if not self.ode.successful():
+            return self._retry(t, x, t_end, u)
+        return y
+
+    def _retry(self, t: float, x: np.ndarray, t_end: float, u: list[float]) -> np.ndarray:
+        # A multistep history built with the previous inputs can fail the error test
+        # after an input jump, most often at tight tolerances. A restart from the
+        # step's start (order 1, fresh step size) handles the jump: retry once.
+        self.restarts += 1
+        self._bank()
+        self._start(x, t)
+        self.ode.set_f_params(u)
+        if self.tstop_supported:
+            self._set_tstop(t_end)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # failures are reported below, by exception
+            y = self.ode.integrate(t_end)
         if not self.ode.successful():
             istate = getattr(self.ode._integrator, "istate", None)
             msg = getattr(self.ode._integrator, "messages", {}).get(istate, f"istate={istate}")
@@ -124,7 +188,7 @@ class _ScipyOde:
 
     def reset(self, t: float, x: np.ndarray) -> None:
         self._bank()
-        self.ode.set_initial_value(x, t)
+        self._start(x, t)
 
     def _current(self) -> dict[str, int]:
         iwork = getattr(self.ode._integrator, "iwork", None)
@@ -360,6 +424,7 @@ class Stepper:
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; choose one of {METHODS}")
         self.model = model
+        self._n_states = model.n_states
         self.method = method
         self.restart = bool(restart)
         self.t = float(t0)
@@ -408,18 +473,33 @@ class Stepper:
         if not h > 0.0:
             raise ValueError(f"step size must be positive, got {h!r}")
         uu = _as_inputs(self.model, u) if u is not None else self._u
-        if self.model.n_states:
-            if self.restart and uu != self._u:
+        return np.array(self.advance_list(h, uu))
+
+    def advance_list(self, h: float, u: list[float]) -> list[float]:
+        """:meth:`advance` for a unit's step loop, the same integration without the conversions.
+
+        ``u``: a list of floats in ``input_names`` order, which the stepper keeps as its
+        inputs (the caller hands it over and must not change it later). Returns the outputs
+        at ``t + h`` as a list.
+        """
+        if not h > 0.0:
+            raise ValueError(f"step size must be positive, got {h!r}")
+        if self._n_states:
+            if self.restart and u != self._u:
                 self._impl.reset(self.t, self._x)
-            x = self._impl.advance(self.t, self._x, h, uu)
-            if not math.isfinite(float(np.sum(x))):
+            x = self._impl.advance(self.t, self._x, h, u)
+            xl = x.tolist()
+            if not math.isfinite(sum(xl)):  # any non-finite state makes the sum non-finite
                 raise IntegrationError(f"{self.model.name}: non-finite state at t={self.t + h:g}: "
-                                       + ", ".join(f"{n}={v}" for n, v in zip(self.model.state_names, x,
+                                       + ", ".join(f"{n}={v}" for n, v in zip(self.model.state_names, xl,
                                                                                 strict=True)))
-            self._x = np.array(x, dtype=float)
-        self._u = uu
-        self.t += h
-        return np.array(self.model.outputs(self.t, self._x, uu))
+            # a copy: the integrator may reuse its array, and a failed step restarts from this one
+            self._x = x.copy()
+        else:
+            xl = self._x
+        self._u = u
+        t = self.t = self.t + h
+        return self.model.outputs(t, xl, u)
 
     def outputs(self, u: Sequence[float] | None = None) -> np.ndarray:
         """Outputs at the current time and state (with ``u`` or the last inputs)."""

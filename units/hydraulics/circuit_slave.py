@@ -2,9 +2,10 @@
 from tables, build the model when initialisation ends, step it, report cavitation once per
 episode, and save/restore the whole model state for FMU get/set state.
 
-A unit gives its model class, tables and three small hooks (``_parameters``, ``_inputs``,
-``_publish``); everything that could raise during set-up is caught here, because an
-exception escaping an FMI call becomes fmi2Fatal.
+A unit gives its model class, tables and two small hooks (``_parameters``, ``_inputs``; its
+``_step_model`` may pass the inputs without building an inputs object); everything that
+could raise during set-up is caught here, because an exception escaping an FMI call becomes
+fmi2Fatal. The outputs are published as the model's outputs object's fields, by name.
 """
 
 from __future__ import annotations
@@ -47,7 +48,12 @@ class CircuitSlave(CranesimSlave):
         raise NotImplementedError
 
     def _publish(self) -> None:
-        raise NotImplementedError
+        # the outputs object's fields are the output attributes' names (OUTPUT_NAMES is built from them)
+        self.__dict__.update(self._state.outputs.__dict__)
+
+    def _step_model(self, step_size: float) -> Any:
+        """One model step with the current inputs; returns the outputs (a unit may add a faster path)."""
+        return self._model.step(self._state, self._inputs(), step_size)
 
     def _on_setup_failure(self) -> None:
         """Outputs to show when the model could not be built (override)."""
@@ -70,8 +76,8 @@ class CircuitSlave(CranesimSlave):
         if self._model is None or self._state is None:
             self.log(self._error or f"{self.unit_label} was not initialised", Fmi2Status.error)
             return False
-        o = self._model.step(self._state, self._inputs(), step_size)
-        self._publish()
+        o = self._step_model(step_size)
+        self.__dict__.update(o.__dict__)  # _publish, without the call
         if o.cavitation and not self._cavitating:
             self.log(f"cavitation at t={current_time + step_size:.4f} s: lowest pressure {o.pressure_min / 1e5:.3f} "
                      f"bar absolute (warning threshold {self._model.params.cavitation_pressure / 1e5:.3f} bar)",

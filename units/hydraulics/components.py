@@ -640,6 +640,12 @@ class ValveDriver:
 
     def advance(self, reference: float, h: float) -> tuple[float, float]:
         """Commands for the next step from a spool reference in [-1, 1]: (meter-in, meter-out) means."""
+        meter_in, meter_out = self.meter_in, self.meter_out
+        if reference == 0.0 and meter_in.position == 0.0 and meter_out.position == 0.0:  # type: ignore[union-attr]
+            # a closed section held closed, what the lags below give exactly (both commands 0,
+            # nothing to decay): a crane holding still skips their arithmetic
+            meter_in.position = meter_out.position = 0.0  # type: ignore[union-attr]
+            return 0.0, 0.0
         v = self.valve
         if reference > 0.0:
             inlet, inlet_now, outlet, outlet_now = self.p_a, self.now_a, self.p_b, self.now_b
@@ -652,7 +658,7 @@ class ValveDriver:
             # one turned the slow load change of a heaving ship into double the demanded speed
             in_ref *= max(0.0, 1.0 - k * (inlet_now - inlet))
             out_ref = math.copysign(min(1.0, abs(out_ref) * max(0.0, 1.0 + k * (outlet_now - outlet))), out_ref)
-        return self.meter_in.advance(in_ref, h), self.meter_out.advance(out_ref, h)  # type: ignore[union-attr]
+        return meter_in.advance(in_ref, h), meter_out.advance(out_ref, h)  # type: ignore[union-attr]
 
     def observe(self, p_a: float, p_b: float, h: float) -> None:
         """Update the filtered line pressures with the pressures at the end of a step."""

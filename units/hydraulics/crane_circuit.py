@@ -29,7 +29,8 @@ Sizing (PHYSICS.md defaults, and where it leaves a choice, the choice and its re
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -54,8 +55,6 @@ from units.hydraulics.components import (
     add_valve,
     add_volume,
     chamber_stiffness,
-    load_sense_pressure,
-    pump_set_pressure,
     spool_reference,
 )
 
@@ -261,12 +260,6 @@ class CraneInputs:
     jib_cyl_velocity: float = 0.0
 
 
-OUTPUT_NAMES = ("slew_torque", "boom_cyl_force", "jib_cyl_force", "pump_pressure", "pump_flow", "pump_power",
-                "boom_cyl_p_a", "boom_cyl_p_b", "jib_cyl_p_a", "jib_cyl_p_b", "slew_p_a", "slew_p_b",
-                "pump_set_pressure", "boom_cyl_spool", "jib_cyl_spool", "slew_spool", "pressure_min",
-                "pressure_max", "pump_energy", "cavitation")
-
-
 @dataclass
 class CraneOutputs:
     slew_torque: float = 0.0
@@ -291,6 +284,10 @@ class CraneOutputs:
     cavitation: bool = False
 
 
+# the fields of CraneOutputs by construction: the slave publishes an outputs object's attribute dict as is
+OUTPUT_NAMES = tuple(f.name for f in fields(CraneOutputs))
+
+
 @dataclass
 class CraneHydraulicsState:
     """What changes during a run (MuJoCo's MjData side): integrator, spools, accumulated energy."""
@@ -313,76 +310,108 @@ class CraneHydraulicsModel:
         self.params = params or CraneHydraulicsParams()
         self.compiled = compile_crane_hydraulics(self.params, energy_states)
         m = self.compiled
+        p = self.params
         self._u_index = {name: i for i, name in enumerate(m.input_names)}
         self._y_index = {name: i for i, name in enumerate(m.output_names)}
-        self._pressures = [self._y_index[n] for n in ("pump.pressure", "boom_cyl.p_a", "boom_cyl.p_b", "jib_cyl.p_a",
-                                                      "jib_cyl.p_b", "slew.p_a", "slew.p_b")]
-        self._rated = {"boom_cyl": self.params.boom_velocity_rated, "jib_cyl": self.params.jib_velocity_rated,
-                       "slew": self.params.slew_rate_rated}
+        self._rated = {"boom_cyl": p.boom_velocity_rated, "jib_cyl": p.jib_velocity_rated, "slew": p.slew_rate_rated}
+        # index tables for the step loop, which then builds no dict and looks up no name
+        ix = self._u_index
+        self._n_u = len(m.input_names)
+        self._u_slots = tuple(ix[n] for n in (
+            "boom_cyl.velocity", "jib_cyl.velocity", "slew.rate", "boom_cyl.stroke", "jib_cyl.stroke",
+            "boom_cyl.spool", "boom_cyl.spool_out", "jib_cyl.spool", "jib_cyl.spool_out", "slew.spool",
+            "slew.spool_out"))
+        self._pick_y = itemgetter(*(self._y_index[n] for n in (
+            "boom_cyl.reaction", "jib_cyl.reaction", "slew.reaction", "pump.pressure", "pump.flow", "boom_cyl.p_a",
+            "boom_cyl.p_b", "jib_cyl.p_a", "jib_cyl.p_b", "slew.p_a", "slew.p_b")))
+        self._spool_slots = tuple(ix[f"{s}.spool"] for s in SECTIONS)
+        self._strokes = (p.boom.stroke, p.jib.stroke)
+        self._set_point = (p.pump.ls_margin, p.pump.pressure_max)
 
     def make_state(self, inputs: CraneInputs | None = None) -> CraneHydraulicsState:
         st = CraneHydraulicsState(Stepper(self.compiled, rtol=self.params.rtol), self._drivers())
         p0 = self.params.start_pressures()
         for s, d in st.drivers.items():
             d.p_a, d.p_b = p0[f"{s}.p_a"], p0[f"{s}.p_b"]
-        u = self._graph_inputs(inputs or CraneInputs(), {s: (0.0, 0.0) for s in SECTIONS})
+        inp = inputs or CraneInputs()
+        u = self._graph_inputs(inp.boom_cyl_velocity, inp.jib_cyl_velocity, inp.slew_rate, inp.boom_cyl_stroke,
+                               inp.jib_cyl_stroke, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
         st.stepper.set_state((0.0, self.compiled.x0, u))
-        self._update_outputs(st, st.stepper.outputs(u), u, 0.0)
+        self._update_outputs(st, st.stepper.outputs(u).tolist(), u, 0.0)
         return st
 
     def _drivers(self) -> dict[str, ValveDriver]:
         pt = self.params.fluid.tank_pressure
         return {s: ValveDriver(self.params.valve(s), pt) for s in SECTIONS}
 
-    def _graph_inputs(self, inp: CraneInputs, spools: dict[str, tuple[float, float]]) -> list[float]:
-        p = self.params
-        u = [0.0] * len(self._u_index)
-        ix = self._u_index
-        u[ix["boom_cyl.velocity"]] = inp.boom_cyl_velocity
-        u[ix["jib_cyl.velocity"]] = inp.jib_cyl_velocity
-        u[ix["slew.rate"]] = inp.slew_rate
+    def _graph_inputs(self, boom_velocity: float, jib_velocity: float, slew_rate: float, boom_stroke: float,
+                      jib_stroke: float, boom_spools: tuple[float, float], jib_spools: tuple[float, float],
+                      slew_spools: tuple[float, float]) -> list[float]:
+        i_bv, i_jv, i_sr, i_bs, i_js, i_b, i_bo, i_j, i_jo, i_s, i_so = self._u_slots
+        boom_max, jib_max = self._strokes
+        u = [0.0] * self._n_u
+        u[i_bv] = boom_velocity
+        u[i_jv] = jib_velocity
+        u[i_sr] = slew_rate
         # the multibody end stops are soft (millimetres of overshoot): the oil volume stops at the stop
-        u[ix["boom_cyl.stroke"]] = min(max(inp.boom_cyl_stroke, 0.0), p.boom.stroke)
-        u[ix["jib_cyl.stroke"]] = min(max(inp.jib_cyl_stroke, 0.0), p.jib.stroke)
-        for s in SECTIONS:
-            u[ix[f"{s}.spool"]], u[ix[f"{s}.spool_out"]] = spools[s]
+        u[i_bs] = min(max(boom_stroke, 0.0), boom_max)
+        u[i_js] = min(max(jib_stroke, 0.0), jib_max)
+        u[i_b], u[i_bo] = boom_spools
+        u[i_j], u[i_jo] = jib_spools
+        u[i_s], u[i_so] = slew_spools
         return u
 
     def step(self, st: CraneHydraulicsState, inp: CraneInputs, dt: float) -> CraneOutputs:
         """Advance by dt with the inputs held; returns the outputs at the end of the step."""
-        refs = {"boom_cyl": inp.boom_cyl_velocity_ref, "jib_cyl": inp.jib_cyl_velocity_ref,
-                "slew": inp.slew_rate_ref}
-        spools = {s: st.drivers[s].advance(spool_reference(refs[s], self._rated[s]), dt) for s in SECTIONS}
-        u = self._graph_inputs(inp, spools)
-        y = st.stepper.advance(dt, u)
-        self._update_outputs(st, y, u, dt)
-        o = st.outputs
-        st.drivers["boom_cyl"].observe(o.boom_cyl_p_a, o.boom_cyl_p_b, dt)
-        st.drivers["jib_cyl"].observe(o.jib_cyl_p_a, o.jib_cyl_p_b, dt)
-        st.drivers["slew"].observe(o.slew_p_a, o.slew_p_b, dt)
+        return self.step_values(st, inp.slew_rate_ref, inp.boom_cyl_velocity_ref, inp.jib_cyl_velocity_ref,
+                                inp.slew_rate, inp.boom_cyl_stroke, inp.boom_cyl_velocity, inp.jib_cyl_stroke,
+                                inp.jib_cyl_velocity, dt)
+
+    def step_values(self, st: CraneHydraulicsState, slew_rate_ref: float, boom_cyl_velocity_ref: float,
+                    jib_cyl_velocity_ref: float, slew_rate: float, boom_cyl_stroke: float, boom_cyl_velocity: float,
+                    jib_cyl_stroke: float, jib_cyl_velocity: float, dt: float) -> CraneOutputs:
+        """:meth:`step` with the inputs as arguments (CraneInputs' order), for the FMU's step loop."""
+        rated = self._rated
+        drivers = st.drivers
+        boom, jib, slew = drivers["boom_cyl"], drivers["jib_cyl"], drivers["slew"]
+        boom_spools = boom.advance(spool_reference(boom_cyl_velocity_ref, rated["boom_cyl"]), dt)
+        jib_spools = jib.advance(spool_reference(jib_cyl_velocity_ref, rated["jib_cyl"]), dt)
+        slew_spools = slew.advance(spool_reference(slew_rate_ref, rated["slew"]), dt)
+        u = self._graph_inputs(boom_cyl_velocity, jib_cyl_velocity, slew_rate, boom_cyl_stroke, jib_cyl_stroke,
+                               boom_spools, jib_spools, slew_spools)
+        o = self._update_outputs(st, st.stepper.advance_list(dt, u), u, dt)
+        boom.observe(o.boom_cyl_p_a, o.boom_cyl_p_b, dt)
+        jib.observe(o.jib_cyl_p_a, o.jib_cyl_p_b, dt)
+        slew.observe(o.slew_p_a, o.slew_p_b, dt)
         return o
 
-    def _update_outputs(self, st: CraneHydraulicsState, y: np.ndarray, u: list[float], dt: float) -> None:
-        yi, ui, o = self._y_index, self._u_index, st.outputs
-        yl = y.tolist()
-        o.boom_cyl_force = -yl[yi["boom_cyl.reaction"]]
-        o.jib_cyl_force = -yl[yi["jib_cyl.reaction"]]
-        o.slew_torque = -yl[yi["slew.reaction"]]
-        o.pump_pressure = yl[yi["pump.pressure"]]
-        o.pump_flow = yl[yi["pump.flow"]]
-        power = o.pump_pressure * o.pump_flow
+    def _update_outputs(self, st: CraneHydraulicsState, y: list[float], u: list[float], dt: float) -> CraneOutputs:
+        o = st.outputs
+        boom_r, jib_r, slew_r, pp, q, bpa, bpb, jpa, jpb, spa, spb = self._pick_y(y)
+        i_b, i_j, i_s = self._spool_slots
+        ls_margin, p_max = self._set_point
+        o.boom_cyl_force = -boom_r
+        o.jib_cyl_force = -jib_r
+        o.slew_torque = -slew_r
+        o.pump_pressure = pp
+        o.pump_flow = q
+        power = pp * q
         o.pump_energy += 0.5 * (o.pump_power + power) * dt
         o.pump_power = power
-        o.boom_cyl_p_a, o.boom_cyl_p_b = yl[yi["boom_cyl.p_a"]], yl[yi["boom_cyl.p_b"]]
-        o.jib_cyl_p_a, o.jib_cyl_p_b = yl[yi["jib_cyl.p_a"]], yl[yi["jib_cyl.p_b"]]
-        o.slew_p_a, o.slew_p_b = yl[yi["slew.p_a"]], yl[yi["slew.p_b"]]
-        o.boom_cyl_spool, o.jib_cyl_spool, o.slew_spool = (u[ui[f"{s}.spool"]] for s in SECTIONS)
-        pressures = [yl[i] for i in self._pressures]
-        o.pressure_min, o.pressure_max = min(pressures), max(pressures)
-        o.cavitation = o.pressure_min < self.params.cavitation_pressure
-        ls = load_sense_pressure(self.params.fluid.tank_pressure,
-                                 [(u[ui[f"{s}.spool"]], yl[yi[f"{s}.p_a"]], yl[yi[f"{s}.p_b"]]) for s in SECTIONS])
-        o.pump_set_pressure = pump_set_pressure(self.params.pump, ls)
+        o.boom_cyl_p_a, o.boom_cyl_p_b = bpa, bpb
+        o.jib_cyl_p_a, o.jib_cyl_p_b = jpa, jpb
+        o.slew_p_a, o.slew_p_b = spa, spb
+        sb, sj, ss = u[i_b], u[i_j], u[i_s]
+        o.boom_cyl_spool, o.jib_cyl_spool, o.slew_spool = sb, sj, ss
+        o.pressure_min = p_min = min(pp, bpa, bpb, jpa, jpb, spa, spb)
+        o.pressure_max = max(pp, bpa, bpb, jpa, jpb, spa, spb)
+        o.cavitation = p_min < self.params.cavitation_pressure
+        # pump_set_pressure(pump, load_sense_pressure(p_tank, sections)) written out (tested)
+        ls = max(max(max(0.0, bpa if sb > 0.0 else (bpb if sb < 0.0 else 0.0)),
+                     jpa if sj > 0.0 else (jpb if sj < 0.0 else 0.0)),
+                 spa if ss > 0.0 else (spb if ss < 0.0 else 0.0))
+        o.pump_set_pressure = min(ls + ls_margin, p_max)
+        return o
 
     # ------------------------------------------------------------------ FMU state
     def checkpoint(self, st: CraneHydraulicsState) -> dict[str, Any]:

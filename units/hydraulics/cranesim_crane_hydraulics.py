@@ -19,6 +19,7 @@ from units.hydraulics.crane_circuit import (
     CraneHydraulicsModel,
     CraneHydraulicsParams,
     CraneInputs,
+    CraneOutputs,
     SlewDriveParams,
 )
 
@@ -84,6 +85,10 @@ _PARAMETERS = (
     ("solver.rtol", "1", "Integrator relative tolerance", 0.0, _D.rtol),
 )
 
+# _step_model passes the inputs in CraneInputs' order; _publish sets the outputs object's fields
+assert tuple(name.replace(".", "_") for name, _, _ in _INPUTS) == tuple(f.name for f in dataclasses.fields(CraneInputs))
+assert OUTPUT_NAMES == tuple(name.replace(".", "_") for name, _, _ in _OUTPUTS) + ("cavitation",)
+
 
 class CraneHydraulics(CircuitSlave):
     model_class = CraneHydraulicsModel
@@ -119,8 +124,9 @@ class CraneHydraulics(CircuitSlave):
     def _inputs(self) -> CraneInputs:
         return CraneInputs(*(float(getattr(self, a)) for a in self._input_attrs))
 
-    def _publish(self) -> None:
-        o = self._state.outputs  # type: ignore[union-attr]
-        for name in OUTPUT_NAMES:
-            setattr(self, name, getattr(o, name))
+    def _step_model(self, step_size: float) -> CraneOutputs:
+        return self._model.step_values(  # type: ignore[union-attr]
+            self._state, float(self.slew_rate_ref), float(self.boom_cyl_velocity_ref),
+            float(self.jib_cyl_velocity_ref), float(self.slew_rate), float(self.boom_cyl_stroke),
+            float(self.boom_cyl_velocity), float(self.jib_cyl_stroke), float(self.jib_cyl_velocity), step_size)
 

@@ -19,6 +19,7 @@ from units.hydraulics.winch_circuit import (
     WinchHydraulicsModel,
     WinchHydraulicsParams,
     WinchInputs,
+    WinchOutputs,
 )
 
 _D = WinchHydraulicsParams()
@@ -68,6 +69,10 @@ _PARAMETERS = (
     ("solver.rtol", "1", "Integrator relative tolerance", 0.0, _D.rtol),
 )
 
+# _step_model passes the inputs in WinchInputs' order; _publish sets the outputs object's fields
+assert tuple(name.replace(".", "_") for name, _, _ in _INPUTS) == tuple(f.name for f in dataclasses.fields(WinchInputs))
+assert OUTPUT_NAMES == tuple(name.replace(".", "_") for name, _, _ in _OUTPUTS) + ("cavitation",)
+
 
 class WinchHydraulics(CircuitSlave):
     model_class = WinchHydraulicsModel
@@ -97,10 +102,9 @@ class WinchHydraulics(CircuitSlave):
     def _inputs(self) -> WinchInputs:
         return WinchInputs(float(self.wire_speed_ref), float(self.wire_tension))
 
-    def _publish(self) -> None:
-        o = self._state.outputs  # type: ignore[union-attr]
-        for name in OUTPUT_NAMES:
-            setattr(self, name, getattr(o, name))
+    def _step_model(self, step_size: float) -> WinchOutputs:
+        return self._model.step_values(  # type: ignore[union-attr]
+            self._state, float(self.wire_speed_ref), float(self.wire_tension), step_size)
 
     def enter_initialization_mode(self) -> None:
         super().enter_initialization_mode()

@@ -38,7 +38,8 @@ Sizing (the reasons, since PHYSICS.md fixes only the drum and the 2 m/s line spe
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -59,8 +60,6 @@ from units.hydraulics.components import (
     add_valve,
     add_volume,
     chamber_stiffness,
-    load_sense_pressure,
-    pump_set_pressure,
     spool_reference,
 )
 
@@ -229,11 +228,6 @@ class WinchInputs:
     wire_tension: float = 0.0
 
 
-OUTPUT_NAMES = ("wire_length", "wire_length_rate", "drum_speed", "motor_torque", "motor_p_a", "motor_p_b",
-                "pump_pressure", "pump_flow", "pump_power", "pump_set_pressure", "valve_spool", "brake_engaged",
-                "pressure_min", "pressure_max", "pump_energy", "cavitation")
-
-
 @dataclass
 class WinchOutputs:
     wire_length: float = 0.0
@@ -254,6 +248,10 @@ class WinchOutputs:
     cavitation: bool = False
 
 
+# the fields of WinchOutputs by construction: the slave publishes an outputs object's attribute dict as is
+OUTPUT_NAMES = tuple(f.name for f in fields(WinchOutputs))
+
+
 @dataclass
 class BrakeState:
     """Brake engagement 0..1, a first-order lag towards 1 (no demand) or 0 (demand)."""
@@ -263,6 +261,10 @@ class BrakeState:
     def advance(self, target: float, h: float, apply_time: float, release_time: float) -> float:
         """Advance by h; returns the mean engagement over the step."""
         b0 = self.engagement
+        if b0 == target:
+            # held fully applied (or released): the lag below gives exactly the target
+            self.engagement = target
+            return target
         tau = apply_time if target > b0 else release_time
         e = math.exp(-h / tau)
         self.engagement = target + (b0 - target) * e
@@ -292,10 +294,18 @@ class WinchHydraulicsModel:
         self.params = params or WinchHydraulicsParams()
         self.compiled = compile_winch_hydraulics(self.params, energy_states)
         m = self.compiled
+        p = self.params
         self._u_index = {name: i for i, name in enumerate(m.input_names)}
         self._y_index = {name: i for i, name in enumerate(m.output_names)}
         self._line_a = m.state_names.index("motor.A.volume.e")
         self._line_b = m.state_names.index("motor.B.volume.e")
+        # index tables for the step loop, which then builds no dict and looks up no name
+        self._drum = (p.drum_diameter, p.drum_displacement)  # holding_pressure's factors
+        self._set_point = (p.pump.ls_margin, p.pump.pressure_max)
+        self._n_u = len(m.input_names)
+        self._u_slots = tuple(self._u_index[n] for n in ("wire.tension", "winch.spool", "winch.spool_out", "brake"))
+        self._pick_y = itemgetter(*(self._y_index[n] for n in (
+            "wire.length", "wire.length_rate", "drum.speed", "motor.p_a", "motor.p_b", "pump.pressure", "pump.flow")))
 
     def _charge_line_a(self, st: WinchHydraulicsState, tension: float) -> None:
         """Start as a winch stopped on its valve and then braked: line A holds the load.
@@ -319,63 +329,68 @@ class WinchHydraulicsModel:
         st.driver.p_a = st.driver.p_b = p.line_pressure0
         u = self._graph_inputs((inputs or WinchInputs()).wire_tension, (0.0, 0.0), 1.0)
         st.stepper.set_state((0.0, self.compiled.x0, u))
-        self._update_outputs(st, st.stepper.outputs(u), u, 0.0)
+        self._update_outputs(st, st.stepper.outputs(u).tolist(), u, 0.0)
         return st
 
     def _graph_inputs(self, tension: float, spool: tuple[float, float], brake: float) -> list[float]:
-        u = [0.0] * len(self._u_index)
-        ix = self._u_index
-        u[ix["wire.tension"]] = tension
-        u[ix["winch.spool"]], u[ix["winch.spool_out"]] = spool
-        u[ix["brake"]] = brake
+        i_t, i_s, i_so, i_b = self._u_slots
+        u = [0.0] * self._n_u
+        u[i_t] = tension
+        u[i_s], u[i_so] = spool
+        u[i_b] = brake
         return u
 
     def step(self, st: WinchHydraulicsState, inp: WinchInputs, dt: float) -> WinchOutputs:
         """Advance by dt with the inputs held; returns the outputs at the end of the step."""
+        return self.step_values(st, inp.wire_speed_ref, inp.wire_tension, dt)
+
+    def step_values(self, st: WinchHydraulicsState, wire_speed_ref: float, wire_tension: float,
+                    dt: float) -> WinchOutputs:
+        """:meth:`step` with the inputs as arguments, for the FMU's step loop."""
         p = self.params
         if not st.charged:
-            self._charge_line_a(st, inp.wire_tension)
-        ref = inp.wire_speed_ref if math.isfinite(inp.wire_speed_ref) else 0.0
+            self._charge_line_a(st, wire_tension)
+        ref = wire_speed_ref if math.isfinite(wire_speed_ref) else 0.0
         length = st.outputs.wire_length
         # limit switches: no paying in at the shortest length, no paying out at the longest
         if (ref < 0.0 and length <= p.wire_length_min) or (ref > 0.0 and length >= p.wire_length_max):
             ref = 0.0
         demand = abs(ref) > p.speed_deadband
-        if st.brake.engagement > 0.5:
+        driver, brake_state = st.driver, st.brake
+        if brake_state.engagement > 0.5:
             # held by the brake, line A need not carry the load: the driver's load
             # compensation takes the holding pressure from the tension (the winch's load cell)
             # so paying out starts at the demanded speed, not at the trapped pressure's
-            st.driver.p_a = max(st.driver.p_a, st.driver.p_b + p.holding_pressure(inp.wire_tension))
-        brake = st.brake.advance(0.0 if demand else 1.0, dt, p.brake_apply_time, p.brake_release_time)
+            diameter, displacement = self._drum
+            driver.p_a = max(driver.p_a, driver.p_b + wire_tension * 0.5 * diameter / displacement)
+        brake = brake_state.advance(0.0 if demand else 1.0, dt, p.brake_apply_time, p.brake_release_time)
         # the valve opens once the brake has let go (it would only pressurise a locked motor)
-        opening = demand and st.brake.engagement < 0.1
-        spool = st.driver.advance(spool_reference(-ref, p.speed_rated) if opening else 0.0, dt)
-        u = self._graph_inputs(inp.wire_tension, spool, brake)
-        y = st.stepper.advance(dt, u)
-        self._update_outputs(st, y, u, dt)
-        st.driver.observe(st.outputs.motor_p_a, st.outputs.motor_p_b, dt)
-        return st.outputs
+        opening = demand and brake_state.engagement < 0.1
+        spool = driver.advance(spool_reference(-ref, p.speed_rated) if opening else 0.0, dt)
+        u = self._graph_inputs(wire_tension, spool, brake)
+        o = self._update_outputs(st, st.stepper.advance_list(dt, u), u, dt)
+        driver.observe(o.motor_p_a, o.motor_p_b, dt)
+        return o
 
-    def _update_outputs(self, st: WinchHydraulicsState, y: np.ndarray, u: list[float], dt: float) -> None:
-        yi, ui, o, p = self._y_index, self._u_index, st.outputs, self.params
-        yl = y.tolist()
-        o.wire_length = yl[yi["wire.length"]]
-        o.wire_length_rate = yl[yi["wire.length_rate"]]
-        o.drum_speed = yl[yi["drum.speed"]]
-        o.motor_p_a, o.motor_p_b = yl[yi["motor.p_a"]], yl[yi["motor.p_b"]]
-        o.motor_torque = p.motor_displacement * (o.motor_p_a - o.motor_p_b)
-        o.pump_pressure = yl[yi["pump.pressure"]]
-        o.pump_flow = yl[yi["pump.flow"]]
-        power = o.pump_pressure * o.pump_flow
+    def _update_outputs(self, st: WinchHydraulicsState, y: list[float], u: list[float], dt: float) -> WinchOutputs:
+        o, p = st.outputs, self.params
+        o.wire_length, o.wire_length_rate, o.drum_speed, pa, pb, pp, q = self._pick_y(y)
+        o.motor_p_a, o.motor_p_b = pa, pb
+        o.motor_torque = p.motor_displacement * (pa - pb)
+        o.pump_pressure = pp
+        o.pump_flow = q
+        power = pp * q
         o.pump_energy += 0.5 * (o.pump_power + power) * dt
         o.pump_power = power
-        o.valve_spool = u[ui["winch.spool"]]
+        o.valve_spool = spool = u[self._u_slots[1]]
         o.brake_engaged = st.brake.engagement
-        ls = load_sense_pressure(p.fluid.tank_pressure, [(o.valve_spool, o.motor_p_a, o.motor_p_b)])
-        o.pump_set_pressure = pump_set_pressure(p.pump, ls)
-        pressures = (o.pump_pressure, o.motor_p_a, o.motor_p_b)
-        o.pressure_min, o.pressure_max = min(pressures), max(pressures)
-        o.cavitation = o.pressure_min < p.cavitation_pressure
+        # pump_set_pressure(p.pump, load_sense_pressure(p_tank, [(spool, pa, pb)])) written out (tested)
+        ls_margin, p_max = self._set_point
+        o.pump_set_pressure = min(max(0.0, pa if spool > 0.0 else (pb if spool < 0.0 else 0.0)) + ls_margin, p_max)
+        o.pressure_min = p_min = min(pp, pa, pb)
+        o.pressure_max = max(pp, pa, pb)
+        o.cavitation = p_min < p.cavitation_pressure
+        return o
 
     # ------------------------------------------------------------------ FMU state
     def checkpoint(self, st: WinchHydraulicsState) -> dict[str, Any]:
