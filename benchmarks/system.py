@@ -5,11 +5,15 @@
 - libcosim (libcosimpy) on the same ``.ssp`` with the same step sizes,
 - the unit models called directly in one plain Python loop, no FMI, no master (the floor).
 
-    python benchmarks/system.py [--stop-time 20] [--systems hydraulic ideal]
+    python benchmarks/system.py [--stop-time 20] [--systems hydraulic ideal] [--repeat 1]
+
+With ``--repeat N`` every mode runs N times, interleaved, and the fastest run of each counts
+(the machines here are shared: the minimum is the least disturbed measurement).
 
 Prints a table and, as its last line, one JSON object with ``rtf_full``, ``rtf_ideal``,
 ``ratio_vs_libcosim`` (our wall time over libcosim's, full system), ``overhead_share``
-(time outside unit calls over total, full system), ``peak_rss_mb`` and per-unit shares.
+(time outside unit calls over total, full system), ``peak_rss_mb``, per-unit shares and, per
+system, ``direct_master_us_per_unit_step`` (the fast path's time outside unit calls per unit-step).
 """
 
 from __future__ import annotations
@@ -75,10 +79,43 @@ def plain_loop(ssd: Path, stop: float) -> float:
     return time.perf_counter() - started
 
 
+def libcosim_wall(ssd: Path, stop: float) -> float:
+    """libcosim on the same system and parameters (the FMUs copied beside a copy of the SSD)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        from orchestrator.build import ensure_fmu
+        from orchestrator.ssp import Parameter, ParameterBinding, ParameterSet, read_ssd, write_ssd
+
+        fmus = {Path(c.source).stem: ensure_fmu(Path(c.source).stem)
+                for c in Simulation.from_ssd(ssd).system.structure.components}
+        # The same parameters for libcosim: bound in a copy of the system beside the FMUs.
+        structure = read_ssd(ssd)
+        ship = structure.component("ship")
+        ship.bindings.append(ParameterBinding(ParameterSet("bench", [
+            Parameter(k.split(".", 1)[1], "Integer" if isinstance(v, int) else "Real", v)
+            for k, v in PARAMETERS.items()])))
+        folder = Path(tmp) / "lc"
+        folder.mkdir()
+        for model, path in fmus.items():
+            (folder / f"{model}.fmu").write_bytes(path.read_bytes())
+        write_ssd(structure, folder / "SystemStructure.ssd")
+        return float(run_libcosim(folder / "SystemStructure.ssd", stop, variables=[])["__wall_s"])
+
+
+def _master_us_per_unit_step(summary: dict) -> float:
+    units = summary["units"].values()
+    outside = summary["loop_wall_time_s"] - sum(u["seconds"] for u in units)
+    return 1e6 * outside / sum(u["steps"] for u in units)
+
+
+def _faster(best: dict | None, summary: dict) -> dict:
+    return summary if best is None or summary["loop_wall_time_s"] < best["loop_wall_time_s"] else best
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--stop-time", type=float, default=20.0)
     parser.add_argument("--systems", nargs="+", default=["hydraulic", "ideal"])
+    parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
     stop = args.stop_time
     shipped = available()
@@ -89,27 +126,13 @@ def main() -> None:
             print(f"{name:<10} (not available in this checkout: a unit is missing)")
             continue
         ssd = SYSTEMS_DIR / name / "SystemStructure.ssd"
-        fmu = run_ours(ssd, stop, direct=False)
-        direct = run_ours(ssd, stop, direct=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            from orchestrator.build import ensure_fmu
-            from orchestrator.ssp import Parameter, ParameterBinding, ParameterSet, read_ssd, write_ssd
-
-            fmus = {Path(c.source).stem: ensure_fmu(Path(c.source).stem)
-                    for c in Simulation.from_ssd(ssd).system.structure.components}
-            # The same parameters for libcosim: bound in a copy of the system beside the FMUs.
-            structure = read_ssd(ssd)
-            ship = structure.component("ship")
-            ship.bindings.append(ParameterBinding(ParameterSet("bench", [
-                Parameter(k.split(".", 1)[1], "Integer" if isinstance(v, int) else "Real", v)
-                for k, v in PARAMETERS.items()])))
-            folder = Path(tmp) / "lc"
-            folder.mkdir()
-            for model, path in fmus.items():
-                (folder / f"{model}.fmu").write_bytes(path.read_bytes())
-            write_ssd(structure, folder / "SystemStructure.ssd")
-            lc_wall = float(run_libcosim(folder / "SystemStructure.ssd", stop, variables=[])["__wall_s"])
-        floor = plain_loop(ssd, stop)
+        fmu = direct = None
+        lc_wall = floor = float("inf")
+        for _ in range(args.repeat):
+            fmu = _faster(fmu, run_ours(ssd, stop, direct=False))
+            direct = _faster(direct, run_ours(ssd, stop, direct=True))
+            lc_wall = min(lc_wall, libcosim_wall(ssd, stop))
+            floor = min(floor, plain_loop(ssd, stop))
         rows = [("fmu", fmu["loop_wall_time_s"], fmu["master_overhead_share"]),
                 ("direct", direct["loop_wall_time_s"], direct["master_overhead_share"]),
                 ("libcosim", lc_wall, None), ("floor", floor, None)]
@@ -126,7 +149,8 @@ def main() -> None:
         report[name] = {"rtf": stop / fmu["loop_wall_time_s"], "rtf_direct": stop / direct["loop_wall_time_s"],
                         "rtf_libcosim": stop / lc_wall, "rtf_floor": stop / floor,
                         "ratio_vs_libcosim": fmu["loop_wall_time_s"] / lc_wall,
-                        "overhead_share": fmu["master_overhead_share"], "unit_shares": shares}
+                        "overhead_share": fmu["master_overhead_share"], "unit_shares": shares,
+                        "direct_master_us_per_unit_step": _master_us_per_unit_step(direct)}
     full = report.get("hydraulic", {})
     ideal = report.get("ideal", {})
     report.update({"rtf_full": full.get("rtf"), "rtf_ideal": ideal.get("rtf"),

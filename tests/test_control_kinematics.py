@@ -180,3 +180,80 @@ def test_slew_limits_are_respected_when_the_geometry_has_them():
 def test_limits_reject_damping_above_the_threshold():
     with pytest.raises(ValueError):
         KinematicLimits(sigma_threshold=0.2, damping_max=0.3)
+
+
+def _svd_joint_rates(kin: TipKinematics, theta, v_tip, strokes):
+    """The resolved-rate law as the module docstring states it, on numpy's SVD: the reference
+    for the closed form TipKinematics evaluates (same active set, same rate scaling)."""
+    lim = kin.limits
+    jac, v_tip = kin.jacobian(theta), np.asarray(v_tip, dtype=float)
+    pinv, s_min, lam = damped_inverse(jac, lim.sigma_threshold, lim.damping_max)
+    rates = pinv @ v_tip
+    arms = kin.lever_arms(theta)
+    clamped = [False, False, False]
+    if strokes is not None:
+        lo, hi = kin.rate_bounds(theta, strokes, arms)
+        w = np.array([1.0, 1.0, math.sqrt(lim.vertical_weight)])
+        for _ in range(3):
+            over = [i for i in range(3) if not clamped[i] and not (lo[i] <= rates[i] <= hi[i])]
+            if not over:
+                break
+            for i in over:
+                clamped[i] = True
+            fixed = np.array([min(max(rates[i], lo[i]), hi[i]) if clamped[i] else 0.0 for i in range(3)])
+            free = [i for i in range(3) if not clamped[i]]
+            rates = fixed.copy()
+            if free:
+                sub = damped_inverse(jac[:, free] * w[:, None], lim.sigma_threshold, lim.damping_max)[0]
+                rates[free] = sub @ (w * (v_tip - jac @ fixed))
+        rates = np.minimum(np.maximum(rates, lo), hi)
+    need = (abs(rates[0]) / lim.slew_max_rate, abs(arms[0] * rates[1]) / lim.boom_max_velocity,
+            abs(arms[1] * rates[2]) / lim.jib_max_velocity)
+    scale = 1.0 / max(need) if max(need) > 1.0 else 1.0
+    return rates * scale, s_min, lam, tuple(clamped), scale
+
+
+@pytest.mark.parametrize("limits", [KinematicLimits(), KinematicLimits(sigma_threshold=3.0, damping_max=1.0)])
+def test_closed_form_joint_rates_are_the_svd_damped_least_squares_to_round_off(limits):
+    # The per-sample path avoids numpy (its overhead dwarfs a 3 x 3 problem); it must be the
+    # SVD law to rounding, here and near singularities (the second limits damp far more
+    # often), with and without end stops, clamping one joint or two.
+    kin = TipKinematics(GEOMETRY, limits)
+    rng = np.random.default_rng(3)
+    damped = clamped = 0
+    for k in range(3000):
+        if k % 4 == 0:  # jib nearly in line with the boom, or the tip over the slewing axis
+            theta = (rng.uniform(-3, 3), rng.uniform(-1.5, 1.5), rng.choice([0.0, -math.pi]) + rng.normal(0, 0.05))
+        else:
+            theta = (rng.uniform(-3, 3), rng.uniform(B0 - 0.1, B1 + 0.1), rng.uniform(J0 - 0.1, J1 + 0.1))
+        v = rng.normal(size=3) * rng.choice([0.01, 0.3, 3.0])
+        strokes = None if k % 5 == 0 else (rng.uniform(-0.1, 3.1), rng.uniform(-0.1, 2.6))
+        ref_rates, ref_sigma, ref_lam, ref_clamped, ref_scale = _svd_joint_rates(kin, theta, v, strokes)
+        sol = kin.joint_rates(theta, v, strokes)
+        s_max = np.linalg.svd(kin.jacobian(theta), compute_uv=False)[0]
+        assert abs(sol.sigma_min - ref_sigma) <= 1e-14 * s_max, theta
+        assert sol.damping == pytest.approx(ref_lam, rel=1e-10, abs=1e-14)
+        assert sol.clamped == ref_clamped and sol.scale == pytest.approx(ref_scale, rel=1e-12)
+        assert np.max(np.abs(sol.rates - ref_rates)) <= 1e-10 * max(np.max(np.abs(ref_rates)), 1e-300), theta
+        damped += sol.damping > 0.0
+        clamped += any(sol.clamped)
+    assert damped > 300 and clamped > 300  # both paths were exercised
+
+
+def test_closed_form_jacobian_is_the_geometrys_bit_for_bit():
+    for theta in _workspace(5):
+        assert np.array_equal(np.array(KIN._jacobian_rows(*theta)), GEOMETRY.jacobian(theta)), theta
+
+
+def test_a_geometry_with_other_kinematics_is_refused():
+    class Offset(CraneGeometry):
+        def jacobian(self, theta):
+            return super().jacobian(theta) * 1.01
+
+    with pytest.raises(ValueError, match="D-H chain"):
+        TipKinematics(Offset())
+
+
+def test_nan_joint_angles_fail_instead_of_giving_nan_demands():
+    with pytest.raises(ValueError):
+        KIN.joint_rates((0.0, math.nan, -1.0), np.array([0.1, 0.0, 0.0]))

@@ -386,3 +386,29 @@ def test_unknown_ahc_mode_is_off_with_a_warning():
         assert slave.do_step(k * 0.01, 0.01)
     assert slave.wire_speed_ref == 0.0 and slave.tip_vz_ref == 0.0
     assert sum("mode.ahc" in m.msg for m in slave.log_queue) == 1
+
+
+def test_tip_heave_is_the_geometrys_tip_height_bit_for_bit():
+    # The model evaluates the tip height without the geometry's array: it must be the same double.
+    model = CraneControllerModel()
+    for theta in [(0.3, b, j) for b in np.linspace(*G.boom_range, 7) for j in np.linspace(*G.jib_range, 7)]:
+        inp = _inputs(theta=theta, mru_heave=0.37)
+        assert model.tip_heave(inp) == 0.37 + G.base_position[2] + float(G.tip_position(theta)[2]), theta
+
+
+def test_slave_demands_are_the_models_from_the_same_inputs():
+    # The slave hands itself to the model as the inputs: same numbers as a ControllerInputs copy.
+    values = {"boom.angle": THETA0[1], "jib.angle": THETA0[2], "boom_cyl.stroke": 1.5, "jib_cyl.stroke": 1.2,
+              "mode.ahc": AHC_WINCH, "mode.antisway": True, "sway.x": 0.1, "load.vx": 0.2, "cmd.vy": 0.3}
+    slave = _slave(**values)
+    slave.exit_initialization_mode()
+    model = CraneControllerModel()
+    state = model.make_state()
+    inp = ControllerInputs(**{name.replace(".", "_"): value for name, value in values.items()})
+    for k in range(50):
+        inp.mru_heave = slave.mru_heave = 0.5 * math.sin(0.1 * k)
+        assert slave.do_step(k * 0.01, 0.01)
+        out = model.sample(state, inp, 0.01 if k == 0 else k * 0.01 - (k - 1) * 0.01)  # the slave's dt
+        assert (slave.slew_rate_ref, slave.boom_cyl_velocity_ref, slave.jib_cyl_velocity_ref,
+                slave.wire_speed_ref) == (out.slew_rate_ref, out.boom_cyl_velocity_ref, out.jib_cyl_velocity_ref,
+                                          out.wire_speed_ref)

@@ -147,3 +147,32 @@ def test_motion_series_equals_motion_to_rounding():
 def test_invalid_parameters_are_rejected(bad):
     with pytest.raises(ValueError):
         ShipMotionParameters(**bad)
+
+
+@pytest.mark.parametrize("params", [
+    ShipMotionParameters(),  # the paper's heave sine
+    ShipMotionParameters(sea=SeaParameters(kind=SEA_CALM)),
+    ShipMotionParameters(roll=SineMotion(0.05, 8.0, 0.3), pitch=SineMotion(0.02, 12.0, -1.0)),
+    ShipMotionParameters(heave=SineMotion(0.0), pitch=SineMotion(0.02, 6.0), ramp_time=0.0),
+])
+def test_sine_seas_on_floats_are_the_matrix_product_bit_for_bit(params):
+    # A prescribed sea is evaluated on floats (one product per row) instead of cos/sin arrays
+    # and a matrix product; every row has one term, so the two must agree to the last bit,
+    # during the ramp and after it, for the motion and for the stepped outputs.
+    fast = ShipMotionModel(params)
+    assert fast._sparse is not None
+    matrix = ShipMotionModel(params)
+    matrix._sparse = None
+    data_fast, data_matrix = fast.make_data(0.0), matrix.make_data(0.0)
+    assert np.array_equal(data_fast.outputs, data_matrix.outputs)
+    for t in np.arange(-1.0, 12.0, 0.0137):
+        assert np.array_equal(fast.motion(float(t)), matrix.motion(float(t))), t
+        if t > 0.0:
+            values = fast.advance_outputs(data_fast, float(t))
+            matrix.advance(data_matrix, float(t))
+            assert values == tuple(data_fast.outputs.tolist())
+            assert np.array_equal(data_fast.outputs, data_matrix.outputs), t
+
+
+def test_irregular_seas_keep_the_matrix_product():
+    assert _model(sea=SeaParameters(kind=SEA_JONSWAP, n_components=50))._sparse is None

@@ -19,7 +19,6 @@ from units.control.kinematics import KinematicLimits
 from units.control.model import (
     INPUT_NAMES,
     OUTPUT_NAMES,
-    ControllerInputs,
     ControllerParams,
     ControllerState,
     CraneControllerModel,
@@ -144,7 +143,6 @@ class CraneController(CranesimSlave):
 
         self._model: CraneControllerModel | None = None
         self._state = ControllerState()
-        self._inputs = ControllerInputs()
         self._next_sample = 0.0
         self._last_sample: float | None = None
         self._start_time = 0.0
@@ -182,11 +180,6 @@ class CraneController(CranesimSlave):
         self._publish()
 
     # ------------------------------------------------------------------ stepping
-    def _read_inputs(self) -> None:
-        inp = self._inputs
-        for name in INPUT_NAMES:
-            setattr(inp, name, getattr(self, name))
-
     def _publish(self) -> None:
         st = self._state
         out = st.outputs
@@ -209,13 +202,13 @@ class CraneController(CranesimSlave):
         ts = self._model.params.sample_time
         # Sample when this step starts at (or, rounding aside, just before) a sample instant.
         if current_time >= self._next_sample - 1e-9 * max(ts, abs(current_time)):
-            self._read_inputs()
-            if int(self._inputs.mode_ahc) not in (0, 1, 2) and not self._warned_mode:
-                self.log(f"mode.ahc = {self._inputs.mode_ahc} is not 0, 1 or 2: heave compensation stays off",
+            if int(self.mode_ahc) not in (0, 1, 2) and not self._warned_mode:
+                self.log(f"mode.ahc = {self.mode_ahc} is not 0, 1 or 2: heave compensation stays off",
                          Fmi2Status.warning)
                 self._warned_mode = True
             dt = ts if self._last_sample is None else current_time - self._last_sample
-            self._model.sample(self._state, self._inputs, dt)
+            # The input variables have the model's input names: the slave is its own input set.
+            self._model.sample(self._state, self, dt)
             self._last_sample = current_time
             n = math.floor((current_time - self._start_time) / ts + 1e-6) + 1
             self._next_sample = self._start_time + n * ts

@@ -4,8 +4,9 @@ Everything comes from :class:`units.common.crane_geometry.CraneGeometry`, the de
 CraneMultibody builds its bodies from, so the controller inverts the crane it drives.
 
 * Joint rates from a tip velocity (frame 0, which is parallel to the ship frame) by the
-  paper's eq. (2), ``dtheta = J^-1 v``, computed through the singular value decomposition
-  ``J = U S V^T``: ``dtheta = V diag(s_i / (s_i^2 + lambda^2)) U^T v``. Away from singular
+  paper's eq. (2), ``dtheta = J^-1 v``, defined through the singular value decomposition
+  ``J = U S V^T``: ``dtheta = V diag(s_i / (s_i^2 + lambda^2)) U^T v`` (evaluated in closed
+  form, see :class:`TipKinematics`; :func:`damped_inverse` is the matrix). Away from singular
   configurations ``lambda = 0`` and this *is* ``J^-1``; when the smallest singular value
   ``s_min`` drops below ``sigma_threshold`` the damping grows as
   ``lambda^2 = (1 - (s_min / sigma_threshold)^2) * damping_max^2`` (damped least squares
@@ -122,7 +123,16 @@ def damped_inverse(jac: np.ndarray, sigma_threshold: float, damping_max: float) 
 
 
 class TipKinematics:
-    """The crane's resolved-rate map, with limits; stateless apart from its parameters."""
+    """The crane's resolved-rate map, with limits; stateless apart from its parameters.
+
+    :meth:`solve` is the per-sample path: plain floats and the math module, because numpy
+    on 3-vectors and a LAPACK SVD of a 3 x 3 matrix cost more in call overhead than the
+    arithmetic itself. It uses the structure of the D-H chain (slew axis vertical, boom
+    and jib luffing about parallel horizontal axes): ``J = Rz(theta1) B`` with the slew
+    column ``reach * e_tangential`` orthogonal to the luffing plane that holds the other
+    two columns, so the singular values are ``|reach|`` and those of the 2 x 2 luffing
+    block ``A``, and the damped inverse splits the same way, in closed form.
+    """
 
     def __init__(self, geometry: CraneGeometry = DEFAULT_GEOMETRY,
                  limits: KinematicLimits | None = None) -> None:
@@ -130,8 +140,33 @@ class TipKinematics:
         self.limits = limits or KinematicLimits()
         self._boom_stroke = geometry.boom_cylinder.stroke
         self._jib_stroke = geometry.jib_cylinder.stroke
+        # The geometry builds a cylinder triangle on every lever-arm call; built once here,
+        # its dl_dtheta gives the same numbers.
+        self._boom_tri = geometry._boom_triangle()
+        self._jib_tri = geometry._jib_triangle()
+        self._l2 = geometry.boom_length
+        self._l3 = geometry.jib_length
+        self._l2l3 = geometry.boom_length * geometry.jib_length
+        self._sqrt_vertical_weight = math.sqrt(self.limits.vertical_weight)
+        # The closed form is that of CraneGeometry's D-H chain: refuse a geometry whose
+        # Jacobian is another one rather than invert it wrongly.
+        probe = (0.3, 0.5, -0.9)
+        if not np.allclose(self._jacobian_rows(*probe), geometry.jacobian(probe), rtol=1e-12, atol=1e-12):
+            raise ValueError(f"{type(geometry).__name__}.jacobian() is not the knuckle-boom D-H chain "
+                             "TipKinematics inverts")
 
     # ------------------------------------------------------------------ maps
+    def _jacobian_rows(self, t1: float, t2: float, t3: float) -> tuple[tuple[float, float, float], ...]:
+        """:meth:`CraneGeometry.jacobian` as nested tuples, term for term (same rounding)."""
+        l3 = self._l3
+        s1, c1 = math.sin(t1), math.cos(t1)
+        reach = self._l2 * math.cos(t2) + l3 * math.cos(t2 + t3)
+        rise = self._l2 * math.sin(t2) + l3 * math.sin(t2 + t3)
+        s23 = math.sin(t2 + t3)
+        return ((-s1 * reach, -c1 * rise, -l3 * c1 * s23),
+                (c1 * reach, -s1 * rise, -l3 * s1 * s23),
+                (0.0, reach, l3 * math.cos(t2 + t3)))
+
     def jacobian(self, theta: np.ndarray | tuple[float, float, float]) -> np.ndarray:
         """The paper's eq. (1) at joint angles theta (the geometry's own definition)."""
         return self.geometry.jacobian(theta)
@@ -143,8 +178,7 @@ class TipKinematics:
 
     def lever_arms(self, theta: np.ndarray | tuple[float, float, float]) -> tuple[float, float]:
         """(dl/dtheta2, dl/dtheta3) of the boom and jib cylinders (m/rad)."""
-        g = self.geometry
-        return g.boom_cylinder_dl_dtheta(float(theta[1])), g.jib_cylinder_dl_dtheta(float(theta[2]))
+        return self._boom_tri.dl_dtheta(float(theta[1])), self._jib_tri.dl_dtheta(float(theta[2]))
 
     def cylinder_velocities(self, theta: np.ndarray | tuple[float, float, float],
                             rates: np.ndarray | tuple[float, float, float]) -> tuple[float, float]:
@@ -153,6 +187,25 @@ class TipKinematics:
         return arm_b * float(rates[1]), arm_j * float(rates[2])
 
     # ------------------------------------------------------------------ limits
+    def _bounds(self, t1: float, stroke_b: float, stroke_j: float, arm_b: float,
+                arm_j: float) -> tuple[list[float], list[float]]:
+        lo = [-math.inf, -math.inf, -math.inf]
+        hi = [math.inf, math.inf, math.inf]
+        g, lim = self.geometry, self.limits
+        tc, margin = lim.stop_time_constant, lim.stroke_margin
+        if g.slew_range is not None:
+            s0, s1 = g.slew_range
+            hi[0] = max(0.0, (s1 - lim.slew_margin - t1) / tc)
+            lo[0] = min(0.0, (s0 + lim.slew_margin - t1) / tc)
+        for i, stroke, full, arm in ((1, stroke_b, self._boom_stroke, arm_b), (2, stroke_j, self._jib_stroke, arm_j)):
+            v_lo = min(0.0, -(stroke - margin) / tc)
+            v_hi = max(0.0, (full - margin - stroke) / tc)
+            if abs(arm) < 1e-9:
+                continue  # a cylinder without lever arm cannot move its joint anyway
+            a, b = v_lo / arm, v_hi / arm
+            lo[i], hi[i] = (a, b) if arm > 0.0 else (b, a)
+        return lo, hi
+
     def rate_bounds(self, theta: np.ndarray | tuple[float, float, float], strokes: tuple[float, float],
                     arms: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Joint-rate bounds (lower, upper) in rad/s that keep every joint off its stops.
@@ -160,25 +213,10 @@ class TipKinematics:
         Only the position limits: the rate limits scale the whole vector afterwards.
         ``arms``: the lever arms at theta, when the caller has them already.
         """
-        lo = np.full(3, -math.inf)
-        hi = np.full(3, math.inf)
-        g, lim = self.geometry, self.limits
-        if g.slew_range is not None:
-            s0, s1 = g.slew_range
-            t1 = float(theta[0])
-            hi[0] = max(0.0, (s1 - lim.slew_margin - t1) / lim.stop_time_constant)
-            lo[0] = min(0.0, (s0 + lim.slew_margin - t1) / lim.stop_time_constant)
         if arms is None:
             arms = self.lever_arms(theta)
-        for i, (stroke, full, arm) in enumerate(((strokes[0], self._boom_stroke, arms[0]),
-                                                 (strokes[1], self._jib_stroke, arms[1])), start=1):
-            v_lo = min(0.0, -(stroke - lim.stroke_margin) / lim.stop_time_constant)
-            v_hi = max(0.0, (full - lim.stroke_margin - stroke) / lim.stop_time_constant)
-            if abs(arm) < 1e-9:
-                continue  # a cylinder without lever arm cannot move its joint anyway
-            a, b = v_lo / arm, v_hi / arm
-            lo[i], hi[i] = (a, b) if arm > 0.0 else (b, a)
-        return lo, hi
+        lo, hi = self._bounds(float(theta[0]), strokes[0], strokes[1], arms[0], arms[1])
+        return np.array(lo), np.array(hi)
 
     def joint_rates(self, theta: np.ndarray | tuple[float, float, float], v_tip: np.ndarray,
                     strokes: tuple[float, float] | None = None) -> JointRateSolution:
@@ -187,37 +225,127 @@ class TipKinematics:
         ``strokes`` (boom, jib) in m enable the end-stop bounds; without them only the
         damped inverse and the rate limits apply.
         """
+        t1, t2, t3 = (float(t) for t in theta)
+        vx, vy, vz = (float(v) for v in v_tip)
+        r0, r1, r2, s_min, lam, clamped, scale, arm_b, arm_j = self.solve(t1, t2, t3, vx, vy, vz, strokes)
+        return JointRateSolution(np.array([r0, r1, r2]), s_min, lam, clamped, scale, (arm_b, arm_j))
+
+    def solve(self, t1: float, t2: float, t3: float, vx: float, vy: float, vz: float,
+              strokes: tuple[float, float] | None = None,
+              ) -> tuple[float, float, float, float, float, tuple[bool, bool, bool], float, float, float]:
+        """:meth:`joint_rates` on plain floats: ``(rate1, rate2, rate3, sigma_min, damping,
+        clamped, scale, arm_boom, arm_jib)``."""
         lim = self.limits
-        theta = np.asarray(theta, dtype=float)
-        v_tip = np.asarray(v_tip, dtype=float)
-        jac = self.jacobian(theta)
-        pinv, s_min, lam = damped_inverse(jac, lim.sigma_threshold, lim.damping_max)
-        rates = pinv @ v_tip
-        arm_b, arm_j = self.lever_arms(theta)
-        clamped = [False, False, False]
+        l3 = self._l3
+        s1, c1 = math.sin(t1), math.cos(t1)
+        t23 = t2 + t3
+        s23, c23 = math.sin(t23), math.cos(t23)
+        reach = self._l2 * math.cos(t2) + l3 * c23
+        rise = self._l2 * math.sin(t2) + l3 * s23
+        # Luffing block A (rows radial, vertical; columns boom, jib) and its singular values;
+        # det A = L2 L3 sin(theta3) exactly, which keeps sigma accurate near the singularity.
+        a11, a12, a21, a22 = -rise, -l3 * s23, reach, l3 * c23
+        det = self._l2l3 * math.sin(t3)
+        aa = a11 * a11 + a21 * a21
+        bb = a12 * a12 + a22 * a22
+        ab = a11 * a12 + a21 * a22
+        diff = aa - bb
+        s_big = math.sqrt(0.5 * (aa + bb + math.sqrt(diff * diff + 4.0 * ab * ab)))
+        s_min = abs(det) / s_big
+        if abs(reach) < s_min:
+            s_min = abs(reach)
+        thr = lim.sigma_threshold
+        # Tip velocity in the rotated base frame: radial, tangential, vertical.
+        wr = c1 * vx + s1 * vy
+        wt = c1 * vy - s1 * vx
+        if s_min >= thr:
+            lam2 = 0.0
+        elif s_min >= 0.0:
+            lam2 = (1.0 - (s_min / thr) ** 2) * lim.damping_max * lim.damping_max
+        else:  # NaN: an SVD would not converge either; fail the sample rather than output NaN
+            raise ValueError(f"no Jacobian at joint angles {(t1, t2, t3)!r}")
+        if lam2 == 0.0:
+            r0 = wt / reach
+            r1 = (a22 * wr - a12 * vz) / det
+            r2 = (a11 * vz - a21 * wr) / det
+        else:
+            # (A^T A + lam^2 I)^-1 A^T w, with adj(A^T A) A^T = det * adj(A) (no cancellation)
+            d = det * det + lam2 * (aa + bb) + lam2 * lam2
+            r0 = reach * wt / (reach * reach + lam2)
+            r1 = (det * (a22 * wr - a12 * vz) + lam2 * (a11 * wr + a21 * vz)) / d
+            r2 = (det * (a11 * vz - a21 * wr) + lam2 * (a12 * wr + a22 * vz)) / d
+        arm_b = self._boom_tri.dl_dtheta(t2)
+        arm_j = self._jib_tri.dl_dtheta(t3)
+        clamped = (False, False, False)
         if strokes is not None:
-            lo, hi = self.rate_bounds(theta, strokes, (arm_b, arm_j))
-            weights = np.array([1.0, 1.0, math.sqrt(lim.vertical_weight)])
-            # Active set: hold each violating joint at its bound, re-solve the others for the
-            # rest of the tip velocity; at most one pass per joint.
-            for _ in range(3):
-                over = [i for i in range(3) if not clamped[i] and not (lo[i] <= rates[i] <= hi[i])]
-                if not over:
-                    break
-                for i in over:
-                    clamped[i] = True
-                fixed = np.array([min(max(rates[i], lo[i]), hi[i]) if clamped[i] else 0.0 for i in range(3)])
-                free = [i for i in range(3) if not clamped[i]]
-                rates = fixed.copy()
-                if free:
-                    sub = jac[:, free] * weights[:, None]
-                    sub_pinv = damped_inverse(sub, lim.sigma_threshold, lim.damping_max)[0]
-                    rates[free] = sub_pinv @ (weights * (v_tip - jac @ fixed))
-            rates = np.minimum(np.maximum(rates, lo), hi)
-        need = (abs(rates[0]) / lim.slew_max_rate, abs(arm_b * rates[1]) / lim.boom_max_velocity,
-                abs(arm_j * rates[2]) / lim.jib_max_velocity)
+            lo, hi = self._bounds(t1, strokes[0], strokes[1], arm_b, arm_j)
+            if not (lo[0] <= r0 <= hi[0] and lo[1] <= r1 <= hi[1] and lo[2] <= r2 <= hi[2]):
+                (r0, r1, r2), clamped = self._clamp([r0, r1, r2], lo, hi, self._jacobian_rows(t1, t2, t3),
+                                                    (vx, vy, vz))
+        need = (abs(r0) / lim.slew_max_rate, abs(arm_b * r1) / lim.boom_max_velocity,
+                abs(arm_j * r2) / lim.jib_max_velocity)
         worst = max(need)
         scale = 1.0 / worst if worst > 1.0 else 1.0
         if scale != 1.0:
-            rates = rates * scale
-        return JointRateSolution(rates, s_min, lam, (clamped[0], clamped[1], clamped[2]), scale, (arm_b, arm_j))
+            r0, r1, r2 = r0 * scale, r1 * scale, r2 * scale
+        return r0, r1, r2, s_min, math.sqrt(lam2), clamped, scale, arm_b, arm_j
+
+    def _clamp(self, rates: list[float], lo: list[float], hi: list[float], jac: tuple, v: tuple[float, float, float],
+               ) -> tuple[list[float], tuple[bool, bool, bool]]:
+        """Active set: hold each violating joint at its bound, re-solve the others for the rest
+        of the tip velocity, weighted ``vertical_weight`` : 1; at most one pass per joint."""
+        lim = self.limits
+        wz = self._sqrt_vertical_weight
+        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = jac
+        clamped = [False, False, False]
+        for _ in range(3):
+            newly = False
+            for i in range(3):
+                if not clamped[i] and not (lo[i] <= rates[i] <= hi[i]):
+                    clamped[i] = newly = True
+            if not newly:
+                break
+            f0 = min(max(rates[0], lo[0]), hi[0]) if clamped[0] else 0.0
+            f1 = min(max(rates[1], lo[1]), hi[1]) if clamped[1] else 0.0
+            f2 = min(max(rates[2], lo[2]), hi[2]) if clamped[2] else 0.0
+            rates = [f0, f1, f2]
+            free = [i for i in range(3) if not clamped[i]]
+            if free:
+                y = (v[0] - (j00 * f0 + j01 * f1 + j02 * f2), v[1] - (j10 * f0 + j11 * f1 + j12 * f2),
+                     wz * (v[2] - (j20 * f0 + j21 * f1 + j22 * f2)))
+                cols = [(jac[0][j], jac[1][j], wz * jac[2][j]) for j in free]
+                for j, x in zip(free, _damped_lstsq(cols, y, lim.sigma_threshold, lim.damping_max), strict=True):
+                    rates[j] = x
+        return [min(max(rates[0], lo[0]), hi[0]), min(max(rates[1], lo[1]), hi[1]),
+                min(max(rates[2], lo[2]), hi[2])], (clamped[0], clamped[1], clamped[2])
+
+
+def _damped_lstsq(cols: list[tuple[float, float, float]], y: tuple[float, float, float], sigma_threshold: float,
+                  damping_max: float) -> list[float]:
+    """``damped_inverse([cols]) @ y`` in closed form for one or two columns (3-vectors)."""
+    a0, a1, a2 = cols[0]
+    y0, y1, y2 = y
+    aa = a0 * a0 + a1 * a1 + a2 * a2
+    ay = a0 * y0 + a1 * y1 + a2 * y2
+    if len(cols) == 1:
+        s_min = math.sqrt(aa)
+        lam2 = 0.0 if s_min >= sigma_threshold else (1.0 - (s_min / sigma_threshold) ** 2) * damping_max * damping_max
+        return [ay / (aa + lam2)]
+    b0, b1, b2 = cols[1]
+    bb = b0 * b0 + b1 * b1 + b2 * b2
+    ab = a0 * b0 + a1 * b1 + a2 * b2
+    by = b0 * y0 + b1 * y1 + b2 * y2
+    # n = a x b: |n|^2 = aa bb - ab^2 without the cancellation, and the pseudo-inverse's rows
+    # are (b x n, n x a) / |n|^2.
+    n0, n1, n2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    nn = n0 * n0 + n1 * n1 + n2 * n2
+    diff = aa - bb
+    s_big = math.sqrt(0.5 * (aa + bb + math.sqrt(diff * diff + 4.0 * ab * ab)))
+    s_min = math.sqrt(nn) / s_big if s_big > 0.0 else 0.0
+    lam2 = 0.0 if s_min >= sigma_threshold else (1.0 - (s_min / sigma_threshold) ** 2) * damping_max * damping_max
+    p = (b1 * n2 - b2 * n1) * y0 + (b2 * n0 - b0 * n2) * y1 + (b0 * n1 - b1 * n0) * y2
+    q = (n1 * a2 - n2 * a1) * y0 + (n2 * a0 - n0 * a2) * y1 + (n0 * a1 - n1 * a0) * y2
+    if lam2 == 0.0:
+        return [p / nn, q / nn]
+    d = nn + lam2 * (aa + bb) + lam2 * lam2
+    return [(p + lam2 * ay) / d, (q + lam2 * by) / d]

@@ -2,9 +2,10 @@
 
 Split like MuJoCo's ``MjModel`` / ``MjData``: :class:`ControllerParams` (frozen) and the
 :class:`CraneControllerModel` built from them are fixed for a run; :class:`ControllerState`
-holds what changes. The FMU slave (``cranesim_crane_controller.py``) fills
-:class:`ControllerInputs`, calls :meth:`CraneControllerModel.sample` once per sample period
-and copies :class:`ControllerOutputs` to its output variables (held between samples).
+holds what changes. The FMU slave (``cranesim_crane_controller.py``) has input variables
+named like :class:`ControllerInputs`' attributes and passes itself as the inputs, calls
+:meth:`CraneControllerModel.sample` once per sample period and copies
+:class:`ControllerOutputs` to its output variables (held between samples).
 
 One sample builds a tip velocity in the ship frame and turns it into actuator demands:
 
@@ -65,8 +66,6 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
-
-import numpy as np
 
 from units.common.crane_geometry import DEFAULT_GEOMETRY, CraneGeometry
 from units.control.kinematics import KinematicLimits, TipKinematics
@@ -240,16 +239,21 @@ class CraneControllerModel:
     def __init__(self, params: ControllerParams | None = None) -> None:
         self.params = params or ControllerParams()
         self.kinematics = TipKinematics(self.params.geometry, self.params.limits)
-        self._base_z = float(self.params.geometry.base_position[2])
+        g = self.params.geometry
+        self._base_z = float(g.base_position[2])
+        self._pedestal, self._l2, self._l3 = g.pedestal_height, g.boom_length, g.jib_length
 
     def make_state(self) -> ControllerState:
         return ControllerState()
 
     # ------------------------------------------------------------------ pieces
+    def _tip_height(self, t2: float, t3: float) -> float:
+        # CraneGeometry.tip_position()[2], term for term (same rounding), without its array
+        return self._pedestal + self._l2 * math.sin(t2) + self._l3 * math.sin(t2 + t3)
+
     def tip_heave(self, inp: ControllerInputs) -> float:
         """Tip height estimate: MRU heave plus the tip's height in the ship frame (m)."""
-        theta = (inp.slew_angle, inp.boom_angle, inp.jib_angle)
-        return float(inp.mru_heave) + self._base_z + float(self.params.geometry.tip_position(theta)[2])
+        return float(inp.mru_heave) + self._base_z + self._tip_height(float(inp.boom_angle), float(inp.jib_angle))
 
     def sway_offset(self, inp: ControllerInputs) -> tuple[float, float]:
         """Horizontal offset of the swinging payload from the tip, ``e`` (m)."""
@@ -260,8 +264,10 @@ class CraneControllerModel:
 
     def antisway_tip_velocity(self, inp: ControllerInputs) -> tuple[float, float]:
         """Horizontal tip velocity toward the payload (m/s): eq. (7), smoothly saturated."""
+        return self._antisway_tip_velocity(inp, *self.sway_offset(inp))
+
+    def _antisway_tip_velocity(self, inp: ControllerInputs, ex: float, ey: float) -> tuple[float, float]:
         p = self.params
-        ex, ey = self.sway_offset(inp)
         dist = math.hypot(ex, ey)
         if dist < 1e-12:
             return 0.0, 0.0
@@ -278,10 +284,12 @@ class CraneControllerModel:
         ``k_w w (|e'|^2 / w^2 - |e|^2) / L``, positive near the bottom of the swing, where the
         tension is highest, negative near its ends.
         """
+        return self._antisway_wire_speed(inp, *self.sway_offset(inp))
+
+    def _antisway_wire_speed(self, inp: ControllerInputs, ex: float, ey: float) -> float:
         p = self.params
         if p.antisway_wire_gain == 0.0:
             return 0.0
-        ex, ey = self.sway_offset(inp)
         dex, dey = inp.load_vx - inp.tip_vx, inp.load_vy - inp.tip_vy
         length = max(inp.wire_length, p.min_wire_length) + p.antisway_length_offset
         if p.antisway_wire_law == WIRE_LAW_PAPER:
@@ -293,7 +301,11 @@ class CraneControllerModel:
 
     # ------------------------------------------------------------------ sample
     def sample(self, state: ControllerState, inp: ControllerInputs, dt: float) -> ControllerOutputs:
-        """One controller sample; ``dt`` is the time since the previous sample (s)."""
+        """One controller sample; ``dt`` is the time since the previous sample (s).
+
+        ``inp``: a :class:`ControllerInputs` or any object with its attributes (the FMU slave
+        passes itself, which saves copying 24 values per sample).
+        """
         p = self.params
         first = state.samples == 0
         mode = int(inp.mode_ahc)
@@ -306,37 +318,38 @@ class CraneControllerModel:
             state.wire_offset += dt * state.wire_modulation
 
         # A mode on from the start blends in too: the crane starts still, as from a switch.
-        state.ramp_crane = _ramp(state.ramp_crane, crane_on, dt, p.ahc_transition_time)
-        state.ramp_winch = _ramp(state.ramp_winch, winch_on, dt, p.ahc_transition_time)
+        ramp_crane = state.ramp_crane = _ramp(state.ramp_crane, crane_on, dt, p.ahc_transition_time)
+        ramp_winch = state.ramp_winch = _ramp(state.ramp_winch, winch_on, dt, p.ahc_transition_time)
         state.ramp_antisway = _ramp(state.ramp_antisway, antisway_on, dt, p.antisway_transition_time)
-        w_crane, w_winch = smoothstep(state.ramp_crane), smoothstep(state.ramp_winch)
+        w_crane, w_winch = smoothstep(ramp_crane), smoothstep(ramp_winch)
         w_antisway = smoothstep(state.ramp_antisway)
 
         # A joystick step would jerk the crane and set the payload swinging: limit its rate.
-        target = (float(inp.cmd_vx), float(inp.cmd_vy), float(inp.cmd_vz))
-        v_op = state.v_operator
+        tx, ty, tz = float(inp.cmd_vx), float(inp.cmd_vy), float(inp.cmd_vz)
         if p.cmd_max_acc > 0.0:
             # from rest at the first sample too: the crane starts still
             step = p.cmd_max_acc * dt
-            delta = [target[i] - v_op[i] for i in range(3)]
-            norm = math.sqrt(delta[0] ** 2 + delta[1] ** 2 + delta[2] ** 2)
+            v0, v1, v2 = state.v_operator
+            d0, d1, d2 = tx - v0, ty - v1, tz - v2
+            norm = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
             factor = 1.0 if norm <= step else step / norm
-            v_op = [v_op[i] + factor * delta[i] for i in range(3)]
+            v0, v1, v2 = v0 + factor * d0, v1 + factor * d1, v2 + factor * d2
             dw = float(inp.cmd_winch_speed) - state.winch_operator
             winch_op = state.winch_operator + max(-step, min(step, dw))
         else:
-            v_op = list(target)
+            v0, v1, v2 = tx, ty, tz
             winch_op = float(inp.cmd_winch_speed)
-        state.v_operator = v_op
+        state.v_operator = [v0, v1, v2]
         state.winch_operator = winch_op
 
         # Heave as the controller can know it: the MRU plus the crane's own joint angles.
+        t1, t2, t3 = float(inp.slew_angle), float(inp.boom_angle), float(inp.jib_angle)
         v_heave = float(inp.mru_heave_rate)
-        z_tip = self.tip_heave(inp)
+        z_tip = float(inp.mru_heave) + self._base_z + self._tip_height(t2, t3)
         z_load = z_tip - float(inp.wire_length)
-        if first or state.ramp_crane == 0.0:
+        if first or ramp_crane == 0.0:
             state.z_ref_crane = z_tip
-        if first or state.ramp_winch == 0.0:
+        if first or ramp_winch == 0.0:
             state.z_ref_winch = z_load
 
         v_ahc_crane = w_crane * (-v_heave + p.ahc_crane_gain * (state.z_ref_crane - z_tip))
@@ -344,33 +357,36 @@ class CraneControllerModel:
 
         # The return term acts whether anti-sway is on or not, so switching it off mid-swing
         # does not leave the operator's wire length changed.
-        vx_as, vy_as = self.antisway_tip_velocity(inp) if w_antisway > 0.0 else (0.0, 0.0)
-        wire_as = w_antisway * self.antisway_wire_speed(inp) if w_antisway > 0.0 else 0.0
+        if w_antisway > 0.0:
+            ex, ey = self.sway_offset(inp)
+            vx_as, vy_as = self._antisway_tip_velocity(inp, ex, ey)
+            wire_as = w_antisway * self._antisway_wire_speed(inp, ex, ey)
+        else:
+            vx_as = vy_as = wire_as = 0.0
         wire_as -= state.wire_offset / p.antisway_wire_return_time
 
-        v_tip = np.array([v_op[0] + w_antisway * vx_as, v_op[1] + w_antisway * vy_as, v_op[2] + v_ahc_crane])
-        theta = (float(inp.slew_angle), float(inp.boom_angle), float(inp.jib_angle))
-        solution = self.kinematics.joint_rates(theta, v_tip, (float(inp.boom_cyl_stroke), float(inp.jib_cyl_stroke)))
-        v_boom, v_jib = solution.cylinder_velocities
+        vt0, vt1, vt2 = v0 + w_antisway * vx_as, v1 + w_antisway * vy_as, v2 + v_ahc_crane
+        r0, r1, r2, s_min, lam, clamped, scale, arm_b, arm_j = self.kinematics.solve(
+            t1, t2, t3, vt0, vt1, vt2, (float(inp.boom_cyl_stroke), float(inp.jib_cyl_stroke)))
 
         wire_speed = winch_op + v_ahc_winch + wire_as
         wire_speed = max(-p.winch_max_speed, min(p.winch_max_speed, wire_speed))
 
         # What the blended commands intend the tip and payload heave to do next period.
-        state.rate_ref_crane = v_op[2] + (1.0 - w_crane) * v_heave
-        state.rate_ref_winch = v_op[2] + (1.0 - w_crane - w_winch) * v_heave - winch_op - wire_as
+        state.rate_ref_crane = v2 + (1.0 - w_crane) * v_heave
+        state.rate_ref_winch = v2 + (1.0 - w_crane - w_winch) * v_heave - winch_op - wire_as
         state.wire_modulation = wire_as
 
         out = state.outputs
-        out.slew_rate_ref = float(solution.rates[0])
-        out.boom_cyl_velocity_ref = v_boom
-        out.jib_cyl_velocity_ref = v_jib
+        out.slew_rate_ref = r0
+        out.boom_cyl_velocity_ref = arm_b * r1
+        out.jib_cyl_velocity_ref = arm_j * r2
         out.wire_speed_ref = wire_speed
-        state.v_tip = v_tip.tolist()
+        state.v_tip = [vt0, vt1, vt2]
         state.drum_speed_ref = drum_speed_for_wire_speed(wire_speed, p.drum_diameter)
-        state.sigma_min = solution.sigma_min
-        state.damping = solution.damping
-        state.rate_scale = solution.scale
-        state.clamped = list(solution.clamped)
+        state.sigma_min = s_min
+        state.damping = lam
+        state.rate_scale = scale
+        state.clamped = list(clamped)
         state.samples += 1
         return out

@@ -37,6 +37,8 @@ _INPUTS = (
     ("jib_cyl.velocity", "m/s", "Measured jib cylinder velocity"),
     ("wire.tension", "N", "Wire tension (accepted for symmetry with WinchHydraulics; an ideal winch ignores it)"),
 )
+assert tuple(name.replace(".", "_") for name, _, _ in _INPUTS) == tuple(ActuatorInputs.__dataclass_fields__)
+
 _OUTPUTS = (
     ("slew.torque", "N.m", "Slew drive torque"),
     ("boom_cyl.force", "N", "Boom cylinder force, pushing positive"),
@@ -86,8 +88,6 @@ class IdealActuators(CranesimSlave):
 
         self._model: IdealActuatorsModel | None = None
         self._state = IdealActuatorsState()
-        self._inputs = ActuatorInputs()
-        self._input_attrs = tuple(name.replace(".", "_") for name, _, _ in _INPUTS)
         self._error: str | None = None
 
     # ------------------------------------------------------------------ set-up
@@ -130,11 +130,9 @@ class IdealActuators(CranesimSlave):
         if self._model is None:
             self.log(self._error or "IdealActuators was not initialised", Fmi2Status.error)
             return False
-        inp = self._inputs
-        for attr in self._input_attrs:
-            setattr(inp, attr, getattr(self, attr))
         st = self._state
-        self._model.step(st, inp, step_size)
+        # The input variables have ActuatorInputs' names: the slave is its own input set.
+        self._model.step(st, self, step_size)
         self.slew_torque = st.slew.effort
         self.boom_cyl_force = st.boom.effort
         self.jib_cyl_force = st.jib.effort

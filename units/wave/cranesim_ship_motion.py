@@ -174,21 +174,22 @@ class ShipMotion(CranesimSlave):
 
     def _publish(self) -> None:
         assert self._data is not None
-        for attr, value in zip(self._output_attrs, self._data.outputs.tolist(), strict=True):
-            setattr(self, attr, value)
+        # Plain instance attributes (no descriptors): one dict update is cheaper than 12 setattr.
+        self.__dict__.update(zip(self._output_attrs, self._data.outputs.tolist(), strict=True))
 
     # ------------------------------------------------------------------ stepping
     def step(self, current_time: float, step_size: float) -> bool:
-        if self._model is None or self._data is None:
+        model, data = self._model, self._data
+        if model is None or data is None:
             self.log(self._error or "ShipMotion was not initialised", Fmi2Status.error)
             return False
         t = current_time + step_size
-        if current_time < self._data.time - 1e-9 * max(1.0, abs(current_time)):
-            self.log(f"step from t={current_time!r} is before the unit's time {self._data.time!r}; "
+        if current_time < data.time - 1e-9 * max(1.0, abs(current_time)):
+            self.log(f"step from t={current_time!r} is before the unit's time {data.time!r}; "
                      "restore a saved FMU state to go back", Fmi2Status.error)
             return False
-        self._model.advance(self._data, max(t, self._data.time))
-        self._publish()
+        # as _publish, from the floats the model has at hand (no round trip through its array)
+        self.__dict__.update(zip(self._output_attrs, model.advance_outputs(data, max(t, data.time)), strict=True))
         return True
 
     # ------------------------------------------------------------------ FMU state

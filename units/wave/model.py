@@ -13,6 +13,7 @@ product rule. Motion therefore depends on t only: not on the step size, bit for 
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,7 +39,10 @@ MOTION_ROWS = ("wave_elevation", "heave", "heave_rate", "heave_acc", "roll", "ro
 # Outputs in the order ShipMotionData.outputs holds them (the FMU's output names).
 OUTPUT_NAMES = ("heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc", "pitch", "pitch_rate",
                 "pitch_acc", "wave_elevation", "mru.heave", "mru.heave_rate")
-_MOTION_TO_OUTPUT = np.array([MOTION_ROWS.index(n) for n in OUTPUT_NAMES[:10]])
+_motion_to_output = operator.itemgetter(*(MOTION_ROWS.index(n) for n in OUTPUT_NAMES[:10]))
+# An ideal MRU at the reference point without delay or noise reports heave and heave rate as they are.
+_motion_to_output_ideal_mru = operator.itemgetter(*(MOTION_ROWS.index(n) for n in OUTPUT_NAMES[:10]),
+                                                  MOTION_ROWS.index("heave"), MOTION_ROWS.index("heave_rate"))
 
 
 @dataclass(frozen=True)
@@ -129,7 +133,17 @@ def smooth_ramp(t: float, ramp_time: float) -> tuple[float, float, float]:
     return r, dr, ddr
 
 
-def point_vertical_motion(motion: NDArray[np.float64], x: float, y: float,
+def _ramped(raw: list[float], r: float, dr: float, ddr: float) -> list[float]:
+    """Motion rows (MOTION_ROWS) of the un-ramped sums ``raw`` times the ramp r(t)."""
+    out = [x * r for x in raw]
+    for row in (1, 4, 7):
+        # Product rule: (r y)' = r' y + r y', (r y)'' = r'' y + 2 r' y' + r y''.
+        out[row + 1] += dr * raw[row]
+        out[row + 2] += ddr * raw[row] + 2.0 * dr * raw[row + 1]
+    return out
+
+
+def point_vertical_motion(motion: NDArray[np.float64] | list[float], x: float, y: float,
                           z: float) -> tuple[float, float, float]:
     """Vertical displacement, velocity and acceleration of a ship-fixed point (x, y, z).
 
@@ -195,8 +209,22 @@ class ShipMotionModel:
         n = omega.size
         self._theta = np.empty(n)
         self._cs = np.empty(2 * n)
+        self._cos, self._sin = self._cs[:n], self._cs[n:]
         self._raw = np.empty(len(MOTION_ROWS))
+        # A prescribed sine sea has a few components and every row of the matrix at most one
+        # non-zero entry: each sum is then a single product, the same double whatever order
+        # or fused multiply-add BLAS would use, and plain floats skip five numpy calls.
+        self._sparse: tuple[list[float], list[float], list[float], operator.itemgetter] | None = None
+        nonzero = [np.flatnonzero(row).tolist() for row in self.matrix]
+        if n <= 3 and all(len(cols) <= 1 for cols in nonzero):
+            # row i is coefs[i] * [cos..., sin..., 0.0][columns[i]]; -1 picks the 0.0 of an all-zero row
+            columns = [cols[0] if cols else -1 for cols in nonzero]
+            coefs = [float(self.matrix[i, j]) if j >= 0 else 0.0 for i, j in enumerate(columns)]
+            self._sparse = (omega.tolist(), phase.tolist(), coefs, operator.itemgetter(*columns))
         self._noise = NoiseSource(params.mru.seed)
+        mru = params.mru
+        self._plain_mru = (mru.kind == 0 and mru.delay == 0.0 and not mru.has_output_noise
+                           and mru.x == 0.0 and mru.y == 0.0 and mru.z == 0.0)
         self._filter = HeaveFilter(params.mru.filter_period) if params.mru.kind == 1 else None
 
     # ------------------------------------------------------------------ construction
@@ -258,27 +286,51 @@ class ShipMotionModel:
         return omega.astype(float), phase.astype(float), m
 
     # ------------------------------------------------------------------ evaluation
+    def _evaluate(self, t: float) -> tuple[NDArray[np.float64], float, float, float]:
+        """The harmonic sums at t without the ramp (a shared buffer) and the ramp at t."""
+        theta, raw = self._theta, self._raw
+        np.multiply(self.omega, t, out=theta)
+        theta += self.phase
+        np.cos(theta, out=self._cos)
+        np.sin(theta, out=self._sin)
+        np.dot(self.matrix, self._cs, out=raw)
+        r, dr, ddr = smooth_ramp(t, self.params.ramp_time)
+        return raw, r, dr, ddr
+
     def motion(self, t: float, out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """Motion vector at t, rows :data:`MOTION_ROWS` (written into ``out`` when given)."""
         if out is None:
             out = np.empty(len(MOTION_ROWS))
-        theta, cs, raw = self._theta, self._cs, self._raw
-        n = theta.size
-        np.multiply(self.omega, t, out=theta)
-        theta += self.phase
-        np.cos(theta, out=cs[:n])
-        np.sin(theta, out=cs[n:])
-        np.dot(self.matrix, cs, out=raw)
-        r, dr, ddr = smooth_ramp(t, self.params.ramp_time)
-        if r == 1.0 and dr == 0.0:
-            out[:] = raw
+        if self._sparse is None:
+            raw, r, dr, ddr = self._evaluate(t)
+            if r == 1.0 and dr == 0.0:
+                out[:] = raw
+                return out
+            out[:] = _ramped(raw.tolist(), r, dr, ddr)
             return out
-        np.multiply(raw, r, out=out)
-        for row in (1, 4, 7):
-            # Product rule: (r y)' = r' y + r y', (r y)'' = r'' y + 2 r' y' + r y''.
-            out[row + 1] += dr * raw[row]
-            out[row + 2] += ddr * raw[row] + 2.0 * dr * raw[row + 1]
+        out[:] = self._motion_list(t)
         return out
+
+    def _motion_list(self, t: float) -> list[float]:
+        """:meth:`motion` as a list: the stepping path works on floats, which is cheaper than
+        indexing numpy arrays element by element."""
+        sparse = self._sparse
+        if sparse is None:
+            raw_array, r, dr, ddr = self._evaluate(t)
+            raw = raw_array.tolist()
+        else:
+            omega, phase, coefs, columns = sparse
+            if len(omega) == 1:  # the usual case (a heave sine), without the lists
+                x = omega[0] * t + phase[0]
+                cs: tuple[float, ...] | list[float] = (math.cos(x), math.sin(x), 0.0)
+            else:
+                theta = [w * t + p for w, p in zip(omega, phase, strict=True)]
+                cs = [*map(math.cos, theta), *map(math.sin, theta), 0.0]
+            raw = list(map(operator.mul, coefs, columns(cs)))
+            r, dr, ddr = smooth_ramp(t, self.params.ramp_time)
+        if r == 1.0 and dr == 0.0:
+            return raw
+        return _ramped(raw, r, dr, ddr)
 
     def motion_series(self, times: ArrayLike, chunk: int = 4096) -> NDArray[np.float64]:
         """Motion at many times, shape ``(len(MOTION_ROWS), len(times))``: fast, for statistics.
@@ -302,30 +354,33 @@ class ShipMotionModel:
         return result
 
     # ------------------------------------------------------------------ MRU and stepping
-    def _measured_acc(self, motion_at_sensor_time: NDArray[np.float64]) -> float:
+    def _measured_acc(self, motion_at_sensor_time: list[float]) -> float:
         """Accelerometer reading without its noise: true vertical acceleration plus bias."""
         mru = self.params.mru
         return point_vertical_motion(motion_at_sensor_time, mru.x, mru.y, mru.z)[2] + mru.acc_bias
 
-    def _mru_outputs(self, data: ShipMotionData, t: float, motion_now: NDArray[np.float64]) -> None:
+    def _mru_outputs(self, data: ShipMotionData, t: float, motion_now: list[float]) -> tuple[float, float]:
         mru = self.params.mru
         t_s = t - mru.delay
         if mru.kind == 0:
-            sensed = motion_now if mru.delay == 0.0 else self.motion(t_s)
+            sensed = motion_now if mru.delay == 0.0 else self._motion_list(t_s)
             heave, rate, _ = point_vertical_motion(sensed, mru.x, mru.y, mru.z)
         else:
             assert self._filter is not None
-            heave, rate = self._filter.outputs(data.filter_state + data.noise_state)
+            heave, rate = self._filter.outputs(data.filter_state + data.noise_state).tolist()
         if mru.has_output_noise:
             k = sample_index(t_s, mru.noise_period)
             heave += mru.noise_std * self._noise.sample(NOISE_HEAVE, k)
             rate += mru.rate_noise_std * self._noise.sample(NOISE_RATE, k)
-        data.outputs[10] = heave
-        data.outputs[11] = rate
+        return heave, rate
 
-    def _fill(self, data: ShipMotionData, t: float, motion_now: NDArray[np.float64]) -> None:
-        data.outputs[:10] = motion_now[_MOTION_TO_OUTPUT]
-        self._mru_outputs(data, t, motion_now)
+    def _fill(self, data: ShipMotionData, t: float, motion_now: list[float]) -> tuple[float, ...]:
+        if self._plain_mru:
+            values = _motion_to_output_ideal_mru(motion_now)
+        else:
+            values = (*_motion_to_output(motion_now), *self._mru_outputs(data, t, motion_now))
+        data.outputs[:] = values
+        return values
 
     def reset(self, data: ShipMotionData, t0: float = 0.0) -> ShipMotionData:
         """Start a run at ``t0``: MRU filter at rest (a sensor just switched on), outputs at ``t0``."""
@@ -335,8 +390,8 @@ class ShipMotionModel:
         data.noise_state[:] = 0.0
         t_s = data.time - mru.delay
         data.noise_index = max(sample_index(t_s, mru.noise_period), 0)  # no noise before sensor time 0
-        data.last_acc = self._measured_acc(self.motion(t_s)) if mru.kind == 1 else 0.0
-        self._fill(data, data.time, self.motion(data.time))
+        data.last_acc = self._measured_acc(self._motion_list(t_s)) if mru.kind == 1 else 0.0
+        self._fill(data, data.time, self._motion_list(data.time))
         return data
 
     def make_data(self, t0: float = 0.0) -> ShipMotionData:
@@ -344,15 +399,20 @@ class ShipMotionModel:
 
     def advance(self, data: ShipMotionData, t: float) -> ShipMotionData:
         """Move ``data`` from ``data.time`` to ``t`` and fill the outputs at ``t``."""
+        self.advance_outputs(data, t)
+        return data
+
+    def advance_outputs(self, data: ShipMotionData, t: float) -> tuple[float, ...]:
+        """:meth:`advance`, returning the new outputs as floats (``OUTPUT_NAMES`` order)."""
         h = t - data.time
         if h < 0.0:
             raise ValueError(f"cannot step back from t={data.time!r} to t={t!r} (restore a saved state)")
         mru = self.params.mru
-        motion_now = self.motion(t)
+        motion_now = self._motion_list(t)
         if mru.kind == 1 and h > 0.0:
             assert self._filter is not None
             t_s = t - mru.delay
-            acc = self._measured_acc(motion_now if mru.delay == 0.0 else self.motion(t_s))
+            acc = self._measured_acc(motion_now if mru.delay == 0.0 else self._motion_list(t_s))
             # The accelerometer signal is smooth, so a first-order hold over the step is
             # accurate for any step the master uses.
             phi, g0, g1 = self._filter.foh(h)
@@ -370,8 +430,7 @@ class ShipMotionModel:
                     data.noise_state = x
                     data.noise_index = k_end
         data.time = float(t)
-        self._fill(data, data.time, motion_now)
-        return data
+        return self._fill(data, data.time, motion_now)
 
     def simulate(self, times: ArrayLike) -> dict[str, NDArray[np.float64]]:
         """Outputs at ``times`` (increasing, the first is the start), stepping like a master."""
