@@ -265,6 +265,51 @@ class SumTransfer:
         self.target_buffer[self.target_index] = sum(self._latched)
 
 
+def _transfer_lines(transfers: list, bind: Callable[[Any, str], str]) -> list[str]:
+    """Generated assignments doing ``transfer.apply()`` for each transfer.
+
+    Plain copies between consecutive slots of the same two buffers become one memoryview
+    slice copy (a memcpy): outputs are ordered by how often they are read and inputs grouped
+    by how often they are written, so a unit's outputs to another unit mostly lie in a row.
+    """
+    lines = []
+    plain: dict[tuple[int, int], list[Transfer]] = {}
+    for tr in transfers:
+        if not isinstance(tr, Transfer):
+            lines.append(f"    {bind(tr, 'x')}.apply()")
+        elif tr.linear:
+            value = f"{bind(tr.source_buffer, 'b')}[{tr.source_index}] * {tr.factor!r} + {tr.offset + tr.bias!r}"
+            lines.append(f"    {bind(tr.target_buffer, 'b')}[{tr.target_index}] = {value}")
+        else:
+            plain.setdefault((id(tr.source_buffer), id(tr.target_buffer)), []).append(tr)
+    for group in plain.values():
+        group.sort(key=lambda tr: tr.source_index)
+        runs: list[list[Transfer]] = []
+        for tr in group:
+            last = runs[-1][-1] if runs else None
+            if last is not None and tr.source_index == last.source_index + 1 \
+                    and tr.target_index == last.target_index + 1:
+                runs[-1].append(tr)
+            else:
+                runs.append([tr])
+        for run in runs:
+            first = run[0]
+            src, dst = first.source_buffer, first.target_buffer
+            if len(run) > 1 and src._type_ is dst._type_:
+                a, b = first.source_index, first.target_index
+                n = len(run)
+                lines.append(f"    {bind(_view(dst), 'm')}[{b}:{b + n}] = {bind(_view(src), 'm')}[{a}:{a + n}]")
+                continue
+            for tr in run:
+                lines.append(f"    {bind(tr.target_buffer, 'b')}[{tr.target_index}] = "
+                             f"{bind(tr.source_buffer, 'b')}[{tr.source_index}]")
+    return lines
+
+
+def _view(values: Any) -> memoryview:
+    return memoryview(values).cast("B").cast(values._type_._type_)
+
+
 def compile_transfers(transfers: list) -> Callable[[], None]:
     """A function doing ``transfer.apply()`` for each transfer, as generated straight-line code
     with the buffers bound as default arguments (locals)."""
@@ -278,16 +323,7 @@ def compile_transfers(transfers: list) -> Callable[[], None]:
             args[names[key]] = obj
         return names[key]
 
-    lines = []
-    for tr in transfers:
-        if not isinstance(tr, Transfer):
-            lines.append(f"    {bind(tr, 'x')}.apply()")
-            continue
-        src, dst = bind(tr.source_buffer, "b"), bind(tr.target_buffer, "b")
-        value = f"{src}[{tr.source_index}]"
-        if tr.linear:
-            value = f"{value} * {tr.factor!r} + {tr.offset + tr.bias!r}"
-        lines.append(f"    {dst}[{tr.target_index}] = {value}")
+    lines = _transfer_lines(transfers, bind)
     signature = ", ".join(f"{n}={n}" for n in args)
     source = f"def transfer({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
     namespace: dict[str, Any] = dict(args)
@@ -485,15 +521,7 @@ def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: l
         lines += ["    p1 = perf()", "    spent = p1 - p0", "    p0 = p1", f"    {stats}.steps += 1",
                   f"    {stats}.seconds += spent",
                   f"    if spent > {stats}.max_step_seconds: {stats}.max_step_seconds = spent"]
-    for group in transfer_groups:
-        for tr in group:
-            if not isinstance(tr, Transfer):
-                lines.append(f"    {bind(tr, 'x')}.apply()")
-                continue
-            value = f"{bind(tr.source_buffer, 'b')}[{tr.source_index}]"
-            if tr.linear:
-                value = f"{value} * {tr.factor!r} + {tr.offset + tr.bias!r}"
-            lines.append(f"    {bind(tr.target_buffer, 'b')}[{tr.target_index}] = {value}")
+    lines += _transfer_lines([tr for group in transfer_groups for tr in group], bind)
     signature = ", ".join(["t"] + [f"{n}={n}" for n in args])
     source = f"def phase({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
     namespace: dict[str, Any] = dict(args)
