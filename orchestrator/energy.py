@@ -82,15 +82,7 @@ class EnergyMonitor:
                            self._slot(execution, b.flow_side, b.effort_input, False))
             self.states.append(st)
         self._t = execution.time
-        self._latch()
-        self._update = self._compile()
-
-    def _latch(self) -> None:
-        for st in self.states:
-            st.prev_e = st.e_out[0][st.e_out[1]]
-            st.prev_f = st.f_out[0][st.f_out[1]]
-            st.held_f = st.f_held[0][st.f_held[1]]
-            st.held_e = st.e_held[0][st.e_held[1]]
+        self._update, self._estimate, self._read = self._compile()
 
     def observe(self, execution: Execution, step_index: int, time: float) -> None:
         dt = time - self._t
@@ -99,34 +91,67 @@ class EnergyMonitor:
         self._t = time
         self._update(dt)
 
-    def _compile(self) -> Callable[[float], None]:
-        """The per-step update of every bond as generated straight-line code: it runs every base
-        step of every run, and constant buffer indices save the tuple unpacking of a loop."""
+    def step_residuals(self, h: float) -> list[float]:
+        """Each bond's |energy residual| over a step of h that the units just took (before
+        :meth:`observe` has seen it): what a step-size controller weighs."""
+        return self._estimate(h)
+
+    def sync(self) -> None:
+        """Copy the running sums into the :class:`BondState` objects."""
+        for st, values in zip(self.states, self._read(), strict=True):
+            st.values[:] = values
+
+    def _compile(self) -> tuple[Callable[[float], None], Callable[[float], list[float]], Callable[[], list]]:
+        """The per-step update of every bond as generated code, with the running sums in closure
+        variables: it runs every base step of every run, and a closure variable costs a
+        fraction of an attribute or a list slot (0.18 against 0.37 us a bond here)."""
         args: dict[str, Any] = {}
-        lines = []
+        latch, names, update, estimate, read = [], [], [], [], []
         for n, st in enumerate(self.states):
-            for key, (buffer, _index) in (("e", st.e_out), ("f", st.f_out), ("hf", st.f_held), ("he", st.e_held)):
+            slots = {}
+            for key, (buffer, index) in (("e", st.e_out), ("f", st.f_out), ("hf", st.f_held), ("he", st.e_held)):
                 args[f"{key}{n}"] = buffer
-            args[f"s{n}"] = st.values
-            lines += [
-                f"    prev_e, prev_f, held_f, held_e, residual, worst, transferred = s{n}",
-                f"    e, f = e{n}[{st.e_out[1]}], f{n}[{st.f_out[1]}]",
-                "    p_out = 0.5 * (prev_e + e) * held_f",
-                "    residual += dt * (p_out - held_e * 0.5 * (prev_f + f))",
-                "    if residual > worst or -residual > worst:",
-                "        worst = abs(residual)",
-                f"    s{n}[:] = (e, f, hf{n}[{st.f_held[1]}], he{n}[{st.e_held[1]}], residual, worst, "
-                "transferred + dt * p_out)",
+                slots[key] = f"{key}{n}[{index}]"
+            state = [f"{v}{n}_" for v in ("pe", "pf", "hf", "he", "res", "worst", "tr")]
+            pe, pf, hf, he, res, worst, tr = state
+            names += state
+            latch += [f"    {pe}, {pf}, {hf}, {he} = {slots['e']}, {slots['f']}, {slots['hf']}, {slots['he']}",
+                      f"    {res} = {worst} = {tr} = 0.0"]
+            update += [
+                f"        e, f = {slots['e']}, {slots['f']}",
+                f"        p_out = half * ({pe} + e) * {hf}",
+                f"        {res} += p_out - {he} * half * ({pf} + f)",
+                f"        if {res} > {worst} or -{res} > {worst}:",
+                f"            {worst} = abs({res})",
+                f"        {tr} += p_out",
+                f"        {pe}, {pf}, {hf}, {he} = e, f, {slots['hf']}, {slots['he']}",
             ]
-        source = "def update(dt, " + ", ".join(f"{k}={k}" for k in args) + "):\n" + ("\n".join(lines) or "    pass")
+            estimate.append(f"abs(0.5 * ({pe} + {slots['e']}) * {hf} - {he} * 0.5 * ({pf} + {slots['f']})) * h")
+            read.append("(" + ", ".join(state) + ")")
+        nonlocal_line = [f"        nonlocal {', '.join(names)}"] if names else []
+        source = "\n".join([
+            "def make(" + ", ".join(f"{k}={k}" for k in args) + "):",
+            *latch,
+            "    def update(dt):",
+            *nonlocal_line,
+            "        half = 0.5 * dt",
+            *(update or ["        pass"]),
+            "    def estimate(h):",
+            f"        return [{', '.join(estimate)}]",
+            "    def read():",
+            f"        return [{', '.join(read)}]",
+            "    return update, estimate, read",
+        ]) + "\n"
         namespace: dict[str, Any] = dict(args)
-        exec(compile(source + "\n", "<cranesim energy>", "exec"), namespace)  # noqa: S102 - our own generated code
-        return namespace["update"]
+        exec(compile(source, "<cranesim energy>", "exec"), namespace)  # noqa: S102 - our own generated code
+        return namespace["make"]()
 
     def finish(self, execution: Execution) -> None:
         pass
 
     def summary(self) -> dict[str, Any]:
+        if self.states:
+            self.sync()
         bonds = {st.bond.name: {"effort": f"{st.bond.effort_side}.{st.bond.effort_output}",
                                 "flow": f"{st.bond.flow_side}.{st.bond.flow_output}",
                                 "energy_residual_J": st.residual, "max_abs_energy_residual_J": st.max_abs_residual,

@@ -653,13 +653,7 @@ class EccoAlgorithm:
         p = self.params
         monitor = self.monitor
         # The monitor (an observer) has not seen this step yet: estimate the residual from its latch.
-        residuals = []
-        for st in monitor.states:
-            e_now = st.e_out[0][st.e_out[1]]
-            f_now = st.f_out[0][st.f_out[1]]
-            p_out = 0.5 * (st.prev_e + e_now) * st.held_f
-            p_in = st.held_e * 0.5 * (st.prev_f + f_now)
-            residuals.append(abs(p_out - p_in) * h)
+        residuals = monitor.step_residuals(h)
         if not residuals:
             return 0.0
         level = max(residuals)
