@@ -455,10 +455,14 @@ class JacobiAlgorithm:
 
 
 def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int) -> list[str]:
-    """Set inputs, doStep, get outputs for one unit; a slave that can inline its calls does."""
+    """One unit's step: the master decides what to send, the unit's calls (set inputs, doStep,
+    get outputs; inlined where the slave can) are timed as the unit's, then the master checks
+    what came back. The time outside the window is the master's, as in :meth:`UnitRuntime.step`."""
     slave = rt.slave
     inline = getattr(slave, "inline_step", None) is not None and rt._set_calls_in_step is rt._set_calls
-    lines: list[str] = []
+    before: list[str] = []
+    calls: list[str] = []
+    after: list[str] = []
     # an isolated unit moves its values inside its step call: no separate set/get calls then
     set_buffers = list(rt.inputs.values()) if rt._set_calls_in_step else []
     # Outputs read only by slower connections are fetched only when one of them reads next,
@@ -475,23 +479,26 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
         sent = rt.sent.get(key)
         if sent is not None:
             # held since the last send (a slower source, no scenario action): nothing to send
-            raw, cell = f"r{len(lines)}", bind(sent, "c")
-            code = [f"    {raw} = bytes({bind(buffer.values, 'a')})", f"    if {raw} != {cell}[0]:",
-                    f"        {cell}[0] = {raw}"] + ["    " + line for line in code]
-        lines += code
+            raw, cell, changed = f"r{len(before)}", bind(sent, "c"), f"n{len(before)}"
+            before += [f"    {raw} = bytes({bind(buffer.values, 'a')})", f"    {changed} = {raw} != {cell}[0]"]
+            code = [f"    if {changed}:", f"        {cell}[0] = {raw}"] + ["    " + line for line in code]
+        calls += code
     if inline:
-        lines += slave.inline_step(bind, h, i)
+        calls += slave.inline_step(bind, h, i)
     else:
-        lines += [f"    st = {bind(rt._do_step, 'd')}(t, {h!r})", f"    if st > 1 or st < 0: return ({i}, st)"]
+        calls += [f"    st = {bind(rt._do_step, 'd')}(t, {h!r})", f"    if st > 1 or st < 0: return ({i}, st)"]
     for piece, call in zip(get_slices, get_calls, strict=True):
         code = slave.inline_get(*piece, bind) if inline else None
-        lines += code if code is not None else [f"    if {bind(call, 'g')}() > 1: return ({i}, -2)"]
+        calls += code if code is not None else [f"    if {bind(call, 'g')}() > 1: return ({i}, -2)"]
         buffer, start, stop = piece
         if buffer.type_name == "Real":
             # NaN or Inf anywhere in what was fetched makes the sum non-finite
             fetched = bind(buffer.view[start:stop], "v")
-            lines += [f"    total = sum({fetched})", f"    if total - total != 0.0: return ({i}, None)"]
-    return lines
+            after += [f"    total = sum({fetched})", f"    if total - total != 0.0: return ({i}, None)"]
+    stats = bind(rt.stats, "u")
+    timing = ["    spent = p1 - p0", f"    {stats}.steps += 1", f"    {stats}.seconds += spent",
+              f"    if spent > {stats}.max_step_seconds: {stats}.max_step_seconds = spent"]
+    return before + ["    p0 = perf()"] + calls + ["    p1 = perf()"] + timing + after
 
 
 def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: list[list],
@@ -499,8 +506,7 @@ def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: l
     """One base step of a fixed cycle as generated code.
 
     Returns None, or ``(unit index, status)`` for a failed FMI call (-1 set, -2 get, else the
-    doStep status), or ``(unit index, None)`` for a non-finite output. A unit's time runs from
-    the end of the previous unit's calls to the end of its own, so one clock read per unit.
+    doStep status), or ``(unit index, None)`` for a non-finite output.
     """
     names: dict[int, str] = {}
     args: dict[str, Any] = {"perf": _time.perf_counter}
@@ -513,14 +519,10 @@ def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: l
         return names[key]
 
     base = execution.base_step
-    lines = ["    p0 = perf()"] if due else []
+    lines: list[str] = []
     for i in due:
         rt = execution.runtimes[i]
         lines += _unit_step_code(rt, i, rt.decimation * base, bind, phase)
-        stats = bind(rt.stats, "u")
-        lines += ["    p1 = perf()", "    spent = p1 - p0", "    p0 = p1", f"    {stats}.steps += 1",
-                  f"    {stats}.seconds += spent",
-                  f"    if spent > {stats}.max_step_seconds: {stats}.max_step_seconds = spent"]
     lines += _transfer_lines([tr for group in transfer_groups for tr in group], bind)
     signature = ", ".join(["t"] + [f"{n}={n}" for n in args])
     source = f"def phase({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
