@@ -22,11 +22,14 @@ def select_columns(execution: Execution, patterns: list[str] | None) -> list[tup
     Inputs are recorded when a pattern names them.
     """
     columns: list[tuple[str, Any, int]] = []
+    kinds = {"Real": 0, "Integer": 1, "Boolean": 2}
     for rt in execution.runtimes:
-        for name, (buf, index) in rt.out_index.items():
-            columns.append((f"{rt.name}.{name}", buf.values, index))
-        for name, (buf, index) in rt.in_index.items():
-            columns.append((f"{rt.name}.{name}", buf.values, index))
+        # the master orders its buffers by how often it moves them; columns keep the model's order
+        position = {name: i for i, name in enumerate(rt.unit.variables)}
+        for table in (rt.out_index, rt.in_index):
+            for name in sorted(table, key=lambda n, t=table: (kinds[t[n][0].type_name], position[n])):
+                buf, index = table[name]
+                columns.append((f"{rt.name}.{name}", buf.values, index))
     outputs = {f"{rt.name}.{n}" for rt in execution.runtimes for n in rt.out_index}
     if not patterns:
         return [c for c in columns if c[0] in outputs]

@@ -72,3 +72,18 @@ def test_an_unconnected_input_changed_by_a_scenario_reaches_the_unit(system_buil
     result = Simulation.from_ssd(ssd).run(stop_time=0.1, outputs=["g1.y"], manipulators=[_OverrideAt()])
     assert result.ok, result.summary["error"]
     assert result.arrays["g1.y"].tolist() == [0.0, 0.0, 0.0, 0.0, 6.0, 6.0, 6.0, -3.0, -3.0, -3.0, -3.0]
+
+
+def test_recorded_columns_keep_the_model_description_order(tmp_path):
+    # The master reorders its buffers by how often it moves them; results.csv must not change.
+    if "ideal" not in available():
+        pytest.skip("the ideal system's units are not in this checkout")
+    sim = Simulation.from_ssd(SYSTEMS_DIR / "ideal" / "SystemStructure.ssd")
+    result = sim.run(stop_time=0.01, out_dir=tmp_path)
+    assert result.ok, result.summary["error"]
+    header = (tmp_path / "results.csv").read_text().splitlines()[0].split(",")
+    crane = sim.system.units["crane"]
+    expected = [f"crane.{v.name}" for v in crane.variables.values() if v.causality == "output"
+                and v.type_name == "Real"]
+    got = [c for c in header if c.startswith("crane.") and c in expected]
+    assert got == expected
