@@ -310,25 +310,35 @@ def _view(values: Any) -> memoryview:
     return memoryview(values).cast("B").cast(values._type_._type_)
 
 
+class GeneratedCode:
+    """Objects bound by name as default arguments (fast locals) of one generated function."""
+
+    def __init__(self, **fixed: Any) -> None:
+        self._names: dict[int, str] = {}
+        self.args: dict[str, Any] = dict(fixed)
+
+    def bind(self, obj: Any, prefix: str) -> str:
+        key = id(obj)
+        if key not in self._names:
+            self._names[key] = f"{prefix}{len(self._names)}"
+            self.args[self._names[key]] = obj
+        return self._names[key]
+
+    def function(self, name: str, parameters: list[str], lines: list[str]) -> Callable[..., Any]:
+        signature = ", ".join(parameters + [f"{n}={n}" for n in self.args])
+        source = f"def {name}({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
+        namespace: dict[str, Any] = dict(self.args)
+        exec(compile(source, f"<cranesim {name}>", "exec"), namespace)  # noqa: S102 - our own generated code
+        function = namespace[name]
+        function.source = source
+        return function
+
+
 def compile_transfers(transfers: list) -> Callable[[], None]:
     """A function doing ``transfer.apply()`` for each transfer, as generated straight-line code
     with the buffers bound as default arguments (locals)."""
-    names: dict[int, str] = {}
-    args: dict[str, Any] = {}
-
-    def bind(obj: Any, prefix: str) -> str:
-        key = id(obj)
-        if key not in names:
-            names[key] = f"{prefix}{len(names)}"
-            args[names[key]] = obj
-        return names[key]
-
-    lines = _transfer_lines(transfers, bind)
-    signature = ", ".join(f"{n}={n}" for n in args)
-    source = f"def transfer({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
-    namespace: dict[str, Any] = dict(args)
-    exec(compile(source, "<cranesim transfers>", "exec"), namespace)  # noqa: S102 - our own generated code
-    return namespace["transfer"]
+    code = GeneratedCode()
+    return code.function("transfer", [], _transfer_lines(transfers, code.bind))
 
 
 class Algorithm(Protocol):
@@ -508,29 +518,14 @@ def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: l
     Returns None, or ``(unit index, status)`` for a failed FMI call (-1 set, -2 get, else the
     doStep status), or ``(unit index, None)`` for a non-finite output.
     """
-    names: dict[int, str] = {}
-    args: dict[str, Any] = {"perf": _time.perf_counter}
-
-    def bind(obj: Any, prefix: str) -> str:
-        key = id(obj)
-        if key not in names:
-            names[key] = f"{prefix}{len(names)}"
-            args[names[key]] = obj
-        return names[key]
-
+    code = GeneratedCode(perf=_time.perf_counter)
     base = execution.base_step
     lines: list[str] = []
     for i in due:
         rt = execution.runtimes[i]
-        lines += _unit_step_code(rt, i, rt.decimation * base, bind, phase)
-    lines += _transfer_lines([tr for group in transfer_groups for tr in group], bind)
-    signature = ", ".join(["t"] + [f"{n}={n}" for n in args])
-    source = f"def phase({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
-    namespace: dict[str, Any] = dict(args)
-    exec(compile(source, "<cranesim phase>", "exec"), namespace)  # noqa: S102 - our own generated code
-    phase = namespace["phase"]
-    phase.source = source
-    return phase
+        lines += _unit_step_code(rt, i, rt.decimation * base, code.bind, phase)
+    lines += _transfer_lines([tr for group in transfer_groups for tr in group], code.bind)
+    return code.function("phase", ["t"], lines)
 
 
 class GaussSeidelAlgorithm:
