@@ -43,16 +43,17 @@ class UnitRuntime:
     """One unit in a running execution: its slave, value buffers and bound FMI calls."""
 
     def __init__(self, unit: UnitInstance, slave: SlaveInstance, input_periods: dict[str, int] | None = None,
-                 output_periods: dict[str, int] | None = None) -> None:
+                 output_periods: dict[str, set[int]] | None = None) -> None:
         """``input_periods``: how often (in base steps) the master writes each input, 0 for never
         (unconnected: only start values and scenario actions). Inputs are grouped by it into
         one buffer each, so that a group written less often than the unit steps can be left
         unsent while it holds what the unit already has.
 
-        ``output_periods``: how often a connection reads each output (absent: none does). An
-        output buffer is ordered by it, so that the outputs read after every step are one
-        contiguous slice, fetched alone when nothing reads the others (every value fetched
-        costs a PythonFMU unit about 0.05 us)."""
+        ``output_periods``: how often (in base steps) each output is read, one period per reader
+        (absent: nothing reads it); connections are known here, observers and events add
+        theirs through :meth:`Execution.expose`. An output buffer is ordered by it, so that the
+        outputs read after every step are one contiguous slice, fetched alone when nothing
+        reads the others (every value fetched costs a PythonFMU unit about 0.05 us)."""
         self.unit = unit
         self.name = unit.name
         self.slave = slave
@@ -67,12 +68,12 @@ class UnitRuntime:
             # a unit in another process moves whole buffers, one per type, in each round trip
             input_periods = output_periods = None
         in_periods = input_periods or {}
-        self.out_periods = dict(output_periods or {})
+        self.read_periods: dict[str, set[int]] = {k: set(v) for k, v in (output_periods or {}).items()}
         dec = self.decimation
 
         def output_order(v: Any) -> tuple[int, int]:
-            period = self.out_periods.get(v.name)
-            return (0, 0) if period == dec else (1, period) if period is not None else (2, 0)
+            period = min(self.read_periods.get(v.name) or {0})
+            return (0, 0) if 0 < period <= dec else (1, period) if period else (2, 0)
 
         for type_name in _FMI_TYPES:
             outs = sorted((v for v in unit.variables.values() if v.causality == "output" and v.type_name == type_name),
@@ -98,10 +99,7 @@ class UnitRuntime:
         # e.g. after an FMU-state restore). A buffer written every step of the unit is always sent.
         self.sent: dict[tuple[str, int], list] = {key: [None] for key in self.inputs if key[1] != dec}
         self.real_out = self.outputs.get("Real")
-        # outputs read after every step by something other than a connection (observers, events)
-        self.exposed: set[str] = set()
-        # periods of the connections reading this unit's outputs less often than it steps
-        self.slow_periods = sorted({p for p in self.out_periods.values() if p != dec})
+        self.slow_periods: list[int] = []
         self._get_calls: list = []
         self._get_calls_frequent: list = []
         self._set_calls: list = []
@@ -111,14 +109,20 @@ class UnitRuntime:
         self._do_step = None
 
     def _slices(self, every_step: bool) -> list[tuple[Buffer, int, int]]:
-        """Per output buffer, the smallest contiguous slice holding what is read (every step only)."""
+        """Per output buffer, the smallest contiguous slice holding what is read (after every
+        step of this unit: a reader at most one step apart)."""
         out = []
         for type_name, buf in self.outputs.items():
-            read = [i for i, name in enumerate(self._out_names[type_name]) if name in self.exposed
-                    or (self.out_periods.get(name) == self.decimation if every_step else name in self.out_periods)]
+            read = [i for i, name in enumerate(self._out_names[type_name]) if self.read_periods.get(name)
+                    and (not every_step or min(self.read_periods[name]) <= self.decimation)]
             if read:
                 out.append((buf, min(read), max(read) + 1))
         return out
+
+    def reads_after_step_at(self, phase: int) -> bool:
+        """Whether a slower reader reads before this unit's step starting at ``phase`` ends."""
+        end = phase + self.decimation
+        return any(end // p * p > phase for p in self.slow_periods)
 
     def bind(self, everything: bool = False) -> None:
         """Bind the hot-path FMI calls (after instantiation, when the component pointer exists).
@@ -126,6 +130,8 @@ class UnitRuntime:
         ``everything`` fetches every output (initialisation); otherwise only what a connection,
         an observer or an event reads: every batched get costs a PythonFMU call.
         """
+        self.slow_periods = sorted({p for periods in self.read_periods.values() for p in periods
+                                    if p > self.decimation})
         if everything or getattr(self.slave, "combined_step", False):
             self._get_slices = [(b, 0, len(b.vrs)) for b in self.outputs.values()]
             self._get_slices_frequent = self._get_slices
@@ -381,13 +387,6 @@ class JacobiAlgorithm:
                               if isinstance(tr, Transfer) and tr.connection.type_name == "Real"] \
             if self.extrapolate else []
         self._execution = execution
-        self._cycle = 0
-        if self.compiled:
-            cycle = 1
-            for n in [u.decimation for u in execution.runtimes] + self._periods:
-                cycle = math.lcm(cycle, n)
-            self._cycle = cycle if cycle <= self.max_cycle else 0
-        self.checks_finite = self._cycle > 0
         self.recompile()
 
     def recompile(self) -> None:
@@ -396,6 +395,16 @@ class JacobiAlgorithm:
         # cost a third of calling Transfer.apply per connection.
         self._compiled = {period: compile_transfers(trs) for period, trs in self._by_period.items()}
         self._phases: list[Callable[[float], Any]] | None = None
+        self._cycle = 0
+        if self.compiled:
+            cycle = 1
+            for rt in self._execution.runtimes:
+                for n in [rt.decimation] + rt.slow_periods:
+                    cycle = math.lcm(cycle, n)
+            for n in self._periods:
+                cycle = math.lcm(cycle, n)
+            self._cycle = cycle if cycle <= self.max_cycle else 0
+        self.checks_finite = self._cycle > 0
 
     def _build_phases(self) -> list[Callable[[float], Any]]:
         execution = self._execution
@@ -404,8 +413,7 @@ class JacobiAlgorithm:
         for j in range(self._cycle):
             due = tuple(i for i, u in enumerate(execution.runtimes) if j % u.decimation == 0)
             periods = tuple(p for p in self._periods if (j + 1) % p == 0)
-            slow_reads = tuple(i for i in due for p in execution.runtimes[i].slow_periods
-                               if (j + execution.runtimes[i].decimation) % p == 0)
+            slow_reads = tuple(i for i in due if execution.runtimes[i].reads_after_step_at(j))
             signature = (due, periods, slow_reads)
             if signature not in by_signature:
                 by_signature[signature] = compile_phase(execution, due, [self._by_period[p] for p in periods], j)
@@ -477,8 +485,7 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
     set_buffers = list(rt.inputs.values()) if rt._set_calls_in_step else []
     # Outputs read only by slower connections are fetched only when one of them reads next,
     # at the end of this unit step.
-    slow_read = any((phase + rt.decimation) % period == 0 for period in rt.slow_periods)
-    get_slices, get_calls = (rt._get_slices, rt._get_calls) if slow_read else \
+    get_slices, get_calls = (rt._get_slices, rt._get_calls) if rt.reads_after_step_at(phase) else \
         (rt._get_slices_frequent, rt._get_calls_frequent)
     if not rt._get_calls_in_step:
         get_slices, get_calls = [], []
@@ -806,14 +813,13 @@ class Execution:
                     out[name].setdefault(var.name, 0)
         return out
 
-    def _output_periods(self) -> dict[str, dict[str, int]]:
-        """Per unit and output: base steps between the reads of its most frequent connection."""
+    def _output_periods(self) -> dict[str, dict[str, set[int]]]:
+        """Per unit and output: base steps between the reads of each connection reading it."""
         units = self.system.units
-        out: dict[str, dict[str, int]] = {name: {} for name in units}
+        out: dict[str, dict[str, set[int]]] = {name: {} for name in units}
 
         def read(source: str, variable: str, period: int) -> None:
-            previous = out[source].get(variable)
-            out[source][variable] = period if previous is None else min(previous, period)
+            out[source].setdefault(variable, set()).add(period)
 
         for conn in self.system.connections:
             read(conn.source, conn.source_variable, math.lcm(units[conn.source].decimation,
@@ -965,6 +971,7 @@ class Execution:
         recompile = getattr(self.algorithm, "recompile", None)
         if recompile is not None:
             recompile()
+        self.algorithm_checks_finite = bool(getattr(self.algorithm, "checks_finite", False))
 
     def reset_input(self, instance: str, variable: str) -> None:
         """Undo overrides and biases on an input (libcosim's "reset")."""
@@ -986,11 +993,16 @@ class Execution:
         buf, index = self.by_name[instance].in_index[variable]
         buf.values[index] = _as_c_value(buf.type_name, value)
 
-    def expose(self, instance: str, variable: str) -> None:
-        """Make sure an output is fetched every step (observers and events call this)."""
+    def expose(self, instance: str, variable: str, every: int = 1) -> None:
+        """Make sure an output is fetched for reading after every ``every``-th base step
+        (observers and events call this before they read a buffer)."""
         rt = self.by_name[instance]
-        if variable in rt.out_index and variable not in rt.exposed:
-            rt.exposed.add(variable)
+        every = max(1, int(every))
+        if variable not in rt.out_index:
+            return  # inputs live in the master's own buffers
+        periods = rt.read_periods.setdefault(variable, set())
+        if every not in periods:
+            periods.add(every)
             if self._initialized:
                 rt.bind()
                 self._transfers_changed()

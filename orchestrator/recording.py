@@ -52,9 +52,6 @@ class _Sampler:
 
     def _setup(self, execution: Execution) -> None:
         self.columns = select_columns(execution, self.patterns)
-        for name, _, _ in self.columns:
-            instance, _, variable = name.partition(".")
-            execution.expose(instance, variable)
         if self.interval:
             ratio = self.interval / execution.base_step
             self.every = max(1, round(ratio))
@@ -62,6 +59,10 @@ class _Sampler:
                 raise InputError(f"output interval {self.interval} is not a multiple of the base step "
                                  f"{execution.base_step}", place="outputs.interval",
                                  expected=f"a multiple of {execution.base_step} s")
+        for name, _, _ in self.columns:
+            instance, _, variable = name.partition(".")
+            # read at every self.every-th base step only: outputs nothing else reads are fetched then
+            execution.expose(instance, variable, every=self.every)
 
 
 class CsvRecorder(_Sampler):

@@ -87,3 +87,18 @@ def test_recorded_columns_keep_the_model_description_order(tmp_path):
                 and v.type_name == "Real"]
     got = [c for c in header if c.startswith("crane.") and c in expected]
     assert got == expected
+
+
+@pytest.mark.parametrize("interval", [0.003, 0.02])
+def test_outputs_recorded_at_an_interval_are_those_recorded_every_step(interval):
+    # Recorded outputs nothing else reads are fetched only before the rows that show them.
+    if "ideal" not in available():
+        pytest.skip("the ideal system's units are not in this checkout")
+    ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
+    every = Simulation.from_ssd(ssd).run(stop_time=0.2)
+    sparse = Simulation.from_ssd(ssd).run(stop_time=0.2, output_interval=interval)
+    assert every.ok and sparse.ok
+    stride = round(interval / 0.001)
+    assert len(sparse.arrays["time"]) == len(every.arrays["time"][::stride])
+    for name, values in sparse.arrays.items():
+        assert np.array_equal(values, every.arrays[name][::stride]), name
