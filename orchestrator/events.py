@@ -46,10 +46,22 @@ class TimelineManipulator:
 
     def __init__(self, timelines: list[Timeline]) -> None:
         self.timelines = timelines
+        self._applied: list[float | None] = [None] * len(timelines)
+        self._seen = -1
+        self._execution: Execution | None = None
 
     def before_step(self, execution: Execution, step_index: int, time: float) -> None:
-        for tl in self.timelines:
-            execution.override_input(tl.instance, tl.variable, tl.value_at(time))
+        # An override stays in force until changed: a timeline re-applies only a new value,
+        # or every value after anything else has acted on the inputs since its last pass.
+        fresh = execution.manipulations != self._seen or execution is not self._execution
+        self._execution = execution
+        applied = self._applied
+        for i, tl in enumerate(self.timelines):
+            value = tl.value_at(time)
+            if fresh or value != applied[i]:
+                execution.override_input(tl.instance, tl.variable, value)
+                applied[i] = value
+        self._seen = execution.manipulations
 
 
 @dataclass

@@ -741,6 +741,8 @@ class Execution:
         # Overrides per unit: (instance, variable) -> [buffer, index, value]; re-applied before every step.
         self.overrides: dict[int, dict[tuple[str, str], list]] = {}
         self._biases: dict[tuple[str, str], float] = {}
+        # counts the scenario actions on inputs: a manipulator can tell whether others acted
+        self.manipulations = 0
         self.wall_seconds = 0.0
         self.stop_reason: str | None = None
         self._finite_checks: list = []
@@ -941,6 +943,7 @@ class Execution:
     def override_input(self, instance: str, variable: str, value: Any | None) -> None:
         """Hold an input at ``value`` regardless of its connection (None releases it)."""
         rt, buf, index = self._input_slot(instance, variable)
+        self.manipulations += 1
         per_unit = self.overrides.setdefault(id(rt), {})
         if value is None:
             per_unit.pop((instance, variable), None)
@@ -956,6 +959,7 @@ class Execution:
     def bias_input(self, instance: str, variable: str, bias: float) -> None:
         """Add ``bias`` to an input on top of what its connection (or its start value) gives."""
         rt, buf, index = self._input_slot(instance, variable)
+        self.manipulations += 1
         for tr in self.transfers:
             if isinstance(tr, Transfer) and tr.target is rt and tr.target_index == index \
                     and tr.target_buffer is buf.values:
@@ -976,6 +980,7 @@ class Execution:
     def reset_input(self, instance: str, variable: str) -> None:
         """Undo overrides and biases on an input (libcosim's "reset")."""
         rt, buf, index = self._input_slot(instance, variable)
+        self.manipulations += 1
         self.override_input(instance, variable, None)
         for tr in self.transfers:
             if isinstance(tr, Transfer) and tr.target is rt and tr.target_index == index \
@@ -991,6 +996,7 @@ class Execution:
     def set_input(self, instance: str, variable: str, value: Any) -> None:
         """Write an input once; the next transfer on its connection replaces it."""
         buf, index = self.by_name[instance].in_index[variable]
+        self.manipulations += 1
         buf.values[index] = _as_c_value(buf.type_name, value)
 
     def expose(self, instance: str, variable: str, every: int = 1) -> None:
