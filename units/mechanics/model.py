@@ -336,7 +336,9 @@ class CraneMultibodyModel:
                           for i in range(self._n_prescribed)]
         d.qacc_warmstart[:] = 0.0  # keep the first step's solver start as it was before priming
 
-    def _set_wire(self, tau: float) -> None:
+    def _wire_law(self, tau: float) -> tuple[float, float, float, float]:
+        """Paid-out length, pay-out rate, stiffness and damping of the wire at tau into the step:
+        one law for the force MuJoCo applies and the tension reported."""
         inp = self.inputs
         ea, min_length, mass, c2 = self._wire
         rate = inp.wire_length_rate
@@ -344,7 +346,10 @@ class CraneMultibodyModel:
         if length < min_length:
             length = min_length
         k = ea / length
-        c = c2 * _sqrt(k * mass)
+        return length, rate, k, c2 * _sqrt(k * mass)
+
+    def _set_wire(self, tau: float) -> None:
+        length, rate, k, c = self._wire_law(tau)
         bias = self._wire_bias_mv
         bias[0] = k * length + c * rate
         bias[1] = -k
@@ -462,7 +467,7 @@ class CraneMultibodyModel:
 
     def _finish(self, tau: float, deck_tau: float | None = None, deck: tuple[float, ...] | None = None) -> None:
         """Prescribed joints to their values at deck_tau (default tau), kinematics, outputs."""
-        inp, out = self.inputs, self.outputs
+        out = self.outputs
         self._set_prescribed(tau if deck_tau is None else deck_tau, deck)
         self._set_water()
         _mj_step1(self.model, self.data)
@@ -479,13 +484,8 @@ class CraneMultibodyModel:
         wz = hz - tz
         out.sway_x = _atan2(hx - tx, -wz)
         out.sway_y = _atan2(hy - ty, -wz)
-        ea, min_length, mass, c2 = self._wire
-        rate = inp.wire_length_rate
-        length = inp.wire_length + rate * tau
-        if length < min_length:
-            length = min_length
-        k = ea / length
-        tension = k * (dist - length) + c2 * _sqrt(k * mass) * (dist_rate - rate)
+        length, rate, k, c = self._wire_law(tau)
+        tension = k * (dist - length) + c * (dist_rate - rate)
         out.wire_tension = tension if tension > 0.0 else 0.0
         out.wire_distance = dist
         lz = self._lz
