@@ -95,9 +95,11 @@ class UnitRuntime:
                     self.in_index[v.name] = (buf, i)
                     value = unit.start_values.get(v.name, v.start)
                     buf.values[i] = _as_c_value(type_name, value)
-        # The bytes last sent of each input buffer that may hold still over a step (None: unknown,
-        # e.g. after an FMU-state restore). A buffer written every step of the unit is always sent.
-        self.sent: dict[tuple[str, int], list] = {key: [None] for key in self.inputs if key[1] != dec}
+        # An input buffer written less often than the unit steps changes only at its transfers
+        # (known from the schedule) or by a scenario action (counted by the execution): the
+        # count of actions at this unit's last send, None when its inputs are unknown (an
+        # FMU-state restore, initialisation).
+        self.sent_at_manipulation: list[int | None] = [None]
         self.real_out = self.outputs.get("Real")
         self.slow_periods: list[int] = []
         self._get_calls: list = []
@@ -155,8 +157,7 @@ class UnitRuntime:
 
     def forget_sent_inputs(self) -> None:
         """The unit's inputs may differ from what was last sent (its FMU state was restored)."""
-        for cell in self.sent.values():
-            cell[0] = None
+        self.sent_at_manipulation[0] = None
 
     def set_inputs(self) -> None:
         self.forget_sent_inputs()
@@ -472,7 +473,8 @@ class JacobiAlgorithm:
             tr.target_buffer[tr.target_index] = v1 + (v1 - v0) * (midpoint - k1) / (k1 - k0)
 
 
-def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int) -> list[str]:
+def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int,
+                    execution: Execution) -> list[str]:
     """One unit's step: the master decides what to send, the unit's calls (set inputs, doStep,
     get outputs; inlined where the slave can) are timed as the unit's, then the master checks
     what came back. The time outside the window is the master's, as in :meth:`UnitRuntime.step`."""
@@ -490,15 +492,17 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
     if not rt._get_calls_in_step:
         get_slices, get_calls = [], []
     keys = list(rt.inputs) if set_buffers else []
-    for key, buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
+    for (_type, period), buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
         code = slave.inline_set(buffer, bind) if inline else None
         code = code if code is not None else [f"    if {bind(call, 's')}() > 1: return ({i}, -1)"]
-        sent = rt.sent.get(key)
-        if sent is not None:
-            # held since the last send (a slower source, no scenario action): nothing to send
-            raw, cell, changed = f"r{len(before)}", bind(sent, "c"), f"n{len(before)}"
-            before += [f"    {raw} = bytes({bind(buffer.values, 'a')})", f"    {changed} = {raw} != {cell}[0]"]
-            code = [f"    if {changed}:", f"        {cell}[0] = {raw}"] + ["    " + line for line in code]
+        if period != rt.decimation and not (period and phase % period == 0):
+            # Held since this unit's last step (a slower source between its transfers, or no
+            # connection): sent only if a scenario action may have changed it since.
+            if not before:
+                count, seen = bind(execution, "x"), bind(rt.sent_at_manipulation, "c")
+                before += [f"    acted = {count}.manipulations != {seen}[0]",
+                           f"    if acted: {seen}[0] = {count}.manipulations"]
+            code = ["    if acted:"] + ["    " + line for line in code]
         calls += code
     if inline:
         calls += slave.inline_step(bind, h, i)
@@ -530,7 +534,7 @@ def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: l
     lines: list[str] = []
     for i in due:
         rt = execution.runtimes[i]
-        lines += _unit_step_code(rt, i, rt.decimation * base, code.bind, phase)
+        lines += _unit_step_code(rt, i, rt.decimation * base, code.bind, phase, execution)
     lines += _transfer_lines([tr for group in transfer_groups for tr in group], code.bind)
     return code.function("phase", ["t"], lines)
 
