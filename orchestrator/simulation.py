@@ -15,6 +15,7 @@ import json
 import platform
 import signal
 import time as _time
+import traceback
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -145,6 +146,12 @@ class Simulation:
                      "time": exc.time, "detail": exc.detail}
         except KeyboardInterrupt:
             status, error = "interrupted", {"message": "interrupted by SIGINT (Ctrl-C)", "time": execution.time}
+        except InputError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - any other fault also ends the run with its results and reason
+            status = "failed"
+            error = {"message": f"{type(exc).__name__}: {exc}", "instance": None, "variable": None,
+                     "time": execution.time, "detail": traceback.format_exc()}
         finally:
             wall = _time.perf_counter() - started
             execution.terminate()

@@ -101,3 +101,27 @@ def test_isolated_units_give_the_same_trajectories_as_in_process(system_builder)
     assert remote.ok, remote.summary["error"]
     for name in ("a.x", "b.x", "a.v"):
         np.testing.assert_array_equal(local.arrays[name], remote.arrays[name])
+
+
+class _BrokenManipulator:
+    """A scenario part that fails half-way through the run."""
+
+    def before_step(self, execution, step_index, time):
+        if step_index == 50:
+            raise RuntimeError("broken on purpose")
+
+
+def test_an_unexpected_fault_ends_the_run_with_results_and_reason(system_builder):
+    from conftest import oscillator_pair
+
+    from orchestrator.simulation import Simulation
+
+    ssd = oscillator_pair(system_builder, 0.001, 0.001, 0.001, 1.0)
+    out = system_builder.folder / "out"
+    result = Simulation.from_ssd(ssd).run(stop_time=1.0, out_dir=out, manipulators=[_BrokenManipulator()])
+    assert result.status == "failed"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["error"]["message"] == "RuntimeError: broken on purpose"
+    assert summary["error"]["time"] == pytest.approx(0.05)
+    data = _csv_rows_complete(out / "results.csv", 1 + 2 * 3)
+    assert data[-1, 0] == pytest.approx(0.05)
