@@ -8,6 +8,7 @@ buffers: fmpy's convenience wrappers rebuild arrays on every call (8-11 us each 
 from __future__ import annotations
 
 import ctypes
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,14 +98,11 @@ class SlaveInstance:
             pass
         self._instantiated = False
         # The hot calls get prototypes of plain addresses: converting ints costs ctypes less than
-        # checking pointer objects against typed argtypes (0.15 us a call here). A PythonFMU unit
-        # runs in this interpreter and takes the GIL back at once: it is kept over its calls.
+        # checking pointer objects against typed argtypes (0.15 us a call here).
         dll = self._fmu.dll
-        python_unit = (model_description.generationTool or "").startswith("PythonFMU")
-        get_set, do_step = _HOT_PYTHON if python_unit else _HOT_NATIVE
-        self._do_step = do_step(_address(dll, "fmi2DoStep"))
-        self._get = {t: get_set(_address(dll, f"fmi2Get{t}")) for t in ("Real", "Integer", "Boolean")}
-        self._set = {t: get_set(_address(dll, f"fmi2Set{t}")) for t in ("Real", "Integer", "Boolean")}
+        self._python_unit = (model_description.generationTool or "").startswith("PythonFMU")
+        hot = ["fmi2DoStep"] + [f"fmi2{op}{t}" for op in ("Get", "Set") for t in ("Real", "Integer", "Boolean")]
+        self._addresses = {name: _address(dll, name) for name in hot}
         self.component: ctypes.c_void_p | None = None
 
     def _on_log(self, env, instance, status, category, message) -> None:  # noqa: ANN001 - C callback
@@ -168,6 +166,14 @@ class SlaveInstance:
         self._fmu.freeFMUstate(state)
 
     # -------------------------------------------------------------- hot path
+    def _hot(self, name: str) -> Callable[..., int]:
+        """A prototype for one hot call. A PythonFMU unit runs in this interpreter and takes the
+        GIL back at once, so while this is the only thread it is kept over the call (0.1 us a
+        call); with other threads running (a live view's server) it is released, or they would
+        wait for the interpreter's switch interval (a live page loads 3-10x slower)."""
+        get_set, do_step = _HOT_PYTHON if self._python_unit and threading.active_count() == 1 else _HOT_NATIVE
+        return (do_step if name == "fmi2DoStep" else get_set)(self._addresses[name])
+
     def _component_address(self) -> int:
         comp = self.component
         return comp.value if isinstance(comp, ctypes.c_void_p) else int(comp)
@@ -175,19 +181,19 @@ class SlaveInstance:
     def bind_get(self, buffer: Buffer, start: int = 0, stop: int | None = None) -> Callable[[], int]:
         """A zero-argument call filling ``buffer.values[start:stop]`` in one batched fmi2Get*."""
         stop = len(buffer.vrs) if stop is None else stop
-        fn, comp, n = self._get[buffer.type_name], self._component_address(), stop - start
+        fn, comp, n = self._hot(f"fmi2Get{buffer.type_name}"), self._component_address(), stop - start
         vrs = ctypes.addressof(buffer.vr_array) + start * ctypes.sizeof(ctypes.c_uint)
         values = ctypes.addressof(buffer.values) + start * ctypes.sizeof(_CTYPES[buffer.type_name])
         return lambda: fn(comp, vrs, n, values)
 
     def bind_set(self, buffer: Buffer) -> Callable[[], int]:
         """A zero-argument call passing ``buffer.values`` in one batched fmi2Set*."""
-        fn, comp, n = self._set[buffer.type_name], self._component_address(), len(buffer.vrs)
+        fn, comp, n = self._hot(f"fmi2Set{buffer.type_name}"), self._component_address(), len(buffer.vrs)
         vrs, values = ctypes.addressof(buffer.vr_array), ctypes.addressof(buffer.values)
         return lambda: fn(comp, vrs, n, values)
 
     def bind_do_step(self) -> Callable[[float, float], int]:
-        fn, comp = self._do_step, self._component_address()
+        fn, comp = self._hot("fmi2DoStep"), self._component_address()
         return lambda t, h: fn(comp, t, h, 1)
 
     def set_values(self, type_name: str, vrs: list[int], values: list) -> None:

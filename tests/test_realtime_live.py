@@ -62,7 +62,9 @@ def live_run():
 
     def run() -> None:
         try:
-            out["result"] = sim.run(stop_time=60.0, observers=[server, stopper, pacer], keep_in_memory=False)
+            # Long enough that the stopper, not the stop time, ends it: the Chromium tests retry
+            # a slow browser and can take more than a minute on a loaded machine.
+            out["result"] = sim.run(stop_time=900.0, observers=[server, stopper, pacer], keep_in_memory=False)
         except BaseException as exc:  # noqa: BLE001 - shown by the test that needs the run
             out["error"] = exc
 
