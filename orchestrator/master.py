@@ -415,7 +415,10 @@ class JacobiAlgorithm:
             due = tuple(i for i, u in enumerate(execution.runtimes) if j % u.decimation == 0)
             periods = tuple(p for p in self._periods if (j + 1) % p == 0)
             slow_reads = tuple(i for i in due if execution.runtimes[i].reads_after_step_at(j))
-            signature = (due, periods, slow_reads)
+            # the held input groups that the schedule sends in this phase (see _unit_step_code)
+            held_sends = tuple((i, key) for i in due for key in execution.runtimes[i].inputs
+                               if key[1] and j % key[1] == 0)
+            signature = (due, periods, slow_reads, held_sends)
             if signature not in by_signature:
                 by_signature[signature] = compile_phase(execution, due, [self._by_period[p] for p in periods], j)
             phases.append(by_signature[signature])
@@ -766,7 +769,7 @@ class Execution:
             from orchestrator.isolation import RemoteSlave
 
             slave_type = RemoteSlave
-        periods, read_periods = self._input_periods(), self._output_periods()
+        periods, read_periods = self._connection_periods()
         for unit in self.system.units.values():
             kind = slave_type
             if self.direct:
@@ -804,36 +807,25 @@ class Execution:
                 sources.append((src, sbuf.values, si, factor, offset))
             self.transfers.append(SumTransfer(self, sources, dst, dbuf.values, di, total))
 
-    def _input_periods(self) -> dict[str, dict[str, int]]:
-        """Per unit and input: base steps between the master's writes (libcosim's transfer rule)."""
+    def _connection_periods(self) -> tuple[dict[str, dict[str, int]], dict[str, dict[str, set[int]]]]:
+        """Per unit, how often (base steps, libcosim's transfer rule) the master writes each input
+        (0: never, unconnected) and the periods at which connections read each output."""
         units = self.system.units
-        out: dict[str, dict[str, int]] = {name: {} for name in units}
-        for conn in self.system.connections:
-            out[conn.target][conn.target_variable] = math.lcm(units[conn.source].decimation,
-                                                              units[conn.target].decimation)
-        for total in self.system.sums:
-            out[total.target][total.target_variable] = units[total.target].decimation
+        writes: dict[str, dict[str, int]] = {name: {} for name in units}
+        reads: dict[str, dict[str, set[int]]] = {name: {} for name in units}
+        links = [(c.source, c.source_variable, c.target, c.target_variable, None) for c in self.system.connections]
+        links += [(inst, var, total.target, total.target_variable, units[total.target].decimation)
+                  for total in self.system.sums for inst, var, _factor, _offset in total.sources]
+        for source, output, target, input_, written_every in links:
+            period = math.lcm(units[source].decimation, units[target].decimation)
+            # a Sum reaches its target at every step of the target, whatever its sources' rates
+            writes[target][input_] = period if written_every is None else written_every
+            reads[source].setdefault(output, set()).add(period)
         for name, unit in units.items():
             for var in unit.variables.values():
                 if var.causality == "input":
-                    out[name].setdefault(var.name, 0)
-        return out
-
-    def _output_periods(self) -> dict[str, dict[str, set[int]]]:
-        """Per unit and output: base steps between the reads of each connection reading it."""
-        units = self.system.units
-        out: dict[str, dict[str, set[int]]] = {name: {} for name in units}
-
-        def read(source: str, variable: str, period: int) -> None:
-            out[source].setdefault(variable, set()).add(period)
-
-        for conn in self.system.connections:
-            read(conn.source, conn.source_variable, math.lcm(units[conn.source].decimation,
-                                                             units[conn.target].decimation))
-        for total in self.system.sums:
-            for inst, var, _factor, _offset in total.sources:
-                read(inst, var, math.lcm(units[inst].decimation, units[total.target].decimation))
-        return out
+                    writes[name].setdefault(var.name, 0)
+        return writes, reads
 
     def _apply_start_values(self, rt: UnitRuntime) -> None:
         by_type: dict[str, tuple[list[int], list[Any]]] = {}
@@ -880,7 +872,6 @@ class Execution:
         self._finite_checks = [(rt, rt.decimation, rt.real_out.view) for rt in self.runtimes
                                if rt.real_out is not None]
         self._transfers_changed()  # the calls were bound anew
-        self.algorithm_checks_finite = bool(getattr(self.algorithm, "checks_finite", False))
         for obs in self.observers:
             obs.observe(self, 0, self.start_time)
 
