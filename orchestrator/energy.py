@@ -14,7 +14,7 @@ which is zero when the coupling is exact and O(dt) per unit time under sample-an
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from orchestrator.system import ResolvedBond
@@ -23,37 +23,19 @@ if TYPE_CHECKING:
     from orchestrator.master import Execution
 
 
-_FIELDS = ("prev_e", "prev_f", "held_f", "held_e", "residual", "max_abs_residual", "transferred")
-
-
 @dataclass(slots=True)
 class BondState:
-    """One bond's slots in the buffers and its running sums.
-
-    The sums live in one list (``values``, in ``_FIELDS`` order): the per-step update unpacks
-    and stores it whole, a fraction of the cost of an attribute access per field.
-    """
+    """One bond's slots in the buffers and, after :meth:`EnergyMonitor.sync`, its running sums
+    (the monitor's generated update keeps them in closure variables while the run goes)."""
 
     bond: ResolvedBond
     e_out: tuple[Any, int]
     f_held: tuple[Any, int]
     f_out: tuple[Any, int]
     e_held: tuple[Any, int]
-    values: list[float] = field(default_factory=lambda: [0.0] * len(_FIELDS))
-
-
-def _field(index: int) -> property:
-    def get(self: BondState) -> float:
-        return self.values[index]
-
-    def put(self: BondState, value: float) -> None:
-        self.values[index] = value
-
-    return property(get, put)
-
-
-for _index, _name in enumerate(_FIELDS):
-    setattr(BondState, _name, _field(_index))
+    residual: float = 0.0
+    max_abs_residual: float = 0.0
+    transferred: float = 0.0
 
 
 class EnergyMonitor:
@@ -98,8 +80,8 @@ class EnergyMonitor:
 
     def sync(self) -> None:
         """Copy the running sums into the :class:`BondState` objects."""
-        for st, values in zip(self.states, self._read(), strict=True):
-            st.values[:] = values
+        for st, (residual, worst, transferred) in zip(self.states, self._read(), strict=True):
+            st.residual, st.max_abs_residual, st.transferred = residual, worst, transferred
 
     def _compile(self) -> tuple[Callable[[float], None], Callable[[float], list[float]], Callable[[], list]]:
         """The per-step update of every bond as generated code, with the running sums in closure
@@ -127,7 +109,7 @@ class EnergyMonitor:
                 f"        {pe}, {pf}, {hf}, {he} = e, f, {slots['hf']}, {slots['he']}",
             ]
             estimate.append(f"abs(0.5 * ({pe} + {slots['e']}) * {hf} - {he} * 0.5 * ({pf} + {slots['f']})) * h")
-            read.append("(" + ", ".join(state) + ")")
+            read.append(f"({res}, {worst}, {tr})")
         nonlocal_line = [f"        nonlocal {', '.join(names)}"] if names else []
         source = "\n".join([
             "def make(" + ", ".join(f"{k}={k}" for k in args) + "):",
