@@ -93,10 +93,11 @@ class CranesimSlave(Fmi2Slave):
         self._int_settable: dict[int, str] = {}
         self._bool_settable: dict[int, str] = {}
         self._str_settable: dict[int, str] = {}
-        self._get_cache: dict[tuple, Callable[[Any], Any]] = {}
-        self._set_cache: dict[tuple, tuple[str, ...]] = {}
-        self._real_get: dict[tuple, Callable[[Any], Any]] = {}
-        self._real_set: dict[tuple, tuple[str, ...]] = {}
+        kinds = ("Real", "Integer", "Boolean", "String")
+        self._get_cache: dict[str, dict[tuple, Callable[[Any], Any]]] = {kind: {} for kind in kinds}
+        self._set_cache: dict[str, dict[tuple, tuple[str, ...]]] = {kind: {} for kind in kinds}
+        self._real_get = self._get_cache["Real"]
+        self._real_set = self._set_cache["Real"]
         self._init_error: str | None = None
 
     # ------------------------------------------------------------------ declaring
@@ -217,8 +218,8 @@ class CranesimSlave(Fmi2Slave):
     # for the same few lists again and again: each distinct list is resolved to attribute names
     # once (an unknown or read-only reference raises then, an FMI error) and kept.
     def _getter(self, kind: str, vrs: list[int]) -> Callable[[Any], Any]:
-        cache = self._get_cache
-        key = (kind, *vrs)
+        cache = self._get_cache[kind]
+        key = tuple(vrs)
         fetch = cache.get(key)
         if fetch is None:
             table = {"Real": self._real_attr, "Integer": self._int_attr, "Boolean": self._bool_attr,
@@ -229,8 +230,8 @@ class CranesimSlave(Fmi2Slave):
         return fetch
 
     def _setter_names(self, kind: str, vrs: list[int]) -> tuple[str, ...]:
-        cache = self._set_cache
-        key = (kind, *vrs)
+        cache = self._set_cache[kind]
+        key = tuple(vrs)
         names = cache.get(key)
         if names is None:
             table = {"Real": self._real_settable, "Integer": self._int_settable, "Boolean": self._bool_settable,
@@ -244,23 +245,16 @@ class CranesimSlave(Fmi2Slave):
                 cache[key] = names
         return names
 
-    # Real values go through on every step: these two look their list up directly (a list as a
-    # key costs a tuple, not a method call) and fall back to the resolving helpers once.
+    # Real values go through on every step: these two look their list up in the Real cache
+    # directly (a tuple, not a method call) and resolve it through the helpers once.
     def get_real(self, vrs: list[int]) -> list[float]:
-        fetch = self._real_get.get(tuple(vrs))
-        if fetch is None:
-            fetch = self._real_get.setdefault(tuple(vrs), self._getter("Real", vrs)) \
-                if len(self._real_get) < _CACHE_LIMIT else self._getter("Real", vrs)
+        fetch = self._real_get.get(tuple(vrs)) or self._getter("Real", vrs)
         if len(vrs) == 1:
             return [fetch(self)]
         return list(fetch(self))
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        names = self._real_set.get(tuple(vrs))
-        if names is None:
-            names = self._setter_names("Real", vrs)
-            if len(self._real_set) < _CACHE_LIMIT:
-                self._real_set[tuple(vrs)] = names
+        names = self._real_set.get(tuple(vrs)) or self._setter_names("Real", vrs)
         # Variables are plain instance attributes (declare() sets them), so one dict update
         # does what a setattr per value would.
         self.__dict__.update(zip(names, values, strict=True))
