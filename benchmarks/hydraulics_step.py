@@ -207,4 +207,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    from orchestrator.process import end_process
+
     main()
+    end_process(0)  # results printed: skip PythonFMU's exit-time clean-up

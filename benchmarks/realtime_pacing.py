@@ -111,4 +111,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from orchestrator.process import end_process
+
+    end_process(main())  # results printed: skip PythonFMU's exit-time clean-up

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from orchestrator.errors import CranesimError, InputError
+from orchestrator.process import end_process
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -351,19 +351,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """Console-script entry point: run, flush, and leave without interpreter finalization.
-
-    PythonFMU 0.7.0 libraries corrupt the heap in their exit-time clean-up in some runs
-    (an abort after the results are written: PythonFMU issue 228); every result and
-    summary is on disk by now, so the process ends with os._exit.
-    """
-    code = main()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except Exception:  # noqa: BLE001 - a closed pipe must not change the exit code
-            pass
-    os._exit(code)
+    """Console-script entry point: run, then leave without interpreter finalization (every
+    result and summary is on disk by now; see :mod:`orchestrator.process`)."""
+    end_process(main())
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from orchestrator.process import end_process
+
 _REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -255,7 +257,6 @@ WRONG_CALLS = ("get_unknown_vr", "set_output")
 def _child_wrong_call(fmu: str, stop_time: float, step_size: float, start_values: dict[str, Any]) -> dict:
     """One wrong call that PythonFMU answers with fmi2Fatal. After fatal the FMI standard allows
     no further call, so the child reports the status and leaves without touching the FMU again."""
-    import os
     import tempfile
 
     from fmpy import read_model_description
@@ -281,7 +282,7 @@ def _child_wrong_call(fmu: str, stop_time: float, step_size: float, start_values
         status = 3
     problems = [] if status >= 3 else [f"{which} returned status {status}, not an error"]
     print(json.dumps({"problems": problems}), flush=True)
-    os._exit(0)
+    end_process(0)
 
 
 def _start_of(v) -> Any:  # noqa: ANN001
@@ -299,8 +300,4 @@ if __name__ == "__main__":
     _runner = {"fmpy": _child_fmpy, "libcosim": _child_libcosim, "sequence": _child_sequence,
                "wrong": _child_wrong_call}[_mode]
     print(json.dumps(_runner(_fmu, float(_stop), float(_step), json.loads(_starts))), flush=True)
-    # Skip interpreter finalization: PythonFMU 0.7.0's exit-time clean-up can abort the process
-    # after the report is out (PythonFMU issue 228); that is not what this check is about.
-    import os
-
-    os._exit(0)
+    end_process(0)  # the report is out: PythonFMU's exit-time clean-up is not what this checks

@@ -110,6 +110,6 @@ def compare_with_libcosim(ours: dict[str, np.ndarray], theirs: dict[str, np.ndar
 if __name__ == "__main__":
     _scenario = sys.argv[5] if len(sys.argv) > 5 else ""
     _child(sys.argv[1], float(sys.argv[2]), json.loads(sys.argv[3]), sys.argv[4], _scenario)
-    import os
+    from orchestrator.process import end_process
 
-    os._exit(0)  # the series is saved; skip PythonFMU's exit-time clean-up (see orchestrator.cli.entry)
+    end_process(0)  # the series is saved

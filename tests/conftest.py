@@ -41,12 +41,10 @@ def pytest_unconfigure(config):
     ("corrupted double-linked list", PythonFMU issue 228) after all work is done; the
     suite's verdict is pytest's exit status, not that crash.
     """
-    import os
+    from orchestrator.process import end_process
 
     if _EXIT_STATUS:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS[-1])
+        end_process(_EXIT_STATUS[-1])
 
 
 def build_native_oscillator(dest: Path) -> Path:

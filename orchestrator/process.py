@@ -1,0 +1,23 @@
+"""Ending a process that has loaded PythonFMU units.
+
+PythonFMU 0.7.0 libraries corrupt the heap in their exit-time clean-up in some runs ("corrupted
+double-linked list", an abort after every result is written: PythonFMU issue 228). A process
+that has loaded one flushes its output and leaves without interpreter finalization, keeping
+its exit status.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import NoReturn
+
+
+def end_process(code: int | None = 0) -> NoReturn:
+    """Flush stdout and stderr, then end the process with ``code`` (None counts as 0)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - a closed pipe must not change the exit code
+            pass
+    os._exit(0 if code is None else int(code))
