@@ -61,9 +61,12 @@ class _Progress:
         self.stream = stream
         self._started = 0.0
         self._last = 0.0
+        self.every = 1  # base steps between calls (the master batches the steps between them)
 
     def start(self, execution) -> None:  # noqa: ANN001
         self._started = self._last = self._clock()
+        # it redraws at most every 0.25 s of wall time: a look every 10 ms simulated is enough
+        self.every = max(1, round(0.01 / execution.base_step))
 
     def observe(self, execution, step_index: int, time: float) -> None:  # noqa: ANN001
         now = self._clock()

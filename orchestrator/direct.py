@@ -220,11 +220,14 @@ class DirectSlave:
             return [f"    {values}[{start}] = {slave}.{attrs[0]}"]
         return [f"    {values}[{start}:{stop}] = {bind(operator.attrgetter(*attrs), 'f')}({slave})"]
 
-    def inline_step(self, bind: Callable[[Any, str], str], h: float, index: int) -> list[str]:
+    def inline_step(self, bind: Callable[[Any, str], str], h: float, index: int,
+                    fail: Callable[[int, str], str] | None = None) -> list[str]:
+        """``fail(index, status)``: the statement ending the generated step (default: return the pair)."""
         slave = bind(self.slave, "o")
+        failure = fail(index, str(FMI_DISCARD)) if fail is not None else f"return ({index}, {FMI_DISCARD})"
         return [f"    ok = {bind(self.slave.do_step, 'd')}(t, {h!r})",
                 f"    if {slave}.log_queue: {bind(self._drain_log, 'l')}()",
-                f"    if not ok: return ({index}, {FMI_DISCARD})"]
+                f"    if not ok: {failure}"]
 
 
 # Real values need no conversion (a double view yields floats); Integer and Boolean inputs are

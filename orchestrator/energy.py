@@ -17,6 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from orchestrator.system import ResolvedBond
 
 if TYPE_CHECKING:
@@ -53,10 +55,13 @@ class EnergyMonitor:
             buf, index = rt.out_index[variable]
         else:
             buf, index = rt.in_index[variable]
+        # where the value lies in the block of memory its buffer is part of (for the ring copies)
+        self._memory.append((buf.storage, buf.offset + index))
         return buf.values, index
 
     def start(self, execution: Execution) -> None:
         self.states = []
+        self._memory: list[tuple[Any, int]] = []  # per bond: e_out, f_held, f_out, e_held
         for b in self.bonds:
             st = BondState(b, self._slot(execution, b.effort_side, b.effort_output, True),
                            self._slot(execution, b.effort_side, b.flow_input, False),
@@ -64,6 +69,7 @@ class EnergyMonitor:
                            self._slot(execution, b.flow_side, b.effort_input, False))
             self.states.append(st)
         self._t = execution.time
+        self._clock = (execution.start_time, execution.base_step)
         self._update, self._estimate, self._read = self._compile()
 
     def observe(self, execution: Execution, step_index: int, time: float) -> None:
@@ -83,33 +89,60 @@ class EnergyMonitor:
         for st, (residual, worst, transferred) in zip(self.states, self._read(), strict=True):
             st.residual, st.max_abs_residual, st.transferred = residual, worst, transferred
 
+    def _slots(self, name: Callable[[Any, str], str]) -> list[dict[str, str]]:
+        """Per bond, its four values as expressions over the buffers named by ``name``."""
+        out = []
+        for st in self.states:
+            out.append({key: f"{name(buffer, key)}[{index}]" for key, (buffer, index) in
+                        (("e", st.e_out), ("f", st.f_out), ("hf", st.f_held), ("he", st.e_held))})
+        return out
+
+    def _state_names(self, prefix: str) -> list[list[str]]:
+        # the trailing underscore keeps them apart from the buffers' names (hf0, he0, ...)
+        return [[f"{prefix}{v}{n}_" for v in ("pe", "pf", "hf", "he", "res", "worst", "tr")]
+                for n in range(len(self.states))]
+
+    @staticmethod
+    def _update_lines(slots: list[dict[str, str]], state: list[list[str]], half: str, e: str, f: str,
+                      p_out: str, indent: str) -> list[str]:
+        """One step's update of every bond's running sums (the same lines for the per-step
+        closure and for a batched run's generated code)."""
+        lines = []
+        for slot, (pe, pf, hf, he, res, worst, tr) in zip(slots, state, strict=True):
+            lines += [
+                f"{e}, {f} = {slot['e']}, {slot['f']}",
+                f"{p_out} = {half} * ({pe} + {e}) * {hf}",
+                f"{res} += {p_out} - {he} * {half} * ({pf} + {f})",
+                f"if {res} > {worst} or -{res} > {worst}:",
+                f"    {worst} = abs({res})",
+                f"{tr} += {p_out}",
+                f"{pe}, {pf}, {hf}, {he} = {e}, {f}, {slot['hf']}, {slot['he']}",
+            ]
+        return [indent + line for line in lines]
+
     def _compile(self) -> tuple[Callable[[float], None], Callable[[float], list[float]], Callable[[], list]]:
         """The per-step update of every bond as generated code, with the running sums in closure
         variables: it runs every base step of every run, and a closure variable costs a
-        fraction of an attribute or a list slot (0.18 against 0.37 us a bond here)."""
+        fraction of an attribute or a list slot (0.18 against 0.37 us a bond here).
+
+        ``load``/``store`` hand the sums to and from a batched run's generated code
+        (:meth:`inline_observe`), which keeps them in its own locals meanwhile."""
         args: dict[str, Any] = {}
-        latch, names, update, estimate, read = [], [], [], [], []
-        for n, st in enumerate(self.states):
-            slots = {}
-            for key, (buffer, index) in (("e", st.e_out), ("f", st.f_out), ("hf", st.f_held), ("he", st.e_held)):
-                args[f"{key}{n}"] = buffer
-                slots[key] = f"{key}{n}[{index}]"
-            state = [f"{v}{n}_" for v in ("pe", "pf", "hf", "he", "res", "worst", "tr")]
-            pe, pf, hf, he, res, worst, tr = state
-            names += state
-            latch += [f"    {pe}, {pf}, {hf}, {he} = {slots['e']}, {slots['f']}, {slots['hf']}, {slots['he']}",
-                      f"    {res} = {worst} = {tr} = 0.0"]
-            update += [
-                f"        e, f = {slots['e']}, {slots['f']}",
-                f"        p_out = half * ({pe} + e) * {hf}",
-                f"        {res} += p_out - {he} * half * ({pf} + f)",
-                f"        if {res} > {worst} or -{res} > {worst}:",
-                f"            {worst} = abs({res})",
-                f"        {tr} += p_out",
-                f"        {pe}, {pf}, {hf}, {he} = e, f, {slots['hf']}, {slots['he']}",
-            ]
-            estimate.append(f"abs(0.5 * ({pe} + {slots['e']}) * {hf} - {he} * 0.5 * ({pf} + {slots['f']})) * h")
-            read.append(f"({res}, {worst}, {tr})")
+
+        def arg(buffer: Any, key: str) -> str:
+            name = f"{key}{len(args)}"
+            args[name] = buffer
+            return name
+
+        slots = self._slots(arg)
+        state = self._state_names("")
+        names = [name for bond in state for name in bond]
+        latch = [f"    {pe}, {pf}, {hf}, {he} = {slot['e']}, {slot['f']}, {slot['hf']}, {slot['he']}\n"
+                 f"    {res} = {worst} = {tr} = 0.0"
+                 for slot, (pe, pf, hf, he, res, worst, tr) in zip(slots, state, strict=True)]
+        estimate = [f"abs(0.5 * ({pe} + {slot['e']}) * {hf} - {he} * 0.5 * ({pf} + {slot['f']})) * h"
+                    for slot, (pe, pf, hf, he, *_rest) in zip(slots, state, strict=True)]
+        read = [f"({res}, {worst}, {tr})" for (*_first, res, worst, tr) in state]
         nonlocal_line = [f"        nonlocal {', '.join(names)}"] if names else []
         source = "\n".join([
             "def make(" + ", ".join(f"{k}={k}" for k in args) + "):",
@@ -117,16 +150,107 @@ class EnergyMonitor:
             "    def update(dt):",
             *nonlocal_line,
             "        half = 0.5 * dt",
-            *(update or ["        pass"]),
+            *(self._update_lines(slots, state, "half", "e", "f", "p_out", "        ") or ["        pass"]),
             "    def estimate(h):",
             f"        return [{', '.join(estimate)}]",
             "    def read():",
             f"        return [{', '.join(read)}]",
-            "    return update, estimate, read",
+            "    def load():",
+            f"        return ({', '.join(names)},)",
+            "    def store(values):",
+            *nonlocal_line,
+            f"        ({', '.join(names)},) = values",
+            "    return update, estimate, read, load, store",
         ]) + "\n"
         namespace: dict[str, Any] = dict(args)
         exec(compile(source, "<cranesim energy>", "exec"), namespace)  # noqa: S102 - our own generated code
-        return namespace["make"]()
+        update, estimate, read, self._load, self._store = namespace["make"]()
+        return update, estimate, read
+
+    ring_rows = 1024  # base steps sampled before a block is evaluated (the ring: ~0.2 MB)
+
+    def inline_observe(self, execution: Execution, bind: Callable[[Any, str], str]) -> tuple[list[str], list[str],
+                                                                                              list[str]]:
+        """The monitor as lines of a batched run's generated code (see
+        :meth:`orchestrator.master.Execution.simulate_until`): (before the run, after each base
+        step, after the run).
+
+        Each step copies the bond values as one memoryview slice per buffer into a ring; the
+        ring is evaluated with numpy when full and when the batch ends (:meth:`_evaluate`),
+        with the same arithmetic in the same order as :meth:`observe`, so the sums are
+        identical. Per step that is a few slice copies instead of about 35 Python operations
+        a bond."""
+        if not self.states:
+            return [], [], []
+        spans: dict[int, list] = {}  # per block of memory: [block, lowest position, highest position]
+        for block, position in self._memory:
+            span = spans.setdefault(id(block), [block, position, position])
+            span[1], span[2] = min(span[1], position), max(span[2], position)
+        columns: dict[int, int] = {}
+        width = 0
+        copies = []
+        for key, (block, low, high) in spans.items():
+            columns[key] = width - low
+            copies.append((width, high + 1 - low, memoryview(block).cast("B").cast("d"), low))
+            width += high + 1 - low
+        self._width = width
+        # per bond, in the ring row: e_out, f_out, f_held, e_held
+        slots = [[columns[id(block)] + position for block, position in self._memory[4 * n:4 * n + 4]]
+                 for n in range(len(self.states))]
+        # gathered as (e_out, f_out, f_held, e_held) x bond
+        self._gather = np.array([[s[0] for s in slots], [s[2] for s in slots], [s[1] for s in slots],
+                                 [s[3] for s in slots]]).ravel()
+        rows, bonds = self.ring_rows, len(self.states)
+        self._ring = np.empty(rows * width)
+        self._values = np.empty((4, bonds, rows + 1))
+        self._sums = np.empty((bonds, rows + 1))
+        self._times = np.empty(rows + 1)
+        self._steps = np.arange(rows)
+        ring, monitor, evaluate = bind(memoryview(self._ring), "en"), bind(self, "en"), bind(self._evaluate, "en")
+        # the source runs sliced once: a copy from a ready view costs half of slicing it each time
+        step = [f"    {ring}[en_o + {at}:en_o + {at + n}] = {bind(view[low:low + n], 'en')}"
+                for at, n, view, low in copies]
+        step += [f"    en_o += {width}", f"    if en_o == {self.ring_rows * width}: en_o = {evaluate}(en_o)"]
+        before = ["    en_o = 0", f"    {monitor}._ring_step = k + 1"]
+        return before, step, [f"    {evaluate}(en_o)"]
+
+    def _evaluate(self, filled: int) -> int:
+        """Fold the ring's rows (consecutive base steps from ``_ring_step``) into the running
+        sums; returns 0, the ring's new fill."""
+        rows = filled // self._width
+        if rows == 0:
+            return 0
+        bonds = len(self.states)
+        # (e_out / f_out / f_held / e_held, bond, step): step 0 holds the values latched at the
+        # previous step, steps 1.. the ring's rows; time runs along the contiguous axis
+        values = self._values[:, :, :rows + 1]
+        state = np.array(self._load()).reshape(bonds, 7)  # per bond: pe, pf, hf, he, res, worst, tr
+        values[:, :, 0] = state[:, :4].T
+        values[:, :, 1:] = self._ring[:filled].reshape(rows, self._width)[:, self._gather].T.reshape(4, bonds, rows)
+        e, f = values[0, :, 1:], values[1, :, 1:]
+        pe, pf, hf, he = (values[q, :, :-1] for q in range(4))
+        start, base = self._clock
+        times = self._times[:rows + 1]
+        times[0] = self._t
+        np.multiply(self._steps[:rows] + self._ring_step, base, out=times[1:])
+        times[1:] += start
+        half = 0.5 * np.diff(times)
+        p_out = half * (pe + e) * hf
+        # accumulate adds step after step, as observe does (numpy's sum would add in pairs)
+        sums = self._sums[:, :rows + 1]
+        sums[:, 0] = state[:, 4]
+        np.subtract(p_out, he * half * (pf + f), out=sums[:, 1:])
+        np.add.accumulate(sums, axis=1, out=sums)
+        residual = sums[:, rows].copy()
+        worst = np.maximum(state[:, 5], np.abs(sums[:, 1:]).max(axis=1))
+        sums[:, 0] = state[:, 6]
+        sums[:, 1:] = p_out
+        transferred = np.add.accumulate(sums, axis=1, out=sums)[:, rows]
+        state = np.column_stack((values[:, :, rows].T, residual, worst, transferred))
+        self._store(tuple(state.ravel().tolist()))
+        self._t = float(times[rows])
+        self._ring_step += rows
+        return 0
 
     def finish(self, execution: Execution) -> None:
         pass

@@ -26,7 +26,7 @@ from fmpy.model_description import ModelDescription
 STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending", -3: "process died"}
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = 0, 1, 2, 3, 4
 
-_CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
+C_TYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 
 
 @dataclass
@@ -46,11 +46,20 @@ class Buffer:
     vr_array: ctypes.Array = field(init=False)
     values: ctypes.Array = field(init=False)
     view: memoryview = field(init=False)
+    # The values may be carved from a larger block (at ``offset`` values into it), so that
+    # buffers the master samples together lie next to each other in memory.
+    storage: ctypes.Array | None = None
+    offset: int = 0
 
     def __post_init__(self) -> None:
         n = len(self.vrs)
         self.vr_array = (ctypes.c_uint * n)(*self.vrs)
-        self.values = (_CTYPES[self.type_name] * n)()
+        kind = C_TYPES[self.type_name]
+        if self.storage is None:
+            self.values = (kind * n)()
+            self.storage = self.values
+        else:
+            self.values = (kind * n).from_buffer(self.storage, self.offset * ctypes.sizeof(kind))
         # Iterating a memoryview is several times faster than iterating the ctypes array.
         self.view = memoryview(self.values).cast("B").cast("d" if self.type_name == "Real" else "i")
 
@@ -183,7 +192,7 @@ class SlaveInstance:
         stop = len(buffer.vrs) if stop is None else stop
         fn, comp, n = self._hot(f"fmi2Get{buffer.type_name}"), self._component_address(), stop - start
         vrs = ctypes.addressof(buffer.vr_array) + start * ctypes.sizeof(ctypes.c_uint)
-        values = ctypes.addressof(buffer.values) + start * ctypes.sizeof(_CTYPES[buffer.type_name])
+        values = ctypes.addressof(buffer.values) + start * ctypes.sizeof(C_TYPES[buffer.type_name])
         return lambda: fn(comp, vrs, n, values)
 
     def bind_set(self, buffer: Buffer) -> Callable[[], int]:

@@ -16,13 +16,22 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from orchestrator.errors import SimulationError
-from orchestrator.fmi import FMI_WARNING, STATUS_NAMES, Buffer, FmiCallError, SlaveInstance
+from orchestrator.fmi import C_TYPES, FMI_WARNING, STATUS_NAMES, Buffer, FmiCallError, SlaveInstance
 from orchestrator.system import LoadedSystem, ResolvedConnection, UnitInstance
 
 _FMI_TYPES = ("Real", "Integer", "Boolean")
 
 
 class Observer(Protocol):
+    """Called after every base step, unless it declares one of (optional; then the master may
+    run the steps between its calls in batches, see :meth:`Execution.simulate_until`):
+
+    - ``every``: an int, the observer only acts at steps that are multiples of it (it still
+      has to ignore the others: a run that cannot batch calls it at every step);
+    - ``inline_observe(execution, bind)``: its per-step work as generated code
+      (see :meth:`orchestrator.energy.EnergyMonitor.inline_observe`).
+    """
+
     def start(self, execution: Execution) -> None: ...
     def observe(self, execution: Execution, step_index: int, time: float) -> None: ...
     def finish(self, execution: Execution) -> None: ...
@@ -53,7 +62,11 @@ class UnitRuntime:
         (absent: nothing reads it); connections are known here, observers and events add
         theirs through :meth:`Execution.expose`. An output buffer is ordered by it, so that the
         outputs read after every step are one contiguous slice, fetched alone when nothing
-        reads the others (every value fetched costs a PythonFMU unit about 0.05 us)."""
+        reads the others (every value fetched costs a PythonFMU unit about 0.05 us).
+
+        The outputs read after every step come last in their buffer, and the inputs written
+        at every step follow them in the same block of memory: what an observer samples after
+        every step (the energy monitor's bond values) is then one contiguous run per unit."""
         self.unit = unit
         self.name = unit.name
         self.slave = slave
@@ -73,23 +86,26 @@ class UnitRuntime:
 
         def output_order(v: Any) -> tuple[int, int]:
             period = min(self.read_periods.get(v.name) or {0})
-            return (0, 0) if 0 < period <= dec else (1, period) if period else (2, 0)
+            return (2, 0) if 0 < period <= dec else (1, period) if period else (0, 0)
 
         for type_name in _FMI_TYPES:
             outs = sorted((v for v in unit.variables.values() if v.causality == "output" and v.type_name == type_name),
                           key=output_order)
-            if outs:
-                buf = Buffer(type_name, [v.vr for v in outs])
-                self.outputs[type_name] = buf
-                self._out_names[type_name] = [v.name for v in outs]
-                for i, v in enumerate(outs):
-                    self.out_index[v.name] = (buf, i)
             groups: dict[int, list] = {}
             for v in unit.variables.values():
                 if v.causality == "input" and v.type_name == type_name:
                     groups.setdefault(in_periods.get(v.name, dec), []).append(v)
+            # the outputs and the inputs written every step in one block (see above)
+            block = (C_TYPES[type_name] * (len(outs) + len(groups.get(dec, []))))()
+            if outs:
+                buf = Buffer(type_name, [v.vr for v in outs], storage=block)
+                self.outputs[type_name] = buf
+                self._out_names[type_name] = [v.name for v in outs]
+                for i, v in enumerate(outs):
+                    self.out_index[v.name] = (buf, i)
             for period, ins in sorted(groups.items(), key=lambda item: (item[0] != dec, item[0])):
-                buf = Buffer(type_name, [v.vr for v in ins])
+                storage = dict(storage=block, offset=len(outs)) if period == dec else {}
+                buf = Buffer(type_name, [v.vr for v in ins], **storage)
                 self.inputs[(type_name, period)] = buf
                 for i, v in enumerate(ins):
                     self.in_index[v.name] = (buf, i)
@@ -305,7 +321,9 @@ def _transfer_lines(transfers: list, bind: Callable[[Any, str], str]) -> list[st
             if len(run) > 1 and src._type_ is dst._type_:
                 a, b = first.source_index, first.target_index
                 n = len(run)
-                lines.append(f"    {bind(_view(dst), 'm')}[{b}:{b + n}] = {bind(_view(src), 'm')}[{a}:{a + n}]")
+                # views of just the two runs, made once: copying between them costs 40 ns, where
+                # slicing both views at each copy costs 110
+                lines.append(f"    {bind(_view(dst)[b:b + n], 'm')}[:] = {bind(_view(src)[a:a + n], 'm')}")
                 continue
             for tr in run:
                 lines.append(f"    {bind(tr.target_buffer, 'b')}[{tr.target_index}] = "
@@ -371,6 +389,7 @@ class JacobiAlgorithm:
 
     name = "jacobi"
     max_cycle = 10_000  # longer cycles (odd decimations) run the plain loop
+    max_batch_cycle = 100  # the most base steps unrolled into one function of a batched run
 
     def __init__(self, extrapolate: bool = False, compiled: bool = True) -> None:
         self.extrapolate = extrapolate
@@ -407,22 +426,44 @@ class JacobiAlgorithm:
             self._cycle = cycle if cycle <= self.max_cycle else 0
         self.checks_finite = self._cycle > 0
 
+    def _phase_plan(self, j: int) -> tuple[tuple[int, ...], tuple[int, ...], tuple, tuple]:
+        """What phase ``j`` of the cycle does: (due units, transfer periods, units whose slower
+        readers read after this step, held input groups the schedule sends)."""
+        runtimes = self._execution.runtimes
+        due = tuple(i for i, u in enumerate(runtimes) if j % u.decimation == 0)
+        periods = tuple(p for p in self._periods if (j + 1) % p == 0)
+        slow_reads = tuple(i for i in due if runtimes[i].reads_after_step_at(j))
+        # the held input groups that the schedule sends in this phase (see _unit_step_code)
+        held_sends = tuple((i, key) for i in due for key in runtimes[i].inputs if key[1] and j % key[1] == 0)
+        return due, periods, slow_reads, held_sends
+
     def _build_phases(self) -> list[Callable[[float], Any]]:
-        execution = self._execution
         by_signature: dict[tuple, Callable[[float], Any]] = {}
         phases = []
         for j in range(self._cycle):
-            due = tuple(i for i, u in enumerate(execution.runtimes) if j % u.decimation == 0)
-            periods = tuple(p for p in self._periods if (j + 1) % p == 0)
-            slow_reads = tuple(i for i in due if execution.runtimes[i].reads_after_step_at(j))
-            # the held input groups that the schedule sends in this phase (see _unit_step_code)
-            held_sends = tuple((i, key) for i in due for key in execution.runtimes[i].inputs
-                               if key[1] and j % key[1] == 0)
-            signature = (due, periods, slow_reads, held_sends)
+            signature = self._phase_plan(j)
             if signature not in by_signature:
-                by_signature[signature] = compile_phase(execution, due, [self._by_period[p] for p in periods], j)
+                due, periods = signature[0], signature[1]
+                by_signature[signature] = compile_phase(self._execution, due, [self._by_period[p] for p in periods], j)
             phases.append(by_signature[signature])
         return phases
+
+    def batch_cycle(self) -> int:
+        """Base steps in the cycle that :meth:`phase_lines` generates one by one (0: none; the
+        execution then steps one base step at a time)."""
+        return self._cycle if self._cycle <= self.max_batch_cycle else 0
+
+    def phase_lines(self, execution: Execution, j: int, bind: Callable[[Any, str], str],
+                    fail: Callable[[int, str], str], local_stats: list[tuple[str, str, str]]) -> list[str]:
+        """Phase ``j`` of the cycle as lines of a generated function (with ``t`` its start time),
+        for the execution's batched runs; see :func:`_unit_step_code` for the arguments."""
+        due, periods = self._phase_plan(j)[:2]
+        lines: list[str] = []
+        for i in due:
+            rt = execution.runtimes[i]
+            lines += _unit_step_code(rt, i, rt.decimation * execution.base_step, bind, j, execution, fail,
+                                     local_stats[i])
+        return lines + _transfer_lines([tr for p in periods for tr in self._by_period[p]], bind)
 
     def step(self, execution: Execution) -> None:
         k = execution.step_index
@@ -436,16 +477,7 @@ class JacobiAlgorithm:
             execution.step_index = k + 1
             failed = phases[k % self._cycle](t)
             if failed is not None:
-                index, status = failed
-                rt = execution.runtimes[index]
-                if status is None:
-                    end = t + rt.decimation * base
-                    execution.raise_non_finite(rt, end)
-                    # finite values whose sum overflows: near 1e308, no physical quantity in SI
-                    raise SimulationError(f"outputs beyond the floating-point range at t={end:g} s", instance=rt.name,
-                                          time=end)
-                execution.step_index = k
-                execution.fail_step(rt, status, t)
+                self.step_failed(execution, k, *failed)
             return
         for unit in execution.runtimes:
             if k % unit.decimation == 0:
@@ -467,6 +499,22 @@ class JacobiAlgorithm:
                     if len(tr.history) > 2:
                         del tr.history[0]
 
+    def step_failed(self, execution: Execution, k: int, index: int, status: int | None) -> None:
+        """Raise for what a generated phase reported at base step ``k`` (the step counter is at
+        k + 1): ``status`` None for a non-finite output, else the failed call's (see
+        :func:`compile_phase`)."""
+        rt = execution.runtimes[index]
+        base = execution.base_step
+        t = execution.start_time + k * base
+        if status is None:
+            end = t + rt.decimation * base
+            execution.raise_non_finite(rt, end)
+            # finite values whose sum overflows: near 1e308, no physical quantity in SI
+            raise SimulationError(f"outputs beyond the floating-point range at t={end:g} s", instance=rt.name,
+                                  time=end)
+        execution.step_index = k
+        execution.fail_step(rt, status, t)
+
     def _extrapolate_into(self, unit: UnitRuntime, k: int, decimation: int) -> None:
         for tr in self._extrapolated:
             if tr.target is not unit or len(tr.history) < 2:
@@ -476,11 +524,20 @@ class JacobiAlgorithm:
             tr.target_buffer[tr.target_index] = v1 + (v1 - v0) * (midpoint - k1) / (k1 - k0)
 
 
+def _return_failure(index: int, status: str) -> str:
+    return f"return ({index}, {status})"
+
+
 def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int,
-                    execution: Execution) -> list[str]:
+                    execution: Execution, fail: Callable[[int, str], str] = _return_failure,
+                    local_stats: tuple[str, str, str] | None = None) -> list[str]:
     """One unit's step: the master decides what to send, the unit's calls (set inputs, doStep,
     get outputs; inlined where the slave can) are timed as the unit's, then the master checks
-    what came back. The time outside the window is the master's, as in :meth:`UnitRuntime.step`."""
+    what came back. The time outside the window is the master's, as in :meth:`UnitRuntime.step`.
+
+    ``fail(unit index, status)`` is the statement ending the step on a failure; with
+    ``local_stats`` (names of the step count, seconds and longest step) the statistics
+    accumulate in locals of the generated function instead of the unit's :class:`UnitStats`."""
     slave = rt.slave
     inline = getattr(slave, "inline_step", None) is not None and rt._set_calls_in_step is rt._set_calls
     before: list[str] = []
@@ -497,7 +554,7 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
     keys = list(rt.inputs) if set_buffers else []
     for (_type, period), buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
         code = slave.inline_set(buffer, bind) if inline else None
-        code = code if code is not None else [f"    if {bind(call, 's')}() > 1: return ({i}, -1)"]
+        code = code if code is not None else [f"    if {bind(call, 's')}() > 1: {fail(i, '-1')}"]
         if period != rt.decimation and not (period and phase % period == 0):
             # Held since this unit's last step (a slower source between its transfers, or no
             # connection): sent only if a scenario action may have changed it since.
@@ -508,20 +565,24 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
             code = ["    if acted:"] + ["    " + line for line in code]
         calls += code
     if inline:
-        calls += slave.inline_step(bind, h, i)
+        calls += slave.inline_step(bind, h, i, fail)
     else:
-        calls += [f"    st = {bind(rt._do_step, 'd')}(t, {h!r})", f"    if st > 1 or st < 0: return ({i}, st)"]
+        calls += [f"    st = {bind(rt._do_step, 'd')}(t, {h!r})", f"    if st > 1 or st < 0: {fail(i, 'st')}"]
     for piece, call in zip(get_slices, get_calls, strict=True):
         code = slave.inline_get(*piece, bind) if inline else None
-        calls += code if code is not None else [f"    if {bind(call, 'g')}() > 1: return ({i}, -2)"]
+        calls += code if code is not None else [f"    if {bind(call, 'g')}() > 1: {fail(i, '-2')}"]
         buffer, start, stop = piece
         if buffer.type_name == "Real":
             # NaN or Inf anywhere in what was fetched makes the sum non-finite
             fetched = bind(buffer.view[start:stop], "v")
-            after += [f"    total = sum({fetched})", f"    if total - total != 0.0: return ({i}, None)"]
-    stats = bind(rt.stats, "u")
-    timing = ["    spent = p1 - p0", f"    {stats}.steps += 1", f"    {stats}.seconds += spent",
-              f"    if spent > {stats}.max_step_seconds: {stats}.max_step_seconds = spent"]
+            after += [f"    total = sum({fetched})", f"    if total - total != 0.0: {fail(i, 'None')}"]
+    if local_stats is None:
+        stats = bind(rt.stats, "u")
+        steps, seconds, longest = f"{stats}.steps", f"{stats}.seconds", f"{stats}.max_step_seconds"
+    else:
+        steps, seconds, longest = local_stats
+    timing = ["    spent = p1 - p0", f"    {steps} += 1", f"    {seconds} += spent",
+              f"    if spent > {longest}: {longest} = spent"]
     return before + ["    p0 = perf()"] + calls + ["    p1 = perf()"] + timing + after
 
 
@@ -755,6 +816,8 @@ class Execution:
         self._finite_checks: list = []
         self.algorithm_checks_finite = False
         self._initialized = False
+        self._batch: Callable[[int, int], Any] | None = None
+        self._batch_manipulations = 0
 
     @property
     def time(self) -> float:
@@ -967,6 +1030,7 @@ class Execution:
         buf.values[index] = _as_c_value(buf.type_name, float(start) + float(bias))
 
     def _transfers_changed(self) -> None:
+        self._batch = None
         recompile = getattr(self.algorithm, "recompile", None)
         if recompile is not None:
             recompile()
@@ -1050,6 +1114,15 @@ class Execution:
                                   variable=bad, time=time)
 
     def simulate_until(self, stop_time: float) -> None:
+        """Step to ``stop_time``.
+
+        A fixed-step run with no manipulator, whose observers all say when they need to be
+        called (an ``every`` in base steps) or offer their update as generated code
+        (``inline_observe``), runs in batches: whole cycles of the algorithm's phases unrolled
+        into one generated function, observers included, so the per-step Python calls of
+        :meth:`step` and the unit statistics' attribute traffic are spent once per batch.
+        A stop request is then honoured at the end of the cycle it arrives in. Results are
+        identical either way (tested)."""
         if not self._initialized:
             self.initialize()
         n_total = int(round((stop_time - self.start_time) / self.base_step))
@@ -1060,11 +1133,91 @@ class Execution:
             if variable_step:
                 while self.time < stop_time - margin and self.stop_reason is None:
                     self.step()
-            else:
-                while self.step_index < n_total and self.stop_reason is None:
+                return
+            cycle = self._batch_cycle()
+            if cycle:
+                while self.step_index % cycle and self.step_index < n_total and self.stop_reason is None:
                     self.step()
+                whole = self.step_index + (n_total - self.step_index) // cycle * cycle
+                if self.step_index < whole and self.stop_reason is None:
+                    self._run_batch(whole)
+            while self.step_index < n_total and self.stop_reason is None:
+                self.step()
         finally:
             self.wall_seconds += _time.perf_counter() - started
+
+    def _batch_cycle(self) -> int:
+        """Base steps per cycle of a batched run; 0 when this run must go step by step."""
+        cycle = getattr(self.algorithm, "batch_cycle", None)
+        if cycle is None or self.manipulators or self.clock is not None or not self.algorithm_checks_finite:
+            return 0
+        for obs in self.observers:
+            every = getattr(obs, "every", None)
+            if getattr(obs, "inline_observe", None) is None and not (isinstance(every, int) and every >= 1):
+                return 0
+        return cycle()
+
+    def _run_batch(self, end: int) -> None:
+        """Whole cycles from the current step (at a cycle boundary) to step ``end``."""
+        batch = self._batch
+        if batch is None or self._batch_manipulations != self.manipulations:
+            batch = self._batch = self._build_batch()
+            self._batch_manipulations = self.manipulations
+        failed = batch(self.step_index, end)
+        if failed is not None:
+            self.algorithm.step_failed(self, *failed)
+
+    def _build_batch(self) -> Callable[[int, int], Any]:
+        """One cycle's phases, overrides and observers unrolled in the loop of one generated
+        function ``batch(k, end)``, returning None or (step, unit index, status) of a failure."""
+        algorithm = self.algorithm
+        cycle = algorithm.batch_cycle()
+        code = GeneratedCode(ex=self, start=self.start_time, base=self.base_step, perf=_time.perf_counter)
+        bind = code.bind
+        before: list[str] = []
+        after: list[str] = []
+        local_stats = []
+        for i, rt in enumerate(self.runtimes):
+            names = (f"n{i}_", f"sec{i}_", f"max{i}_")
+            local_stats.append(names)
+            stats = bind(rt.stats, "u")
+            fields = f"{stats}.steps, {stats}.seconds, {stats}.max_step_seconds"
+            before.append(f"    {', '.join(names)} = {fields}")
+            after.append(f"    {fields} = {', '.join(names)}")
+        # held at constant values: no manipulator may change them while a batch runs
+        overrides = [f"    {bind(buffer, 'b')}[{index}] = {value!r}" for per_unit in self.overrides.values()
+                     for buffer, index, value in per_unit.values()]
+        inline = []
+        for obs in self.observers:
+            hook = getattr(obs, "inline_observe", None)
+            if hook is not None:
+                first, each, last = hook(self, bind)
+                before += first
+                after += last
+                inline.append((None, each))
+            else:
+                inline.append((obs.every, f"{bind(obs.observe, 'o')}(ex, k + {{j}}, t)"))
+        body: list[str] = []
+        for j in range(cycle):
+            body.append(f"    ex.step_index = k + {j + 1}")
+            body += algorithm.phase_lines(self, j, bind,
+                                          lambda i, status, j=j: f"fail = (k + {j}, {i}, {status}); break",
+                                          local_stats)
+            body += overrides
+            body.append(f"    t = start + (k + {j + 1}) * base")
+            for every, each in inline:
+                if every is None:
+                    body += each
+                elif every == 1 or (cycle % every == 0 and (j + 1) % every == 0):
+                    body.append("    " + each.format(j=j + 1))
+                elif cycle % every:
+                    body.append(f"    if (k + {j + 1}) % {every} == 0: " + each.format(j=j + 1))
+        body += [f"    k += {cycle}", "    if ex.stop_reason is not None: break"]
+        lines = before + ["    fail = None", "    t = start + k * base", "    try:", "        while k < end:"]
+        lines += ["        " + line for line in body]
+        lines += ["    finally:"] + ["    " + line for line in after]
+        lines += ["    return fail"]
+        return code.function("batch", ["k", "end"], lines)
 
     def request_stop(self, reason: str) -> None:
         """Stop after the current step (safe to call from a signal handler)."""

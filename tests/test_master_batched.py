@@ -1,0 +1,186 @@
+"""Batched runs (whole cycles of generated phases, observers included, in one generated
+function) give exactly what the same run gives one base step at a time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import oscillator_pair
+
+from orchestrator.energy import EnergyMonitor
+from orchestrator.master import Execution
+from orchestrator.shipped import SYSTEMS_DIR, available
+from orchestrator.simulation import Simulation
+
+PARAMETERS = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0}
+
+
+def _run(ssd, monkeypatch, batched: bool, stop: float, parameters=None, **run_options):
+    """Run, counting the batches; with ``batched`` False the execution goes step by step."""
+    batches = []
+    original = Execution._run_batch
+
+    def counting(self, end):
+        batches.append((self.step_index, end))
+        return original(self, end)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(Execution, "_run_batch", counting)
+        if not batched:
+            patch.setattr(Execution, "_batch_cycle", lambda self: 0)
+        result = Simulation.from_ssd(ssd, parameters, direct=run_options.pop("direct", False)).run(
+            stop_time=stop, **run_options)
+    return result, batches
+
+
+def _assert_same(a, b):
+    assert a.arrays.keys() == b.arrays.keys()
+    for name, values in a.arrays.items():
+        assert np.array_equal(values, b.arrays[name]), name
+    for unit, stats in a.summary["units"].items():
+        assert b.summary["units"][unit]["steps"] == stats["steps"], unit
+    for key in ("status", "end_time", "power_bonds", "worst_bond_energy_residual_J"):
+        assert a.summary.get(key) == b.summary.get(key), key
+
+
+@pytest.mark.parametrize(("system", "direct"), [("ideal", False), ("ideal", True), ("hydraulic", False)])
+def test_a_batched_run_of_the_shipped_crane_equals_the_run_step_by_step(monkeypatch, system, direct):
+    # 0.3037 s: 30 whole cycles of 10 base steps, then 7 steps one by one; rows every 3 steps
+    # fall at different places in each cycle; the energy sums must agree to the last bit.
+    if system not in available():
+        pytest.skip(f"the {system} system's units are not in this checkout")
+    ssd = SYSTEMS_DIR / system / "SystemStructure.ssd"
+    options = dict(direct=direct, output_interval=0.003)
+    stepped, none = _run(ssd, monkeypatch, False, 0.3037, PARAMETERS, **options)
+    batched, batches = _run(ssd, monkeypatch, True, 0.3037, PARAMETERS, **options)
+    assert stepped.ok and batched.ok
+    assert none == [] and batches == [(0, 300)]
+    assert batched.summary["power_bonds"] and batched.summary["worst_bond_energy_residual_J"] > 0
+    _assert_same(stepped, batched)
+
+
+def test_the_energy_ring_evaluated_many_times_gives_the_same_sums(monkeypatch):
+    if "ideal" not in available():
+        pytest.skip("the ideal system's units are not in this checkout")
+    ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
+    monkeypatch.setattr(EnergyMonitor, "ring_rows", 7)  # 200 steps: 28 full rings and a part
+    stepped, _ = _run(ssd, monkeypatch, False, 0.2, PARAMETERS)
+    batched, batches = _run(ssd, monkeypatch, True, 0.2, PARAMETERS)
+    assert batches
+    _assert_same(stepped, batched)
+
+
+class _StopAt:
+    """Asks the execution to stop once it has reached a given step (as a signal handler would)."""
+
+    every = 1
+
+    def __init__(self, step: int) -> None:
+        self.step = step
+
+    def start(self, execution) -> None:
+        pass
+
+    def observe(self, execution, step_index, time) -> None:
+        if step_index == self.step:
+            execution.request_stop("a test")
+
+    def finish(self, execution) -> None:
+        pass
+
+
+def test_a_stop_request_ends_a_batched_run_at_the_end_of_its_cycle(system_builder, monkeypatch):
+    ssd = oscillator_pair(system_builder, 0.002, 0.006, 0.001, 1.0)  # a cycle of 6 base steps
+    result, batches = _run(ssd, monkeypatch, True, 1.0, observers=[_StopAt(25)])
+    assert batches == [(0, 996)]
+    assert result.status == "interrupted"
+    assert result.summary["end_time"] == pytest.approx(0.030)
+    assert result.arrays["time"][-1] == pytest.approx(0.030)
+    assert result.summary["units"]["a"]["steps"] == 15 and result.summary["units"]["b"]["steps"] == 5
+
+
+class _Sparse(_StopAt):
+    """Looks every 4 base steps (not a divisor of the cycle) and records what it saw; like the
+    recorders, it ignores the other steps it may be called at."""
+
+    every = 4
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[int, float, float]] = []
+        self.calls = 0
+
+    def observe(self, execution, step_index, time) -> None:
+        self.calls += 1
+        if step_index % self.every == 0:
+            self.seen.append((step_index, execution.time, time, execution.value("a", "x")))
+
+
+def test_an_observer_with_its_own_interval_is_called_at_the_same_steps_batched(system_builder, monkeypatch):
+    ssd = oscillator_pair(system_builder, 0.002, 0.006, 0.001, 0.1)
+    stepped_observer, batched_observer = _Sparse(), _Sparse()
+    _run(ssd, monkeypatch, False, 0.1, observers=[stepped_observer])
+    _run(ssd, monkeypatch, True, 0.1, observers=[batched_observer])
+    assert [s for s, *_ in batched_observer.seen] == list(range(0, 101, 4))
+    assert batched_observer.seen == stepped_observer.seen
+    # called only at its steps while batched: at the start, 24 times in the 96 batched steps,
+    # then at each of the 4 steps after the last whole cycle
+    assert stepped_observer.calls == 101 and batched_observer.calls == 1 + 24 + 4
+
+
+def _faulty_system(builder, mode: int):
+    builder.add("src", "TestOscillator", 0.01, {"x0": 1.0})
+    builder.add("f", "TestFaulty", 0.01, {"mode": mode, "fail_time": 0.5},
+                connectors=[("u", "input", None), ("y", "output", None)])
+    builder.connect("src.x", "f.u")
+    builder.components[0].connectors = [c for c in builder.components[0].connectors if c.name != "x_other"]
+    return builder.write(0.01, 2.0)
+
+
+@pytest.mark.parametrize("mode", [1, 3])  # doStep discards; the output turns NaN
+def test_a_unit_failing_inside_a_batch_is_reported_as_step_by_step(system_builder, monkeypatch, mode):
+    ssd = _faulty_system(system_builder, mode)
+    stepped, _ = _run(ssd, monkeypatch, False, 2.0)
+    batched, batches = _run(ssd, monkeypatch, True, 2.0)
+    assert batches and batched.status == "failed"
+    assert batched.summary["error"] == stepped.summary["error"]
+    _assert_same(stepped, batched)
+
+
+class _BreaksAt(_StopAt):
+    def observe(self, execution, step_index, time) -> None:
+        if step_index == self.step:
+            raise RuntimeError("broken on purpose")
+
+
+def test_an_observer_raising_inside_a_batch_ends_the_run_with_the_statistics_so_far(system_builder, monkeypatch):
+    ssd = oscillator_pair(system_builder, 0.001, 0.002, 0.001, 1.0)
+    result, batches = _run(ssd, monkeypatch, True, 1.0, observers=[_BreaksAt(41)])
+    assert batches and result.status == "failed"
+    assert result.summary["error"]["message"] == "RuntimeError: broken on purpose"
+    # the statistics kept in the batch's locals reach the summary: 41 steps of a, 21 of b
+    assert result.summary["units"]["a"]["steps"] == 41 and result.summary["units"]["b"]["steps"] == 21
+
+
+class _Nudge:
+    def before_step(self, execution, step_index, time) -> None:
+        pass
+
+
+class _EveryStepNoInterval:
+    def start(self, execution) -> None:
+        pass
+
+    def observe(self, execution, step_index, time) -> None:
+        pass
+
+    def finish(self, execution) -> None:
+        pass
+
+
+@pytest.mark.parametrize("extra", [dict(manipulators=[_Nudge()]), dict(observers=[_EveryStepNoInterval()])])
+def test_a_run_with_a_manipulator_or_an_observer_without_interval_goes_step_by_step(system_builder, monkeypatch,
+                                                                                     extra):
+    ssd = oscillator_pair(system_builder, 0.001, 0.002, 0.001, 0.1)
+    result, batches = _run(ssd, monkeypatch, True, 0.1, **extra)
+    assert result.ok and batches == []
+    assert result.summary["units"]["a"]["steps"] == 100
