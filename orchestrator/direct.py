@@ -210,15 +210,25 @@ class DirectSlave:
         convert = _CONVERT[buffer.type_name]
         return [f"    {slave}.{attr} = {convert}({values}[{i}])" for i, attr in enumerate(attrs)]
 
-    def inline_get(self, buffer: Buffer, start: int, stop: int, bind: Callable[[Any, str], str]) -> list[str] | None:
+    def inline_get(self, buffer: Buffer, start: int, stop: int, bind: Callable[[Any, str], str],
+                   keep: str | None = None) -> list[str] | None:
+        """With ``keep``, the fetched value (one) or tuple of values (several) also stays in
+        that local of the generated code."""
         attrs = self._attrs(buffer)
         if attrs is None or type(self.slave).get_real is not _base_get_real():
             return None
         attrs = attrs[start:stop]
         values, slave = bind(buffer.values, "a"), bind(self.slave, "o")
-        if len(attrs) == 1 and _plain_name(attrs[0]):
-            return [f"    {values}[{start}] = {slave}.{attrs[0]}"]
-        return [f"    {values}[{start}:{stop}] = {bind(operator.attrgetter(*attrs), 'f')}({slave})"]
+        if len(attrs) == 1:
+            # one name: the value itself (attrgetter of one name gives the value, not a tuple)
+            target = f"{values}[{start}]"
+            fetch = f"{slave}.{attrs[0]}" if _plain_name(attrs[0]) else \
+                f"{bind(operator.attrgetter(attrs[0]), 'f')}({slave})"
+        else:
+            fetch, target = f"{bind(operator.attrgetter(*attrs), 'f')}({slave})", f"{values}[{start}:{stop}]"
+        if keep is None:
+            return [f"    {target} = {fetch}"]
+        return [f"    {keep} = {fetch}", f"    {target} = {keep}"]
 
     def inline_step(self, bind: Callable[[Any, str], str], h: float, index: int,
                     fail: Callable[[int, str], str] | None = None) -> list[str]:

@@ -167,7 +167,9 @@ class EnergyMonitor:
         update, estimate, read, self._load, self._store = namespace["make"]()
         return update, estimate, read
 
-    ring_rows = 1024  # base steps sampled before a block is evaluated (the ring: ~0.2 MB)
+    # base steps sampled before a block is evaluated: numpy costs about 0.2 us a step at this
+    # size in a run (0.35 at 1024); the ring of the shipped systems is 0.7 MB
+    ring_rows = 4096
 
     def inline_observe(self, execution: Execution, bind: Callable[[Any, str], str]) -> tuple[list[str], list[str],
                                                                                               list[str]]:

@@ -30,6 +30,9 @@ class Observer(Protocol):
       has to ignore the others: a run that cannot batch calls it at every step);
     - ``inline_observe(execution, bind)``: its per-step work as generated code
       (see :meth:`orchestrator.energy.EnergyMonitor.inline_observe`).
+
+    Such an observer only reads: acting on inputs is a manipulator's job, and a batched run
+    holds the scenario's actions fixed.
     """
 
     def start(self, execution: Execution) -> None: ...
@@ -433,7 +436,7 @@ class JacobiAlgorithm:
         due = tuple(i for i, u in enumerate(runtimes) if j % u.decimation == 0)
         periods = tuple(p for p in self._periods if (j + 1) % p == 0)
         slow_reads = tuple(i for i in due if runtimes[i].reads_after_step_at(j))
-        # the held input groups that the schedule sends in this phase (see _unit_step_code)
+        # the held input groups that the schedule sends in this phase (see _unit_step_parts)
         held_sends = tuple((i, key) for i in due for key in runtimes[i].inputs if key[1] and j % key[1] == 0)
         return due, periods, slow_reads, held_sends
 
@@ -456,13 +459,13 @@ class JacobiAlgorithm:
     def phase_lines(self, execution: Execution, j: int, bind: Callable[[Any, str], str],
                     fail: Callable[[int, str], str], local_stats: list[tuple[str, str, str]]) -> list[str]:
         """Phase ``j`` of the cycle as lines of a generated function (with ``t`` its start time),
-        for the execution's batched runs; see :func:`_unit_step_code` for the arguments."""
+        for the execution's batched runs; see :func:`_due_units_code` for the arguments.
+
+        No scenario action happens while a batch runs: the held inputs that one may have
+        changed are sent in the cycle's first phase (where every unit is due), and left alone
+        in the others."""
         due, periods = self._phase_plan(j)[:2]
-        lines: list[str] = []
-        for i in due:
-            rt = execution.runtimes[i]
-            lines += _unit_step_code(rt, i, rt.decimation * execution.base_step, bind, j, execution, fail,
-                                     local_stats[i])
+        lines = _due_units_code(execution, due, bind, j, fail, local_stats, held_checks=j == 0) if due else []
         return lines + _transfer_lines([tr for p in periods for tr in self._by_period[p]], bind)
 
     def step(self, execution: Execution) -> None:
@@ -528,16 +531,13 @@ def _return_failure(index: int, status: str) -> str:
     return f"return ({index}, {status})"
 
 
-def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int,
-                    execution: Execution, fail: Callable[[int, str], str] = _return_failure,
-                    local_stats: tuple[str, str, str] | None = None) -> list[str]:
-    """One unit's step: the master decides what to send, the unit's calls (set inputs, doStep,
-    get outputs; inlined where the slave can) are timed as the unit's, then the master checks
-    what came back. The time outside the window is the master's, as in :meth:`UnitRuntime.step`.
-
-    ``fail(unit index, status)`` is the statement ending the step on a failure; with
-    ``local_stats`` (names of the step count, seconds and longest step) the statistics
-    accumulate in locals of the generated function instead of the unit's :class:`UnitStats`."""
+def _unit_step_parts(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int,
+                     execution: Execution, fail: Callable[[int, str], str],
+                     held_checks: bool = True) -> tuple[list[str], list[str], list[str]]:
+    """A unit's step as (what the master decides before, the unit's calls, what the master
+    checks after): see :func:`_due_units_code`. Without ``held_checks`` the held input groups
+    are not sent at all (a batched run's phases after its first: no action can have changed
+    them since)."""
     slave = rt.slave
     inline = getattr(slave, "inline_step", None) is not None and rt._set_calls_in_step is rt._set_calls
     before: list[str] = []
@@ -552,38 +552,78 @@ def _unit_step_code(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str]
     if not rt._get_calls_in_step:
         get_slices, get_calls = [], []
     keys = list(rt.inputs) if set_buffers else []
+    acted = f"acted{i}"
     for (_type, period), buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
         code = slave.inline_set(buffer, bind) if inline else None
         code = code if code is not None else [f"    if {bind(call, 's')}() > 1: {fail(i, '-1')}"]
         if period != rt.decimation and not (period and phase % period == 0):
             # Held since this unit's last step (a slower source between its transfers, or no
             # connection): sent only if a scenario action may have changed it since.
+            if not held_checks:
+                continue
             if not before:
                 count, seen = bind(execution, "x"), bind(rt.sent_at_manipulation, "c")
-                before += [f"    acted = {count}.manipulations != {seen}[0]",
-                           f"    if acted: {seen}[0] = {count}.manipulations"]
-            code = ["    if acted:"] + ["    " + line for line in code]
+                before += [f"    {acted} = {count}.manipulations != {seen}[0]",
+                           f"    if {acted}: {seen}[0] = {count}.manipulations"]
+            code = [f"    if {acted}:"] + ["    " + line for line in code]
         calls += code
     if inline:
         calls += slave.inline_step(bind, h, i, fail)
     else:
         calls += [f"    st = {bind(rt._do_step, 'd')}(t, {h!r})", f"    if st > 1 or st < 0: {fail(i, 'st')}"]
-    for piece, call in zip(get_slices, get_calls, strict=True):
-        code = slave.inline_get(*piece, bind) if inline else None
-        calls += code if code is not None else [f"    if {bind(call, 'g')}() > 1: {fail(i, '-2')}"]
+    for n, (piece, call) in enumerate(zip(get_slices, get_calls, strict=True)):
         buffer, start, stop = piece
+        kept = f"got{i}_{n}" if buffer.type_name == "Real" else None
+        code = slave.inline_get(*piece, bind, kept) if inline else None
+        if code is not None and kept is not None:
+            # the values the slave handed over, still as Python floats: summing them costs
+            # 2/3 of summing the buffer
+            total = kept if stop - start == 1 else f"sum({kept})"
+            after += [f"    total = {total}", f"    if total - total != 0.0: {fail(i, 'None')}"]
+            calls += code
+            continue
+        calls += code if code is not None else [f"    if {bind(call, 'g')}() > 1: {fail(i, '-2')}"]
         if buffer.type_name == "Real":
             # NaN or Inf anywhere in what was fetched makes the sum non-finite
             fetched = bind(buffer.view[start:stop], "v")
             after += [f"    total = sum({fetched})", f"    if total - total != 0.0: {fail(i, 'None')}"]
-    if local_stats is None:
-        stats = bind(rt.stats, "u")
-        steps, seconds, longest = f"{stats}.steps", f"{stats}.seconds", f"{stats}.max_step_seconds"
-    else:
-        steps, seconds, longest = local_stats
-    timing = ["    spent = p1 - p0", f"    {steps} += 1", f"    {seconds} += spent",
-              f"    if spent > {longest}: {longest} = spent"]
-    return before + ["    p0 = perf()"] + calls + ["    p1 = perf()"] + timing + after
+    return before, calls, after
+
+
+def _due_units_code(execution: Execution, due: list[int] | tuple[int, ...], bind: Callable[[Any, str], str],
+                    phase: int, fail: Callable[[int, str], str] = _return_failure,
+                    local_stats: list[tuple[str, str, str]] | None = None, held_checks: bool = True) -> list[str]:
+    """The steps of the units due in a phase: the master decides what to send, then the
+    units' calls (set inputs, doStep, get outputs; inlined where the slave can) run back to
+    back, each timed as its unit's between two clock readings, then the master checks what
+    came back. Only a unit's own calls lie inside its window; the time outside the windows
+    is the master's, as in :meth:`UnitRuntime.step`. Jacobi units step from held inputs, so
+    one unit's outputs are checked after the others have stepped; the step that produced a
+    non-finite output is still the one reported (a failed call ends the step at once, and
+    the units timed before it in that step go uncounted).
+
+    ``fail(unit index, status)`` is the statement ending the step on a failure; with
+    ``local_stats`` (per unit, names of the step count, seconds and longest step) the
+    statistics accumulate in locals of the generated function instead of the unit's
+    :class:`UnitStats`; ``held_checks``: see :func:`_unit_step_parts`."""
+    runtimes = execution.runtimes
+    parts = [_unit_step_parts(runtimes[i], i, runtimes[i].decimation * execution.base_step, bind, phase,
+                              execution, fail, held_checks) for i in due]
+    lines = [line for before, _calls, _after in parts for line in before]
+    lines.append("    p0 = perf()")
+    for n, (_before, calls, _after) in enumerate(parts):
+        lines += calls + [f"    p{n + 1} = perf()"]
+    for n, i in enumerate(due):
+        if local_stats is None:
+            stats = bind(runtimes[i].stats, "u")
+            steps, seconds, longest = f"{stats}.steps", f"{stats}.seconds", f"{stats}.max_step_seconds"
+        else:
+            steps, seconds, longest = local_stats[i]
+        lines += [f"    spent = p{n + 1} - p{n}", f"    {steps} += 1", f"    {seconds} += spent",
+                  f"    if spent > {longest}: {longest} = spent"]
+    for _before, _calls, after in parts:
+        lines += after
+    return lines
 
 
 def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: list[list],
@@ -594,11 +634,7 @@ def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: l
     doStep status), or ``(unit index, None)`` for a non-finite output.
     """
     code = GeneratedCode(perf=_time.perf_counter)
-    base = execution.base_step
-    lines: list[str] = []
-    for i in due:
-        rt = execution.runtimes[i]
-        lines += _unit_step_code(rt, i, rt.decimation * base, code.bind, phase, execution)
+    lines = _due_units_code(execution, due, code.bind, phase) if due else []
     lines += _transfer_lines([tr for group in transfer_groups for tr in group], code.bind)
     return code.function("phase", ["t"], lines)
 

@@ -184,3 +184,33 @@ def test_a_run_with_a_manipulator_or_an_observer_without_interval_goes_step_by_s
     result, batches = _run(ssd, monkeypatch, True, 0.1, **extra)
     assert result.ok and batches == []
     assert result.summary["units"]["a"]["steps"] == 100
+
+
+@pytest.mark.parametrize("direct", [False, True])
+def test_an_unconnected_input_set_between_batched_runs_reaches_the_unit(system_builder, direct):
+    # g1.u has no connection; with the slower oscillator the cycle is 3 base steps, and a
+    # batch sends such held inputs only in each cycle's first phase: set once mid-cycle
+    # (step 4, stepped alone up to the next cycle) and once on a cycle boundary (step 6).
+    from orchestrator.system import load_system
+
+    gain = [("u", "input", None), ("y", "output", None)]
+    system_builder.add("g1", "TestGain", 0.01, {"gain": 3.0, "u": 0.0}, connectors=gain)
+    system_builder.add("slow", "TestOscillator", 0.03, {"x0": 1.0})
+    system_builder.components[-1].connectors = [c for c in system_builder.components[-1].connectors
+                                                if c.name != "x_other"]
+    ssd = system_builder.write(0.01, 0.1)
+    execution = Execution(load_system(ssd), direct=direct)
+    execution.initialize()
+    execution.expose("g1", "y")
+    seen = []
+    execution.simulate_until(0.04)
+    seen.append(execution.value("g1", "y"))
+    execution.set_input("g1", "u", 1.0)
+    execution.simulate_until(0.06)
+    seen.append(execution.value("g1", "y"))
+    execution.set_input("g1", "u", -2.0)
+    execution.simulate_until(0.12)
+    seen.append(execution.value("g1", "y"))
+    assert execution._batch is not None  # the last call ran batched
+    execution.terminate()
+    assert seen == [0.0, 3.0, -6.0]
