@@ -7,6 +7,7 @@ condition events fire once when an expression over the system's signals becomes 
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -29,6 +30,14 @@ class Timeline:
     times: list[float]
     values: list[float]
     stepwise: bool = False
+
+    def steady_until(self, t: float) -> float:
+        """A time T such that the value is the same at every time in [t, T) (inf: for ever)."""
+        for j in range(max(bisect.bisect_right(self.times, t), 1), len(self.times)):
+            if self.values[j] != self.values[j - 1]:
+                # a ramp leaves its first point at once; a step happens at its point
+                return self.times[j] if self.stepwise else self.times[j - 1]
+        return math.inf
 
     def value_at(self, t: float) -> float:
         i = bisect.bisect_right(self.times, t)
@@ -62,6 +71,28 @@ class TimelineManipulator:
                 execution.override_input(tl.instance, tl.variable, value)
                 applied[i] = value
         self._seen = execution.manipulations
+
+    def next_action_step(self, execution: Execution) -> int | None:
+        """The first base step from now at which :meth:`before_step` may act (None: never):
+        the steps before it can run without calling it (see Execution.simulate_until)."""
+        k = execution.step_index
+        if execution is not self._execution or execution.manipulations != self._seen:
+            return k
+        t = execution.time
+        until = math.inf
+        for tl, applied in zip(self.timelines, self._applied, strict=True):
+            if tl.value_at(t) != applied:
+                return k
+            until = min(until, tl.steady_until(t))
+        return _last_step_before(execution, until)
+
+
+def _last_step_before(execution: Execution, time: float) -> int | None:
+    """A step index s (at least the current one) such that every step before s starts before
+    ``time``, one step to spare against rounding; None for an infinite time."""
+    if time == math.inf:
+        return None
+    return max(execution.step_index, math.floor((time - execution.start_time) / execution.base_step) - 1)
 
 
 @dataclass
@@ -120,6 +151,14 @@ class EventManipulator:
                 execution.expose(instance, variable)
                 buf, index = rt.out_index[variable] if variable in rt.out_index else rt.in_index[variable]
                 self._slots[name] = (buf.values, index)
+
+    def next_action_step(self, execution: Execution) -> int | None:
+        """The first base step from now at which :meth:`before_step` may act (None: never)."""
+        if any(ev.fired_at is None for ev in self.condition_events):
+            return execution.step_index  # a condition is looked at every step
+        if self._next >= len(self.time_events):
+            return None
+        return _last_step_before(execution, self.time_events[self._next].time - _EPS)
 
     def before_step(self, execution: Execution, step_index: int, time: float) -> None:
         while self._next < len(self.time_events) and self.time_events[self._next].time <= time + _EPS:

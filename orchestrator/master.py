@@ -41,6 +41,11 @@ class Observer(Protocol):
 
 
 class Manipulator(Protocol):
+    """Acts on inputs before a base step. One that can tell when it will next act offers
+    ``next_action_step(execution) -> int | None`` (the first step index from the current one
+    at which ``before_step`` may change anything; None: never again): the master then runs
+    the steps before it in batches without calling it."""
+
     def before_step(self, execution: Execution, step_index: int, time: float) -> None: ...
 
 
@@ -853,7 +858,9 @@ class Execution:
         self.algorithm_checks_finite = False
         self._initialized = False
         self._batch: Callable[[int, int], Any] | None = None
-        self._batch_manipulations = 0
+        # counts overrides made and released: the batch code holds one line per override
+        self._override_layout = 0
+        self._batch_overrides = 0
 
     @property
     def time(self) -> float:
@@ -1040,12 +1047,14 @@ class Execution:
         self.manipulations += 1
         per_unit = self.overrides.setdefault(id(rt), {})
         if value is None:
-            per_unit.pop((instance, variable), None)
+            if per_unit.pop((instance, variable), None) is not None:
+                self._override_layout += 1
             return
         value = _as_c_value(buf.type_name, value)
         slot = per_unit.get((instance, variable))
         if slot is None:
             per_unit[(instance, variable)] = [buf.values, index, value]
+            self._override_layout += 1
         else:
             slot[2] = value
         buf.values[index] = value
@@ -1152,10 +1161,11 @@ class Execution:
     def simulate_until(self, stop_time: float) -> None:
         """Step to ``stop_time``.
 
-        A fixed-step run with no manipulator, whose observers all say when they need to be
-        called (an ``every`` in base steps) or offer their update as generated code
-        (``inline_observe``), runs in batches: whole cycles of the algorithm's phases unrolled
-        into one generated function, observers included, so the per-step Python calls of
+        A fixed-step run whose observers all say when they need to be called (an ``every``
+        in base steps) or offer their update as generated code (``inline_observe``), and
+        whose manipulators all say when they next act (``next_action_step``), runs in
+        batches between those actions: whole cycles of the algorithm's phases unrolled into
+        one generated function, observers included, so the per-step Python calls of
         :meth:`step` and the unit statistics' attribute traffic are spent once per batch.
         A stop request is then honoured at the end of the cycle it arrives in. Results are
         identical either way (tested)."""
@@ -1171,13 +1181,22 @@ class Execution:
                     self.step()
                 return
             cycle = self._batch_cycle()
-            if cycle:
-                while self.step_index % cycle and self.step_index < n_total and self.stop_reason is None:
+            if not cycle:
+                while self.step_index < n_total and self.stop_reason is None:
                     self.step()
-                whole = self.step_index + (n_total - self.step_index) // cycle * cycle
-                if self.step_index < whole and self.stop_reason is None:
-                    self._run_batch(whole)
+                return
             while self.step_index < n_total and self.stop_reason is None:
+                k = self.step_index
+                if k % cycle == 0:
+                    end = n_total
+                    for manipulator in self.manipulators:
+                        quiet = manipulator.next_action_step(self)
+                        if quiet is not None and quiet < end:
+                            end = quiet
+                    end = k + (end - k) // cycle * cycle
+                    if end > k:
+                        self._run_batch(end)
+                        continue
                 self.step()
         finally:
             self.wall_seconds += _time.perf_counter() - started
@@ -1185,7 +1204,9 @@ class Execution:
     def _batch_cycle(self) -> int:
         """Base steps per cycle of a batched run; 0 when this run must go step by step."""
         cycle = getattr(self.algorithm, "batch_cycle", None)
-        if cycle is None or self.manipulators or self.clock is not None or not self.algorithm_checks_finite:
+        if cycle is None or self.clock is not None or not self.algorithm_checks_finite:
+            return 0
+        if any(getattr(m, "next_action_step", None) is None for m in self.manipulators):
             return 0
         for obs in self.observers:
             every = getattr(obs, "every", None)
@@ -1196,9 +1217,9 @@ class Execution:
     def _run_batch(self, end: int) -> None:
         """Whole cycles from the current step (at a cycle boundary) to step ``end``."""
         batch = self._batch
-        if batch is None or self._batch_manipulations != self.manipulations:
+        if batch is None or self._batch_overrides != self._override_layout:
             batch = self._batch = self._build_batch()
-            self._batch_manipulations = self.manipulations
+            self._batch_overrides = self._override_layout
         failed = batch(self.step_index, end)
         if failed is not None:
             self.algorithm.step_failed(self, *failed)
@@ -1220,9 +1241,10 @@ class Execution:
             fields = f"{stats}.steps, {stats}.seconds, {stats}.max_step_seconds"
             before.append(f"    {', '.join(names)} = {fields}")
             after.append(f"    {fields} = {', '.join(names)}")
-        # held at constant values: no manipulator may change them while a batch runs
-        overrides = [f"    {bind(buffer, 'b')}[{index}] = {value!r}" for per_unit in self.overrides.values()
-                     for buffer, index, value in per_unit.values()]
+        # the overrides in force (a new one or a released one builds the batch anew), each
+        # read from its slot: a scenario may change its value between batches
+        overrides = [f"    {bind(slot[0], 'b')}[{slot[1]}] = {bind(slot, 'o')}[2]"
+                     for per_unit in self.overrides.values() for slot in per_unit.values()]
         inline = []
         for obs in self.observers:
             hook = getattr(obs, "inline_observe", None)

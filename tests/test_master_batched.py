@@ -214,3 +214,115 @@ def test_an_unconnected_input_set_between_batched_runs_reaches_the_unit(system_b
     assert execution._batch is not None  # the last call ran batched
     execution.terminate()
     assert seen == [0.0, 3.0, -6.0]
+
+
+class _ActsAt:
+    """Overrides a.x_other once, at step 37, and says so in advance."""
+
+    def __init__(self) -> None:
+        self.calls: list[int] = []
+        self.done = False
+
+    def next_action_step(self, execution) -> int | None:
+        return None if self.done else max(execution.step_index, 37)
+
+    def before_step(self, execution, step_index, time) -> None:
+        self.calls.append(step_index)
+        if step_index == 37:
+            execution.override_input("a", "x_other", 0.25)
+            self.done = True
+
+
+def test_a_manipulator_that_says_when_it_acts_is_called_from_then_on_and_batches_around_it(system_builder,
+                                                                                         monkeypatch):
+    ssd = oscillator_pair(system_builder, 0.002, 0.006, 0.001, 0.2)  # a cycle of 6 base steps
+    stepped_manipulator, batched_manipulator = _ActsAt(), _ActsAt()
+    options = dict(outputs=["a.*", "b.*"])
+    stepped, _ = _run(ssd, monkeypatch, False, 0.2, manipulators=[stepped_manipulator], **options)
+    batched, batches = _run(ssd, monkeypatch, True, 0.2, manipulators=[batched_manipulator], **options)
+    assert batches == [(0, 36), (42, 198)]
+    assert batched_manipulator.calls == [36, 37, 38, 39, 40, 41, 198, 199]
+    assert stepped_manipulator.calls == list(range(200))
+    _assert_same(stepped, batched)
+    assert batched.arrays["a.x_other"][37] != 0.25 and set(batched.arrays["a.x_other"][38:]) == {0.25}
+
+
+def test_timeline_steady_until_is_where_its_value_may_first_change():
+    from orchestrator.events import Timeline
+
+    ramp = Timeline("g", "u", [1.0, 2.0, 3.0, 5.0], [0.0, 0.0, 1.0, 1.0])
+    assert ramp.steady_until(0.0) == 2.0 and ramp.steady_until(1.5) == 2.0
+    assert ramp.steady_until(2.0) == 2.0 and ramp.steady_until(2.5) == 2.0  # on the ramp: now
+    assert ramp.steady_until(3.0) == float("inf") and ramp.steady_until(9.0) == float("inf")
+    steps = Timeline("g", "mode", [0.0, 4.0, 6.0], [0.0, 0.0, 2.0], stepwise=True)
+    assert steps.steady_until(1.0) == 6.0 and steps.steady_until(6.0) == float("inf")
+    for timeline in (ramp, steps):
+        for t in np.linspace(0.0, 7.0, 701):
+            until = timeline.steady_until(t)
+            later = np.linspace(t, min(until, 8.0), 50, endpoint=False) if until > t else []
+            assert all(timeline.value_at(s) == timeline.value_at(t) for s in later), (t, until)
+
+
+def _scenario_run(path, out, batched: bool, monkeypatch, **options):
+    """(results.csv bytes, summary, batch ends) of a scenario run, batched or step by step."""
+    from orchestrator.scenario import Scenario
+
+    batches = []
+    original = Execution._run_batch
+
+    def counting(self, end):
+        batches.append(end)
+        return original(self, end)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(Execution, "_run_batch", counting)
+        if not batched:
+            patch.setattr(Execution, "_batch_cycle", lambda self: 0)
+        summary = Scenario.load(path).run(out, plots=False, **options)[0].summary
+    return (out / "results.csv").read_bytes(), summary, batches
+
+
+SCENARIO = """
+system: SystemStructure.ssd
+stop_time: 3.3
+operator:
+  g.u: [[0, 0], [0.5, 0], [0.8, 1.5], [1.7, 1.5], [1.95, -1], [3.0, -1]]
+events:
+  - {time: 1.234, model: h, variable: u, action: bias, value: 10}
+  - {time: 2.5, model: h, variable: u, action: reset}
+  - {when: "h.y > 12.0", model: g, variable: u, action: override, value: 2}
+outputs: {interval: 0.03}
+"""
+
+
+def test_a_scenario_run_batched_between_its_actions_writes_the_same_results(system_builder, monkeypatch):
+    # ramps and holds, time events off the cycle, a condition watched every step until it
+    # fires, an override made and released: results.csv must not change by a byte
+    gain = [("u", "input", None), ("y", "output", None)]
+    system_builder.add("g", "TestGain", 0.01, {"gain": 2.0, "u": 0.0}, connectors=gain)
+    system_builder.add("h", "TestGain", 0.03, {"gain": 1.0}, connectors=gain)
+    system_builder.connect("g.y", "h.u")
+    system_builder.write(0.01, 10.0)
+    path = system_builder.folder / "scenario.yaml"
+    path.write_text(SCENARIO)
+    stepped_csv, stepped, none = _scenario_run(path, system_builder.folder / "stepped", False, monkeypatch)
+    batched_csv, batched, batches = _scenario_run(path, system_builder.folder / "batched", True, monkeypatch)
+    assert none == [] and len(batches) >= 3
+    assert [e["kind"] for e in batched["events"]] == ["time", "condition", "time"]
+    assert batched_csv == stepped_csv
+    assert batched["events"] == stepped["events"] and batched["end_time"] == stepped["end_time"]
+
+
+def test_the_demo_scenario_batched_between_its_actions_writes_the_same_results(tmp_path, monkeypatch):
+    # the README's main job up to just after its compensation event at 24 s
+    from conftest import REPO
+
+    if "ideal" not in available():
+        pytest.skip("the ideal system's units are not in this checkout")
+    demo = REPO / "scenarios" / "demo.yaml"
+    runs = {batched: _scenario_run(demo, tmp_path / str(batched), batched, monkeypatch, stop_time=25.0)
+            for batched in (False, True)}
+    assert runs[False][2] == [] and len(runs[True][2]) >= 5
+    assert runs[True][0] == runs[False][0]
+    for key in ("events", "kpis", "power_bonds"):
+        assert runs[True][1][key] == runs[False][1][key], key
