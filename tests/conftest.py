@@ -128,6 +128,17 @@ def oscillator_pair(builder: SystemBuilder, step_a: float, step_b: float, base: 
     return builder.write(base, stop)
 
 
+GAIN_CONNECTORS = [("u", "input", None), ("y", "output", None)]
+
+
+def gain_chain(builder: SystemBuilder, stop: float, step_h: float = 0.01) -> Path:
+    """g (gain 2, input u unconnected) feeding h (gain 1) at a base step of 0.01 s."""
+    builder.add("g", "TestGain", 0.01, {"gain": 2.0, "u": 0.0}, connectors=GAIN_CONNECTORS)
+    builder.add("h", "TestGain", step_h, {"gain": 1.0}, connectors=GAIN_CONNECTORS)
+    builder.connect("g.y", "h.u")
+    return builder.write(0.01, stop)
+
+
 def analytic_pair(t, kc: float = 0.5):
     """Exact positions of the coupled pair built by oscillator_pair."""
     import numpy as np

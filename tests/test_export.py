@@ -11,7 +11,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, gain_chain
 
 from orchestrator.export import libcosim_scenario
 from orchestrator.libcosim_runner import compare_with_libcosim, run_libcosim
@@ -76,11 +76,7 @@ def test_our_master_runs_the_exported_osp_configuration(exported):
 
 
 def test_scenario_time_events_become_a_libcosim_scenario_with_the_same_effect(system_builder):
-    gain = [("u", "input", None), ("y", "output", None)]
-    system_builder.add("g", "TestGain", 0.01, {"gain": 2.0, "u": 0.0}, connectors=gain)
-    system_builder.add("h", "TestGain", 0.01, {"gain": 1.0}, connectors=gain)
-    system_builder.connect("g.y", "h.u")
-    system_builder.write(0.01, 4.0)
+    gain_chain(system_builder, 4.0)
     yaml_path = system_builder.folder / "s.yaml"
     yaml_path.write_text(textwrap.dedent("""
         system: SystemStructure.ssd

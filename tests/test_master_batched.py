@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import oscillator_pair
+from conftest import gain_chain, oscillator_pair
 
 from orchestrator.energy import EnergyMonitor
 from orchestrator.master import Execution
@@ -298,11 +298,7 @@ outputs: {interval: 0.03}
 def test_a_scenario_run_batched_between_its_actions_writes_the_same_results(system_builder, monkeypatch):
     # ramps and holds, time events off the cycle, a condition watched every step until it
     # fires, an override made and released: results.csv must not change by a byte
-    gain = [("u", "input", None), ("y", "output", None)]
-    system_builder.add("g", "TestGain", 0.01, {"gain": 2.0, "u": 0.0}, connectors=gain)
-    system_builder.add("h", "TestGain", 0.03, {"gain": 1.0}, connectors=gain)
-    system_builder.connect("g.y", "h.u")
-    system_builder.write(0.01, 10.0)
+    gain_chain(system_builder, 10.0, step_h=0.03)
     path = system_builder.folder / "scenario.yaml"
     path.write_text(SCENARIO)
     stepped_csv, stepped, none = _scenario_run(path, system_builder.folder / "stepped", False, monkeypatch)

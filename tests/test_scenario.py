@@ -10,20 +10,16 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, gain_chain
 
 from orchestrator.errors import InputError
 from orchestrator.scenario import Scenario
 
-GAIN = [("u", "input", None), ("y", "output", None)]
 
 
 @pytest.fixture
 def gain_system(system_builder):
-    system_builder.add("g", "TestGain", 0.01, {"gain": 2.0, "u": 0.0}, connectors=GAIN)
-    system_builder.add("h", "TestGain", 0.01, {"gain": 1.0}, connectors=GAIN)
-    system_builder.connect("g.y", "h.u")
-    system_builder.write(0.01, 10.0)
+    gain_chain(system_builder, 10.0)
     return system_builder.folder
 
 
