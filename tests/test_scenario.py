@@ -16,7 +16,6 @@ from orchestrator.errors import InputError
 from orchestrator.scenario import Scenario
 
 
-
 @pytest.fixture
 def gain_system(system_builder):
     gain_chain(system_builder, 10.0)
