@@ -7,6 +7,7 @@ error can name the file, the line and the field.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,11 @@ def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LineList:
     return out
 
 
+# YAML 1.1 (PyYAML) reads 1e6 and 2.0e-3 without a sign in the exponent as text; engineers
+# write them as numbers, as YAML 1.2 and JSON read them. Tried after PyYAML's own resolvers.
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"""^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?
+                                                                   |\.[0-9_]+)[eE][-+]?[0-9]+$""", re.X),
+                              list("-+0123456789."))
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 

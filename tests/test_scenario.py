@@ -96,6 +96,28 @@ def test_condition_event_fires_once_when_it_becomes_true(gain_system):
     assert np.all(data["h.u"][data["time"] > event["time"] + 0.02] == -1)
 
 
+def test_numbers_with_an_exponent_are_numbers(gain_system):
+    # PyYAML (YAML 1.1) alone reads 1e-1 and 2.5e0 as text; a quoted one stays text
+    path = _scenario(gain_system, """
+        stop_time: 1e0
+        parameters: {g.gain: 2.5e0}
+        events:
+          - {time: 5e-1, model: g, variable: u, action: override, value: 4E-1}
+        outputs: {interval: 1e-1, variables: ["g.u", "g.y"]}
+    """)
+    scenario = Scenario.load(path)
+    assert scenario.stop_time == 1.0 and scenario.output_interval == 0.1
+    proc = _run(path)
+    assert proc.returncode == 0, proc.stderr
+    data, _ = _results(gain_system)
+    assert data["g.y"][-1] == pytest.approx(2.5 * 0.4)
+    quoted = _scenario(gain_system, """
+        stop_time: "1e0"
+    """)
+    with pytest.raises(InputError, match="stop_time"):
+        Scenario.load(quoted)
+
+
 def test_failed_assertion_exits_1_and_says_which(gain_system):
     path = _scenario(gain_system, """
         stop_time: 1
