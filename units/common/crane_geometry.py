@@ -53,6 +53,7 @@ Pins are fixed on their links: a geometry with another ``boom_length`` needs its
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -103,8 +104,8 @@ def _polar(p: Vec2) -> tuple[float, float]:
 
 
 @dataclass(frozen=True)
-class _Triangle:
-    """Hinge-pin-pin triangle: l(theta)^2 = r1^2 + r2^2 - 2 r1 r2 cos(theta + phi)."""
+class CylinderTriangle:
+    """A cylinder's hinge-pin-pin triangle: l(theta)^2 = r1^2 + r2^2 - 2 r1 r2 cos(theta + phi)."""
 
     r1: float
     r2: float
@@ -192,25 +193,29 @@ class CraneGeometry:
             raise ValueError("pedestal height and link lengths must be positive")
         for name in ("boom", "jib"):
             cyl = getattr(self, f"{name}_cylinder")
-            tri = getattr(self, f"_{name}_triangle")()
+            tri = getattr(self, f"{name}_triangle")
             lo, hi = abs(tri.r1 - tri.r2), tri.r1 + tri.r2
             if not (lo < cyl.min_length < cyl.max_length < hi):
                 raise ValueError(f"{name} cylinder lengths {cyl.min_length}..{cyl.max_length} m are "
                                  f"outside what its pins allow ({lo:.3f}..{hi:.3f} m)")
 
     # ------------------------------------------------------------------ triangles
-    def _boom_triangle(self) -> _Triangle:
+    @functools.cached_property
+    def boom_triangle(self) -> CylinderTriangle:
+        """The boom cylinder's triangle about the boom hinge (built once per geometry)."""
         # lower pin on the slewing column, upper pin on the boom, hinge at the origin of both
         r1, p1 = _polar(self.boom_cylinder.lower_pin)
         r2, p2 = _polar(self.boom_cylinder.upper_pin)
-        return _Triangle(r1, r2, p2 - p1)
+        return CylinderTriangle(r1, r2, p2 - p1)
 
-    def _jib_triangle(self) -> _Triangle:
+    @functools.cached_property
+    def jib_triangle(self) -> CylinderTriangle:
+        """The jib cylinder's triangle about the jib hinge (built once per geometry)."""
         # lower pin on the boom, re-expressed about the jib hinge at (L2, 0)
         lx, lz = self.jib_cylinder.lower_pin
         r1, p1 = _polar((lx - self.boom_length, lz))
         r2, p2 = _polar(self.jib_cylinder.upper_pin)
-        return _Triangle(r1, r2, p2 - p1)
+        return CylinderTriangle(r1, r2, p2 - p1)
 
     # ------------------------------------------------------------------ D-H kinematics
     def dh_table(self, theta: np.ndarray | tuple[float, float, float]) -> list[tuple[float, float, float, float]]:
@@ -265,19 +270,19 @@ class CraneGeometry:
     # ------------------------------------------------------------------ cylinders
     def boom_cylinder_length(self, theta2: float) -> float:
         """Boom cylinder pin-to-pin length at boom angle theta2 (m)."""
-        return self._boom_triangle().length(theta2)
+        return self.boom_triangle.length(theta2)
 
     def jib_cylinder_length(self, theta3: float) -> float:
         """Jib cylinder pin-to-pin length at relative jib angle theta3 (m)."""
-        return self._jib_triangle().length(theta3)
+        return self.jib_triangle.length(theta3)
 
     def boom_cylinder_dl_dtheta(self, theta2: float) -> float:
         """Boom cylinder lever arm dl/dtheta2 (m/rad): v_cyl = dl/dtheta * dtheta (eq. 3)."""
-        return self._boom_triangle().dl_dtheta(theta2)
+        return self.boom_triangle.dl_dtheta(theta2)
 
     def jib_cylinder_dl_dtheta(self, theta3: float) -> float:
         """Jib cylinder lever arm dl/dtheta3 (m/rad): v_cyl = dl/dtheta * dtheta (eq. 4)."""
-        return self._jib_triangle().dl_dtheta(theta3)
+        return self.jib_triangle.dl_dtheta(theta3)
 
     def boom_stroke(self, theta2: float) -> float:
         """Boom cylinder stroke (m) at boom angle theta2; 0 fully retracted."""
@@ -289,11 +294,11 @@ class CraneGeometry:
 
     def boom_angle_from_stroke(self, stroke: float) -> float:
         """Inverse of :meth:`boom_stroke` (rad)."""
-        return self._boom_triangle().angle(stroke + self.boom_cylinder.min_length)
+        return self.boom_triangle.angle(stroke + self.boom_cylinder.min_length)
 
     def jib_angle_from_stroke(self, stroke: float) -> float:
         """Inverse of :meth:`jib_stroke` (rad)."""
-        return self._jib_triangle().angle(stroke + self.jib_cylinder.min_length)
+        return self.jib_triangle.angle(stroke + self.jib_cylinder.min_length)
 
     def cylinder_velocities(self, theta: np.ndarray | tuple[float, float, float],
                             dtheta: np.ndarray | tuple[float, float, float]) -> tuple[float, float]:

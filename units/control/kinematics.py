@@ -140,10 +140,8 @@ class TipKinematics:
         self.limits = limits or KinematicLimits()
         self._boom_stroke = geometry.boom_cylinder.stroke
         self._jib_stroke = geometry.jib_cylinder.stroke
-        # The geometry builds a cylinder triangle on every lever-arm call; built once here,
-        # its dl_dtheta gives the same numbers.
-        self._boom_tri = geometry._boom_triangle()
-        self._jib_tri = geometry._jib_triangle()
+        self._boom_tri = geometry.boom_triangle
+        self._jib_tri = geometry.jib_triangle
         self._l2 = geometry.boom_length
         self._l3 = geometry.jib_length
         self._l2l3 = geometry.boom_length * geometry.jib_length
