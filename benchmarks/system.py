@@ -3,7 +3,9 @@
 - cranesim's master in FMU mode (the default and the reference),
 - cranesim's master with the in-process fast path (``--direct``),
 - libcosim (libcosimpy) on the same ``.ssp`` with the same step sizes,
-- the unit models called directly in one plain Python loop, no FMI, no master (the floor).
+- the unit models called directly in one plain Python loop, no FMI, no master (the floor),
+- the system's shipped scenario (``recovery.yaml``, ``demo.yaml``) over the same time in FMU
+  mode: operator timelines, events, results.csv and energy bookkeeping included.
 
     python benchmarks/system.py [--stop-time 20] [--systems hydraulic ideal] [--repeat 1]
 
@@ -13,7 +15,8 @@ With ``--repeat N`` every mode runs N times, interleaved, and the fastest run of
 Prints a table and, as its last line, one JSON object with ``rtf_full``, ``rtf_ideal``,
 ``ratio_vs_libcosim`` (our wall time over libcosim's, full system), ``overhead_share``
 (time outside unit calls over total, full system), ``peak_rss_mb``, per-unit shares and, per
-system, ``direct_master_us_per_unit_step`` (the fast path's time outside unit calls per unit-step).
+system, ``direct_master_us_per_unit_step`` (the fast path's time outside unit calls per unit-step),
+``rtf_scenario`` and ``scenario_overhead_share``.
 """
 
 from __future__ import annotations
@@ -40,6 +43,19 @@ PARAMETERS = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.perio
 def run_ours(ssd: Path, stop: float, direct: bool) -> dict:
     sim = Simulation.from_ssd(ssd, PARAMETERS, direct=direct)
     result = sim.run(stop_time=stop, keep_in_memory=False)
+    assert result.ok, result.summary["error"]
+    return result.summary
+
+
+# Each system's shipped scenario: operator timelines, events, results.csv, KPIs (FMU mode).
+SCENARIOS = {"hydraulic": REPO / "scenarios" / "recovery.yaml", "ideal": REPO / "scenarios" / "demo.yaml"}
+
+
+def run_scenario(path: Path, stop: float) -> dict:
+    from orchestrator.scenario import Scenario
+
+    with tempfile.TemporaryDirectory() as tmp:
+        result = Scenario.load(path).run(Path(tmp) / "out", stop_time=stop, plots=False)[0]
     assert result.ok, result.summary["error"]
     return result.summary
 
@@ -120,25 +136,27 @@ def main() -> None:
     stop = args.stop_time
     shipped = available()
     report: dict = {"stop_time_s": stop}
-    print(f"{'system':<10} {'mode':<10} {'wall s':>8} {'RTF':>7} {'overhead':>9}")
+    print(f"{'system':<10} {'mode':<14} {'wall s':>8} {'RTF':>7} {'overhead':>9}")
     for name in args.systems:
         if name not in shipped:
             print(f"{name:<10} (not available in this checkout: a unit is missing)")
             continue
         ssd = SYSTEMS_DIR / name / "SystemStructure.ssd"
-        fmu = direct = None
+        fmu = direct = scenario = None
         lc_wall = floor = float("inf")
         for _ in range(args.repeat):
             fmu = _faster(fmu, run_ours(ssd, stop, direct=False))
             direct = _faster(direct, run_ours(ssd, stop, direct=True))
             lc_wall = min(lc_wall, libcosim_wall(ssd, stop))
             floor = min(floor, plain_loop(ssd, stop))
+            scenario = _faster(scenario, run_scenario(SCENARIOS[name], stop))
         rows = [("fmu", fmu["loop_wall_time_s"], fmu["master_overhead_share"]),
                 ("direct", direct["loop_wall_time_s"], direct["master_overhead_share"]),
-                ("libcosim", lc_wall, None), ("floor", floor, None)]
+                ("libcosim", lc_wall, None), ("floor", floor, None),
+                (SCENARIOS[name].name, scenario["loop_wall_time_s"], scenario["master_overhead_share"])]
         for mode, wall, overhead in rows:
             share = f"{100 * overhead:8.1f}%" if overhead is not None else f"{'-':>9}"
-            print(f"{name:<10} {mode:<10} {wall:>8.2f} {stop / wall:>7.1f} {share}")
+            print(f"{name:<10} {mode:<14} {wall:>8.2f} {stop / wall:>7.1f} {share}")
         total_unit = sum(u["seconds"] for u in fmu["units"].values())
         shares = {u: round(v["seconds"] / fmu["loop_wall_time_s"], 3) for u, v in fmu["units"].items()}
         print(f"{'':<10} per-unit share of wall time (fmu mode): {shares}; units total "
@@ -150,7 +168,9 @@ def main() -> None:
                         "rtf_libcosim": stop / lc_wall, "rtf_floor": stop / floor,
                         "ratio_vs_libcosim": fmu["loop_wall_time_s"] / lc_wall,
                         "overhead_share": fmu["master_overhead_share"], "unit_shares": shares,
-                        "direct_master_us_per_unit_step": _master_us_per_unit_step(direct)}
+                        "direct_master_us_per_unit_step": _master_us_per_unit_step(direct),
+                        "scenario": SCENARIOS[name].name, "rtf_scenario": stop / scenario["loop_wall_time_s"],
+                        "scenario_overhead_share": scenario["master_overhead_share"]}
     full = report.get("hydraulic", {})
     ideal = report.get("ideal", {})
     report.update({"rtf_full": full.get("rtf"), "rtf_ideal": ideal.get("rtf"),

@@ -34,6 +34,7 @@ def test_system_benchmark_reports_the_issue_figures_for_both_shipped_systems():
         assert entry["rtf"] > 0.0 and entry["rtf_libcosim"] > 0.0 and entry["rtf_floor"] > 0.0
         assert 0.0 < entry["overhead_share"] < 1.0
         assert entry["direct_master_us_per_unit_step"] > 0.0
+        assert entry["rtf_scenario"] > 0.0 and 0.0 < entry["scenario_overhead_share"] < 1.0
         assert abs(sum(entry["unit_shares"].values()) + entry["overhead_share"] - 1.0) < 0.01
 
 
