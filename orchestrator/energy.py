@@ -210,11 +210,12 @@ class EnergyMonitor:
         self._steps = np.arange(rows)
         ring, monitor, evaluate = bind(memoryview(self._ring), "en"), bind(self, "en"), bind(self._evaluate, "en")
         # the source runs sliced once: a copy from a ready view costs half of slicing it each time
-        step = [f"    {ring}[en_o + {at}:en_o + {at + n}] = {bind(view[low:low + n], 'en')}"
+        fill = f"{monitor}_fill"  # a local of the batch, one per monitor
+        step = [f"    {ring}[{fill} + {at}:{fill} + {at + n}] = {bind(view[low:low + n], 'en')}"
                 for at, n, view, low in copies]
-        step += [f"    en_o += {width}", f"    if en_o == {self.ring_rows * width}: en_o = {evaluate}(en_o)"]
-        before = ["    en_o = 0", f"    {monitor}._ring_step = k + 1"]
-        return before, step, [f"    {evaluate}(en_o)"]
+        step += [f"    {fill} += {width}", f"    if {fill} == {self.ring_rows * width}: {fill} = {evaluate}({fill})"]
+        before = [f"    {fill} = 0", f"    {monitor}._ring_step = k + 1"]
+        return before, step, [f"    {evaluate}({fill})"]
 
     def _evaluate(self, filled: int) -> int:
         """Fold the ring's rows (consecutive base steps from ``_ring_step``) into the running

@@ -322,3 +322,16 @@ def test_the_demo_scenario_batched_between_its_actions_writes_the_same_results(t
     assert runs[True][0] == runs[False][0]
     for key in ("events", "kpis", "power_bonds"):
         assert runs[True][1][key] == runs[False][1][key], key
+
+
+def test_two_energy_monitors_in_one_batched_run_keep_their_own_sums(monkeypatch):
+    # the run's own monitor and a user's, each with its ring and locals in the same batch
+    if "ideal" not in available():
+        pytest.skip("the ideal system's units are not in this checkout")
+    ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
+    system = Simulation.from_ssd(ssd, PARAMETERS).system
+    mine = EnergyMonitor(system.bonds)
+    batched, batches = _run(ssd, monkeypatch, True, 0.2, PARAMETERS, observers=[mine])
+    stepped, _ = _run(ssd, monkeypatch, False, 0.2, PARAMETERS)
+    assert batches
+    assert mine.summary()["power_bonds"] == batched.summary["power_bonds"] == stepped.summary["power_bonds"]
