@@ -89,60 +89,36 @@ class EnergyMonitor:
         for st, (residual, worst, transferred) in zip(self.states, self._read(), strict=True):
             st.residual, st.max_abs_residual, st.transferred = residual, worst, transferred
 
-    def _slots(self, name: Callable[[Any, str], str]) -> list[dict[str, str]]:
-        """Per bond, its four values as expressions over the buffers named by ``name``."""
-        out = []
-        for st in self.states:
-            out.append({key: f"{name(buffer, key)}[{index}]" for key, (buffer, index) in
-                        (("e", st.e_out), ("f", st.f_out), ("hf", st.f_held), ("he", st.e_held))})
-        return out
-
-    def _state_names(self, prefix: str) -> list[list[str]]:
-        # the trailing underscore keeps them apart from the buffers' names (hf0, he0, ...)
-        return [[f"{prefix}{v}{n}_" for v in ("pe", "pf", "hf", "he", "res", "worst", "tr")]
-                for n in range(len(self.states))]
-
-    @staticmethod
-    def _update_lines(slots: list[dict[str, str]], state: list[list[str]], half: str, e: str, f: str,
-                      p_out: str, indent: str) -> list[str]:
-        """One step's update of every bond's running sums (the same lines for the per-step
-        closure and for a batched run's generated code)."""
-        lines = []
-        for slot, (pe, pf, hf, he, res, worst, tr) in zip(slots, state, strict=True):
-            lines += [
-                f"{e}, {f} = {slot['e']}, {slot['f']}",
-                f"{p_out} = {half} * ({pe} + {e}) * {hf}",
-                f"{res} += {p_out} - {he} * {half} * ({pf} + {f})",
-                f"if {res} > {worst} or -{res} > {worst}:",
-                f"    {worst} = abs({res})",
-                f"{tr} += {p_out}",
-                f"{pe}, {pf}, {hf}, {he} = {e}, {f}, {slot['hf']}, {slot['he']}",
-            ]
-        return [indent + line for line in lines]
-
     def _compile(self) -> tuple[Callable[[float], None], Callable[[float], list[float]], Callable[[], list]]:
         """The per-step update of every bond as generated code, with the running sums in closure
-        variables: it runs every base step of every run, and a closure variable costs a
-        fraction of an attribute or a list slot (0.18 against 0.37 us a bond here).
+        variables: it runs every base step of a run that goes step by step, and a closure
+        variable costs a fraction of an attribute or a list slot (0.18 against 0.37 us a bond).
 
-        ``load``/``store`` hand the sums to and from a batched run's generated code
-        (:meth:`inline_observe`), which keeps them in its own locals meanwhile."""
+        ``load``/``store`` hand the sums to and from a batched run's ring (:meth:`_evaluate`)."""
         args: dict[str, Any] = {}
-
-        def arg(buffer: Any, key: str) -> str:
-            name = f"{key}{len(args)}"
-            args[name] = buffer
-            return name
-
-        slots = self._slots(arg)
-        state = self._state_names("")
-        names = [name for bond in state for name in bond]
-        latch = [f"    {pe}, {pf}, {hf}, {he} = {slot['e']}, {slot['f']}, {slot['hf']}, {slot['he']}\n"
-                 f"    {res} = {worst} = {tr} = 0.0"
-                 for slot, (pe, pf, hf, he, res, worst, tr) in zip(slots, state, strict=True)]
-        estimate = [f"abs(0.5 * ({pe} + {slot['e']}) * {hf} - {he} * 0.5 * ({pf} + {slot['f']})) * h"
-                    for slot, (pe, pf, hf, he, *_rest) in zip(slots, state, strict=True)]
-        read = [f"({res}, {worst}, {tr})" for (*_first, res, worst, tr) in state]
+        latch, names, update, estimate, read = [], [], [], [], []
+        for n, st in enumerate(self.states):
+            slots = {}
+            for key, (buffer, index) in (("e", st.e_out), ("f", st.f_out), ("hf", st.f_held), ("he", st.e_held)):
+                args[f"{key}{n}"] = buffer
+                slots[key] = f"{key}{n}[{index}]"
+            # the trailing underscore keeps them apart from the buffers' names (hf0, he0, ...)
+            state = [f"{v}{n}_" for v in ("pe", "pf", "hf", "he", "res", "worst", "tr")]
+            pe, pf, hf, he, res, worst, tr = state
+            names += state
+            latch += [f"    {pe}, {pf}, {hf}, {he} = {slots['e']}, {slots['f']}, {slots['hf']}, {slots['he']}",
+                      f"    {res} = {worst} = {tr} = 0.0"]
+            update += [
+                f"        e, f = {slots['e']}, {slots['f']}",
+                f"        p_out = half * ({pe} + e) * {hf}",
+                f"        {res} += p_out - {he} * half * ({pf} + f)",
+                f"        if {res} > {worst} or -{res} > {worst}:",
+                f"            {worst} = abs({res})",
+                f"        {tr} += p_out",
+                f"        {pe}, {pf}, {hf}, {he} = e, f, {slots['hf']}, {slots['he']}",
+            ]
+            estimate.append(f"abs(0.5 * ({pe} + {slots['e']}) * {hf} - {he} * 0.5 * ({pf} + {slots['f']})) * h")
+            read.append(f"({res}, {worst}, {tr})")
         nonlocal_line = [f"        nonlocal {', '.join(names)}"] if names else []
         source = "\n".join([
             "def make(" + ", ".join(f"{k}={k}" for k in args) + "):",
@@ -150,16 +126,16 @@ class EnergyMonitor:
             "    def update(dt):",
             *nonlocal_line,
             "        half = 0.5 * dt",
-            *(self._update_lines(slots, state, "half", "e", "f", "p_out", "        ") or ["        pass"]),
+            *(update or ["        pass"]),
             "    def estimate(h):",
             f"        return [{', '.join(estimate)}]",
             "    def read():",
             f"        return [{', '.join(read)}]",
             "    def load():",
-            f"        return ({', '.join(names)},)",
+            f"        return ({''.join(name + ', ' for name in names)})",
             "    def store(values):",
             *nonlocal_line,
-            f"        ({', '.join(names)},) = values",
+            f"        ({''.join(name + ', ' for name in names)}) = values" if names else "        pass",
             "    return update, estimate, read, load, store",
         ]) + "\n"
         namespace: dict[str, Any] = dict(args)

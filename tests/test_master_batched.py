@@ -335,3 +335,12 @@ def test_two_energy_monitors_in_one_batched_run_keep_their_own_sums(monkeypatch)
     stepped, _ = _run(ssd, monkeypatch, False, 0.2, PARAMETERS)
     assert batches
     assert mine.summary()["power_bonds"] == batched.summary["power_bonds"] == stepped.summary["power_bonds"]
+
+
+@pytest.mark.parametrize("batched", [False, True])
+def test_an_energy_monitor_without_bonds_runs_and_reports_none(system_builder, monkeypatch, batched):
+    ssd = oscillator_pair(system_builder, 0.001, 0.002, 0.001, 0.1)
+    monitor = EnergyMonitor([])
+    result, _ = _run(ssd, monkeypatch, batched, 0.1, observers=[monitor])
+    assert result.ok
+    assert monitor.summary() == {"power_bonds": {}, "worst_bond_energy_residual_J": None}
