@@ -857,10 +857,7 @@ class Execution:
         self._finite_checks: list = []
         self.algorithm_checks_finite = False
         self._initialized = False
-        self._batch: Callable[[int, int], Any] | None = None
-        # counts overrides made and released: the batch code holds one line per override
-        self._override_layout = 0
-        self._batch_overrides = 0
+        self._batch: Callable[[int, int], Any] | None = None  # built anew when what it holds changes
 
     @property
     def time(self) -> float:
@@ -1048,13 +1045,13 @@ class Execution:
         per_unit = self.overrides.setdefault(id(rt), {})
         if value is None:
             if per_unit.pop((instance, variable), None) is not None:
-                self._override_layout += 1
+                self._batch = None  # the batch code holds one line per override in force
             return
         value = _as_c_value(buf.type_name, value)
         slot = per_unit.get((instance, variable))
         if slot is None:
             per_unit[(instance, variable)] = [buf.values, index, value]
-            self._override_layout += 1
+            self._batch = None
         else:
             slot[2] = value
         buf.values[index] = value
@@ -1217,9 +1214,8 @@ class Execution:
     def _run_batch(self, end: int) -> None:
         """Whole cycles from the current step (at a cycle boundary) to step ``end``."""
         batch = self._batch
-        if batch is None or self._batch_overrides != self._override_layout:
+        if batch is None:
             batch = self._batch = self._build_batch()
-            self._batch_overrides = self._override_layout
         failed = batch(self.step_index, end)
         if failed is not None:
             self.algorithm.step_failed(self, *failed)
@@ -1241,8 +1237,8 @@ class Execution:
             fields = f"{stats}.steps, {stats}.seconds, {stats}.max_step_seconds"
             before.append(f"    {', '.join(names)} = {fields}")
             after.append(f"    {fields} = {', '.join(names)}")
-        # the overrides in force (a new one or a released one builds the batch anew), each
-        # read from its slot: a scenario may change its value between batches
+        # the overrides in force (making or releasing one drops the batch), each read from its
+        # slot: a scenario may change its value between batches
         overrides = [f"    {bind(slot[0], 'b')}[{slot[1]}] = {bind(slot, 'o')}[2]"
                      for per_unit in self.overrides.values() for slot in per_unit.values()]
         inline = []
@@ -1266,10 +1262,10 @@ class Execution:
             for every, each in inline:
                 if every is None:
                     body += each
-                elif every == 1 or (cycle % every == 0 and (j + 1) % every == 0):
-                    body.append("    " + each.format(j=j + 1))
-                elif cycle % every:
+                elif cycle % every:  # its steps fall at other phases in each cycle
                     body.append(f"    if (k + {j + 1}) % {every} == 0: " + each.format(j=j + 1))
+                elif (j + 1) % every == 0:  # a batch starts at a cycle boundary
+                    body.append("    " + each.format(j=j + 1))
         body += [f"    k += {cycle}", "    if ex.stop_reason is not None: break"]
         lines = before + ["    fail = None", "    t = start + k * base", "    try:", "        while k < end:"]
         lines += ["        " + line for line in body]
@@ -1278,7 +1274,8 @@ class Execution:
         return code.function("batch", ["k", "end"], lines)
 
     def request_stop(self, reason: str) -> None:
-        """Stop after the current step (safe to call from a signal handler)."""
+        """Stop after the current step, in a batched run after the current cycle (safe to call
+        from a signal handler)."""
         self.stop_reason = reason
 
     def terminate(self) -> None:
