@@ -200,7 +200,7 @@ class DirectSlave:
         return do_step
 
 
-    # Inlined into the master's generated phase code (orchestrator.master.compile_phase): the same
+    # Inlined into the master's generated phase code (orchestrator.master.JacobiAlgorithm.phase_lines): the same
     # attribute traffic as the bound calls above, without a Python call per unit and buffer.
     def inline_set(self, buffer: Buffer, bind: Callable[[Any, str], str]) -> list[str] | None:
         attrs = self._attrs(buffer)

@@ -381,6 +381,10 @@ class Algorithm(Protocol):
     def step(self, execution: Execution) -> None: ...
 
 
+def _return_failure(index: int, status: str) -> str:
+    return f"return ({index}, {status})"
+
+
 class JacobiAlgorithm:
     """libcosim's fixed-step algorithm: every due unit steps from the same held inputs; a unit's
     outputs pass on when source and target have both completed a step (lcm of their decimations).
@@ -451,8 +455,10 @@ class JacobiAlgorithm:
         for j in range(self._cycle):
             signature = self._phase_plan(j)
             if signature not in by_signature:
-                due, periods = signature[0], signature[1]
-                by_signature[signature] = compile_phase(self._execution, due, [self._by_period[p] for p in periods], j)
+                # one base step: returns None, or (unit index, status) for a failed FMI call (-1
+                # set, -2 get, else the doStep status) or (unit index, None) for a non-finite output
+                code = GeneratedCode(perf=_time.perf_counter)
+                by_signature[signature] = code.function("phase", ["t"], self.phase_lines(self._execution, j, code.bind))
             phases.append(by_signature[signature])
         return phases
 
@@ -462,15 +468,18 @@ class JacobiAlgorithm:
         return self._cycle if self._cycle <= self.max_batch_cycle else 0
 
     def phase_lines(self, execution: Execution, j: int, bind: Callable[[Any, str], str],
-                    fail: Callable[[int, str], str], local_stats: list[tuple[str, str, str]]) -> list[str]:
-        """Phase ``j`` of the cycle as lines of a generated function (with ``t`` its start time),
-        for the execution's batched runs; see :func:`_due_units_code` for the arguments.
+                    fail: Callable[[int, str], str] = _return_failure,
+                    local_stats: list[tuple[str, str, str]] | None = None, batched: bool = False) -> list[str]:
+        """Phase ``j`` of the cycle as lines of a generated function (with ``t`` its start time):
+        the body of a per-step phase function, or with ``batched`` one phase of an execution's
+        batch; see :func:`_due_units_code` for the arguments.
 
         No scenario action happens while a batch runs: the held inputs that one may have
         changed are sent in the cycle's first phase (where every unit is due), and left alone
         in the others."""
         due, periods = self._phase_plan(j)[:2]
-        lines = _due_units_code(execution, due, bind, j, fail, local_stats, held_checks=j == 0) if due else []
+        held_checks = not batched or j == 0
+        lines = _due_units_code(execution, due, bind, j, fail, local_stats, held_checks) if due else []
         return lines + _transfer_lines([tr for p in periods for tr in self._by_period[p]], bind)
 
     def step(self, execution: Execution) -> None:
@@ -510,7 +519,7 @@ class JacobiAlgorithm:
     def step_failed(self, execution: Execution, k: int, index: int, status: int | None) -> None:
         """Raise for what a generated phase reported at base step ``k`` (the step counter is at
         k + 1): ``status`` None for a non-finite output, else the failed call's (see
-        :func:`compile_phase`)."""
+        :meth:`_build_phases`)."""
         rt = execution.runtimes[index]
         base = execution.base_step
         t = execution.start_time + k * base
@@ -530,10 +539,6 @@ class JacobiAlgorithm:
             (k0, v0), (k1, v1) = tr.history
             midpoint = k + 0.5 * decimation
             tr.target_buffer[tr.target_index] = v1 + (v1 - v0) * (midpoint - k1) / (k1 - k0)
-
-
-def _return_failure(index: int, status: str) -> str:
-    return f"return ({index}, {status})"
 
 
 def _unit_step_parts(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int,
@@ -629,19 +634,6 @@ def _due_units_code(execution: Execution, due: list[int] | tuple[int, ...], bind
     for _before, _calls, after in parts:
         lines += after
     return lines
-
-
-def compile_phase(execution: Execution, due: tuple[int, ...], transfer_groups: list[list],
-                  phase: int) -> Callable[[float], Any]:
-    """One base step of a fixed cycle as generated code.
-
-    Returns None, or ``(unit index, status)`` for a failed FMI call (-1 set, -2 get, else the
-    doStep status), or ``(unit index, None)`` for a non-finite output.
-    """
-    code = GeneratedCode(perf=_time.perf_counter)
-    lines = _due_units_code(execution, due, code.bind, phase) if due else []
-    lines += _transfer_lines([tr for group in transfer_groups for tr in group], code.bind)
-    return code.function("phase", ["t"], lines)
 
 
 class GaussSeidelAlgorithm:
@@ -1256,7 +1248,7 @@ class Execution:
             body.append(f"    ex.step_index = k + {j + 1}")
             body += algorithm.phase_lines(self, j, bind,
                                           lambda i, status, j=j: f"fail = (k + {j}, {i}, {status}); break",
-                                          local_stats)
+                                          local_stats, batched=True)
             body += overrides
             body.append(f"    t = start + (k + {j + 1}) * base")
             for every, each in inline:
