@@ -150,12 +150,56 @@ def test_csv_round_trip(tmp_path):
 
 
 def test_shipped_example_csv_is_the_example_table(tmp_path):
-    shipped = TabulatedRaos.from_csv(DATA_DIR / "rao_example.csv")
-    fresh = tmp_path / "fresh.csv"
-    example_table().write_csv(fresh, EXAMPLE_TABLE_COMMENT)
-    assert (DATA_DIR / "rao_example.csv").read_text() == fresh.read_text(), \
-        "regenerate with: python -m units.wave.rao units/wave/data/rao_example.csv"
+    """The shipped table holds the example table's values, compared by value, not by text.
+
+    The values come from numpy's vectorised math functions, whose SIMD paths differ by
+    machine in the last bit or two (observed: ...086408586 against ...086408589, 2e-16
+    relative), so the digits repr() writes are not stable across machines. rtol 1e-12 is
+    four orders of magnitude above that spread and far below anything physical (an RAO is
+    not known to better than 1e-3). Phases are compared on the unit circle, so a phase at
+    +pi on one machine and -pi on another still agrees.
+    """
+    shipped_path = DATA_DIR / "rao_example.csv"
+    shipped = TabulatedRaos.from_csv(shipped_path)
+    fresh_path = tmp_path / "fresh.csv"
+    example_table().write_csv(fresh_path, EXAMPLE_TABLE_COMMENT)
+    fresh = TabulatedRaos.from_csv(fresh_path)
+    regenerate = "regenerate with: python -m units.wave.rao units/wave/data/rao_example.csv"
+
+    def header(path):
+        """The comment lines and the column headings: everything but the numbers."""
+        lines = path.read_text(encoding="utf-8").splitlines()
+        comments = [line for line in lines if line.startswith("#")]
+        return comments, lines[len(comments)]
+
+    assert header(shipped_path) == header(fresh_path), regenerate  # the comment and the column headings
+    assert header(shipped_path)[1] == ",".join(CSV_COLUMNS)
     assert shipped.amplitude.shape == (3, 13, 30)
+    _assert_same_table(shipped, fresh, regenerate)
+
+
+def _assert_same_table(a: TabulatedRaos, b: TabulatedRaos, message: str = "") -> None:
+    assert a.amplitude.shape == b.amplitude.shape and a.phase.shape == b.phase.shape, message
+    np.testing.assert_allclose(a.frequency, b.frequency, rtol=1e-12, atol=0.0, err_msg=message)
+    np.testing.assert_allclose(a.heading, b.heading, rtol=1e-12, atol=1e-15, err_msg=message)
+    np.testing.assert_allclose(a.amplitude, b.amplitude, rtol=1e-12, atol=1e-15, err_msg=message)
+    np.testing.assert_allclose(np.exp(1j * a.phase), np.exp(1j * b.phase), rtol=0.0, atol=1e-12, err_msg=message)
+
+
+@pytest.mark.parametrize("field, index", [("amplitude", (0, 3, 7)), ("phase", (2, 5, 11))])
+def test_example_table_comparison_catches_a_value_changed_by_one_part_in_a_billion(field, index):
+    shipped = TabulatedRaos.from_csv(DATA_DIR / "rao_example.csv")
+    changed = TabulatedRaos.from_csv(DATA_DIR / "rao_example.csv")
+    getattr(changed, field)[index] *= 1.0 + 1e-9
+    with pytest.raises(AssertionError):
+        _assert_same_table(shipped, changed)
+
+
+def test_example_table_comparison_takes_a_phase_of_pi_and_minus_pi_as_equal():
+    shipped = TabulatedRaos.from_csv(DATA_DIR / "rao_example.csv")
+    wrapped = TabulatedRaos.from_csv(DATA_DIR / "rao_example.csv")
+    shipped.phase[1, 0, 0], wrapped.phase[1, 0, 0] = math.pi, -math.pi
+    _assert_same_table(shipped, wrapped)
 
 
 @pytest.mark.parametrize("content, message", [
