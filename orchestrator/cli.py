@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -43,6 +44,41 @@ def _parse_assignment(text: str) -> tuple[str, Any]:
             except ValueError:
                 value = raw
     return key, value
+
+
+def _finite_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds (nan, inf and 1e400 are refused here)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid float value: {text[:40]!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a finite number of seconds")
+    return value
+
+
+def _positive_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds > 0."""
+    value = _finite_seconds(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a number of seconds > 0")
+    return value
+
+
+def _check_profile_path(path: str) -> None:
+    """Before the run, not after it: the profile's file must be one that can be written."""
+    target = Path(path)
+    if target.is_dir():
+        raise InputError("--profile names a folder", file=path, place="--profile", expected="a file path")
+    if not target.parent.is_dir():
+        raise InputError("--profile: its folder does not exist", file=path, place="--profile",
+                         expected="a file in an existing folder")
+    try:
+        with open(target, "ab"):
+            pass
+    except OSError as exc:
+        raise InputError(f"--profile cannot be written: {exc.strerror}", file=path, place="--profile",
+                         expected="a file you can write") from None
 
 
 def _default_out_dir(name: str) -> Path:
@@ -106,10 +142,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     if target.suffix.lower() not in (".ssd", ".ssp", ".xml") and not target.is_dir():
         raise InputError("is not a system or scenario file", file=str(target),
                          expected="a .ssd, .ssp or scenario .yaml file")
+    from orchestrator import outdir
     from orchestrator.simulation import Simulation
 
+    if args.out:
+        outdir.check_out_dir(args.out, make=False)
     sim = Simulation.from_ssd(target, overrides, base_step=args.base_step, algorithm=args.algorithm,
-                              extrapolate=args.extrapolate, isolate=args.isolate, direct=args.direct)
+                              extrapolate=args.extrapolate, isolate=args.isolate, direct=args.direct,
+                              step_timeout=args.step_timeout)
     stop = args.stop_time if args.stop_time is not None else sim.system.structure.stop_time
     if stop is None:
         raise InputError("the system has no DefaultExperiment stopTime", file=str(target),
@@ -119,15 +159,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.realtime import realtime_from_args
 
     realtime = realtime_from_args(args)
+    outdir.claim(out_dir)  # held to the process's end: the summary and replay below are this run's too
     result = sim.run(stop_time=stop, out_dir=out_dir, outputs=args.output or None,
                      output_interval=args.output_interval, keep_in_memory=False, progress=progress,
                      observers=list(realtime.observers) if realtime else (),
                      manipulators=list(realtime.manipulators) if realtime else ())
     if realtime is not None:
-        from orchestrator.simulation import write_summary
+        from orchestrator.simulation import write_summary_or_report
 
         result.summary.update(realtime.summary())
-        write_summary(out_dir, result.summary)
+        write_summary_or_report(out_dir, result.summary)
     from orchestrator.scenario import write_replay_if_possible
 
     write_replay_if_possible(out_dir)
@@ -205,14 +246,22 @@ def cmd_validate(args: argparse.Namespace) -> int:
     target = Path(args.target)
     if target.suffix.lower() == ".fmu" or (not target.exists() and not target.suffix):
         from orchestrator.compliance import check_fmu
+        from orchestrator.system import describe_fmu
 
         fmu = _fmu_path(target)
+        describe_fmu(fmu)  # every check that loading applies (archive, description), before fmpy's own
         problems = check_fmu(fmu) if args.full else _validate_only(fmu)
         for p in problems:
             print(f"{fmu}: {p}", file=sys.stderr)
         if problems:
             return 2
         print(f"{fmu}: valid")
+        return 0
+    if target.suffix.lower() in (".yaml", ".yml"):
+        from orchestrator.scenario import Scenario
+
+        system = Scenario.load(target).simulation().system  # the checks of a run, against its system
+        print(f"{target}: valid (system {system.file}: {len(system.units)} units)")
         return 0
     from orchestrator.system import load_system
 
@@ -276,19 +325,22 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a system (.ssd/.ssp) or a scenario (.yaml)")
     run.add_argument("target")
     run.add_argument("--out", help="results folder (default results/<name>-<time>/)")
-    run.add_argument("--stop-time", type=float)
-    run.add_argument("--base-step", type=float)
+    run.add_argument("--stop-time", type=_finite_seconds)
+    run.add_argument("--base-step", type=_positive_seconds)
     run.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="set a parameter (repeatable)")
     run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default="jacobi")
     run.add_argument("--extrapolate", action="store_true", help="linear extrapolation of held inputs")
     run.add_argument("--output", action="append", metavar="PATTERN", help="glob of variables to record")
-    run.add_argument("--output-interval", type=float)
+    run.add_argument("--output-interval", type=_positive_seconds)
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--isolate", action="store_true",
                      help="run each FMU in its own process (a crashing unit cannot take the master down)")
     run.add_argument("--direct", action="store_true",
                      help="fast path: step PythonFMU units as Python objects, without FMI marshalling")
     run.add_argument("--profile", metavar="FILE", help="write a cProfile profile of the run (pstats format)")
+    run.add_argument("--step-timeout", type=_positive_seconds, metavar="S",
+                     help="--isolate: seconds a unit may take for one step before its process is killed "
+                          "and the run fails (default 60)")
     from orchestrator.realtime import add_realtime_arguments
 
     add_realtime_arguments(run)
@@ -330,11 +382,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    _stop_on_sigterm()
     try:
         profile_path = getattr(args, "profile", None)
         if profile_path:
             import cProfile
 
+            _check_profile_path(profile_path)
             profiler = cProfile.Profile()
             try:
                 return int(profiler.runcall(args.func, args) or 0)
@@ -351,6 +405,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+
+
+def _stop_on_sigterm() -> None:
+    """SIGTERM outside a run (while loading, unpacking) ends the command as Ctrl-C does, so
+    that its temporary folders are removed; a run installs its own handlers."""
+    import signal
+
+    def stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt("SIGTERM")
+
+    try:
+        signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread (main() called from a worker)
+        pass
 
 
 def entry() -> None:

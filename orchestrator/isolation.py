@@ -4,7 +4,9 @@
 itself lives in a child process (``multiprocessing`` spawn context) that owns a real
 ``SlaveInstance``. A step costs one round trip: the inputs go with the doStep request and
 the outputs come back with its answer. When the child dies, the next call says so
-(status ``DIED``) instead of hanging or crashing the master.
+(status ``DIED``) instead of hanging or crashing the master. A doStep that gets no answer
+within ``step_timeout`` seconds (``--step-timeout``) kills the child (status ``TIMED_OUT``).
+The child dies with the master, even when the master is killed (``orchestrator.lifeline``).
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ from fmpy.model_description import ModelDescription
 from orchestrator.fmi import FMI_WARNING, Buffer, FmiCallError, LogRecord
 
 DIED = -3
+TIMED_OUT = -4
+DEFAULT_STEP_TIMEOUT = 60.0  # s: no unit of a real-time crane model needs a minute for one step
+OTHER_CALL_TIMEOUT = 300.0  # s
 
 
 class UnitProcessDied(Exception):
@@ -28,7 +33,11 @@ class UnitProcessDied(Exception):
         super().__init__(f"the process of unit {name!r} died (exit code {exitcode})")
 
 
-def _serve(conn, md_path: str, unzip_dir: str, instance_name: str) -> None:  # noqa: ANN001 - child entry point
+def _serve(conn, md_path: str, unzip_dir: str, instance_name: str,  # noqa: ANN001 - child entry point
+           parent_pid: int | None = None) -> None:
+    from orchestrator.lifeline import die_with_parent
+
+    die_with_parent(parent_pid)
     from fmpy import read_model_description
 
     from orchestrator.fmi import SlaveInstance
@@ -90,14 +99,18 @@ class RemoteSlave:
     combined_step = True
 
     def __init__(self, model_description: ModelDescription, unzip_dir: Path, instance_name: str,
-                 log_sink: Callable[[LogRecord], None] | None = None) -> None:
+                 log_sink: Callable[[LogRecord], None] | None = None, step_timeout: float | None = None) -> None:
+        import os
+
         self.md = model_description
         self.name = instance_name
         self.log: list[LogRecord] = []
+        self.step_timeout = DEFAULT_STEP_TIMEOUT if step_timeout is None else float(step_timeout)
+        self._timed_out = False
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self._process = ctx.Process(target=_serve, args=(child, str(Path(unzip_dir) / "modelDescription.xml"),
-                                                         str(unzip_dir), instance_name), daemon=True)
+                                                         str(unzip_dir), instance_name, os.getpid()), daemon=True)
         self._process.start()
         child.close()
         self._dead = False
@@ -109,6 +122,12 @@ class RemoteSlave:
             raise UnitProcessDied(self.name, self._process.exitcode)
         try:
             self._conn.send(message)
+            # other calls (instantiation imports the unit's libraries) get more time, never forever
+            timeout = self.step_timeout if message[0] == "step" else max(self.step_timeout, OTHER_CALL_TIMEOUT)
+            if not self._conn.poll(timeout):
+                self._timed_out = True
+                self.kill()
+                raise UnitProcessDied(self.name, self._process.exitcode)
             kind, payload, logs = self._conn.recv()
         except (EOFError, BrokenPipeError, ConnectionResetError, OSError):
             self._dead = True
@@ -122,7 +141,17 @@ class RemoteSlave:
             raise RuntimeError(f"unit process of {self.name!r} failed: {payload}")
         return payload
 
+    def kill(self) -> None:
+        """End the unit's process at once (a hung step, or the master leaving in a hurry)."""
+        self._dead = True
+        if self._process.is_alive():
+            self._process.kill()
+        self._process.join(timeout=5)
+
     def last_error_message(self) -> str:
+        if self._timed_out:
+            return (f"no answer within the step timeout of {self.step_timeout:g} s (--step-timeout); "
+                    "the unit's process was killed")
         if self._dead:
             return f"the unit's process died (exit code {self._process.exitcode})"
         for record in reversed(self.log):
@@ -208,7 +237,7 @@ class RemoteSlave:
         try:
             status, values = self._request("step", t, h, {b.type_name: list(b.values) for b in inputs})
         except UnitProcessDied:
-            return DIED
+            return TIMED_OUT if self._timed_out else DIED
         except FmiCallError as exc:
             return exc.status
         for buf in outputs:

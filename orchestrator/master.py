@@ -820,7 +820,7 @@ class Execution:
                  observers: Iterable[Observer] = (), manipulators: Iterable[Manipulator] = (),
                  start_time: float | None = None, stop_time: float | None = None,
                  init_max_iterations: int = 50, init_tolerance: float = 1e-12, isolate: bool = False,
-                 direct: bool = False) -> None:
+                 direct: bool = False, step_timeout: float | None = None) -> None:
         if isolate and direct:
             from orchestrator.errors import InputError
 
@@ -829,6 +829,7 @@ class Execution:
         self.system = system
         self.isolate = isolate
         self.direct = direct
+        self.step_timeout = step_timeout  # isolated units: see orchestrator.isolation
         self.algorithm = algorithm or JacobiAlgorithm()
         self.observers = list(observers)
         self.manipulators = list(manipulators)
@@ -863,11 +864,13 @@ class Execution:
 
     # ------------------------------------------------------------------ set-up
     def instantiate(self) -> None:
-        slave_type = SlaveInstance
+        slave_type: Any = SlaveInstance
         if self.isolate:
+            from functools import partial
+
             from orchestrator.isolation import RemoteSlave
 
-            slave_type = RemoteSlave
+            slave_type = partial(RemoteSlave, step_timeout=self.step_timeout)
         periods, read_periods = self._connection_periods()
         for unit in self.system.units.values():
             kind = slave_type
@@ -1012,7 +1015,7 @@ class Execution:
     # ------------------------------------------------------------------ stepping
     def fail_step(self, rt: UnitRuntime, status: int, t: float) -> None:
         what = {-1: "setting inputs failed", -2: "getting outputs failed",
-                -3: "the unit's process died"}.get(
+                -3: "the unit's process died", -4: "doStep did not return in time"}.get(
             status, f"doStep returned {STATUS_NAMES.get(status, status)}")
         detail = rt.slave.last_error_message()
         first_line = detail.strip().splitlines()[0] if detail.strip() else ""

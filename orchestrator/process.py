@@ -14,7 +14,14 @@ from typing import NoReturn
 
 
 def end_process(code: int | None = 0) -> NoReturn:
-    """Flush stdout and stderr, then end the process with ``code`` (None counts as 0)."""
+    """Remove this process's temporary extractions, flush stdout and stderr, then end the
+    process with ``code`` (None counts as 0)."""
+    archive = sys.modules.get("orchestrator.archive")
+    if archive is not None:
+        try:
+            archive.remove_temporary()
+        except Exception:  # noqa: BLE001 - clean-up must not change the exit code
+            pass
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import csv
 import fnmatch
 import io
+import os
+import time as _time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from orchestrator.errors import InputError
+from orchestrator.errors import InputError, SimulationError
 
 if TYPE_CHECKING:
     from orchestrator.master import Execution
@@ -65,25 +68,53 @@ class _Sampler:
             execution.expose(instance, variable, every=self.every)
 
 
+_FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def header_cell(name: str) -> str:
+    """A column name as a spreadsheet will not run it: one that opens like a formula gets a
+    leading apostrophe (the csv module's quoting then keeps commas and newlines in their cell)."""
+    return "'" + name if name.startswith(_FORMULA_STARTS) else name
+
+
+def header_line(names: list[str]) -> str:
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\n").writerow([header_cell(n) for n in names])
+    return out.getvalue()
+
+
 class CsvRecorder(_Sampler):
-    """Streams rows to ``results.csv`` as the run goes; every written line is complete."""
+    """Streams rows to ``results.csv`` as the run goes; every written line is complete.
+
+    Rows go to the file at least every ``flush_seconds`` of wall time while the run records
+    (and every ``flush_rows`` rows), and all of them at any end the process lives to see. A
+    write the disk refuses is undone back to the last whole line and ends the run (see
+    docs/architecture.md, results on disk).
+    """
 
     def __init__(self, path: Path, patterns: list[str] | None = None, interval: float | None = None,
-                 flush_rows: int = 200) -> None:
+                 flush_rows: int = 200, flush_seconds: float = 1.0) -> None:
         super().__init__(patterns, interval)
         self.path = Path(path)
         self.flush_rows = flush_rows
-        self._file: io.TextIOBase | None = None
+        self.flush_seconds = flush_seconds
+        self._file: io.RawIOBase | None = None
         self._pending: list[str] = []
-        self.rows = 0
-        self.last_time: float | None = None
+        self._pending_rows = 0
+        self._flushed_at = 0.0
+        self._good = 0  # bytes of whole lines on disk
+        self.write_error: str | None = None
+        self.rows = 0  # rows in the file
+        self.last_time: float | None = None  # time of the file's last row
+        self._pending_last: float | None = None
 
     def start(self, execution: Execution) -> None:
         self._setup(execution)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115 - held open for the run
-        self._file.write(",".join(["time"] + [c[0] for c in self.columns]) + "\n")
-        self._file.flush()
+        # unbuffered: each write below is one system call of whole lines, undone if the disk refuses it
+        self._file = open(self.path, "wb", buffering=0)  # noqa: SIM115 - held open for the run
+        self._write(header_line(["time"] + [c[0] for c in self.columns]))
+        self._flushed_at = _time.monotonic()
 
     def observe(self, execution: Execution, step_index: int, time: float) -> None:
         if step_index % self.every:
@@ -91,23 +122,64 @@ class CsvRecorder(_Sampler):
         row = [repr(time)]
         row.extend([repr(float(buf[i])) for _, buf, i in self.columns])
         self._pending.append(",".join(row) + "\n")
-        self.rows += 1
-        self.last_time = time
-        if len(self._pending) >= self.flush_rows:
+        self._pending_rows += 1
+        self._pending_last = time
+        if len(self._pending) >= self.flush_rows or _time.monotonic() - self._flushed_at >= self.flush_seconds:
             self._write_pending()
 
+    def _write(self, text: str) -> None:
+        data = memoryview(text.encode("utf-8"))
+        done = 0
+        try:
+            while done < len(data):
+                n = self._file.write(data[done:])
+                done += n or 0
+        except OSError as exc:
+            # back to the last whole line: the disk may refuse a write after taking part of it
+            try:
+                os.ftruncate(self._file.fileno(), self._good)
+                self._file.seek(self._good)
+            except OSError:
+                pass
+            self.write_error = exc.strerror or str(exc)
+            raise SimulationError(f"cannot write {self.path.name}: {self.write_error}", detail=str(exc)) from None
+        self._good += len(data)
+
     def _write_pending(self) -> None:
-        if self._file is not None and self._pending:
-            # One write of whole lines, then flush: a reader (or a crash) never sees half a row.
-            self._file.write("".join(self._pending))
-            self._file.flush()
+        if self._file is not None and self._pending and self.write_error is None:
+            rows = self._pending_rows
+            text = "".join(self._pending)
             self._pending.clear()
+            self._pending_rows = 0
+            try:
+                self._write(text)
+            finally:
+                self._flushed_at = _time.monotonic()
+            # what the summary reports is what the file holds
+            self.rows += rows
+            self.last_time = self._pending_last
+
+    def flush_now(self) -> None:
+        """Write the pending rows and close, never raising (a signal handler's last act)."""
+        try:
+            self._write_pending()
+        except Exception:  # noqa: BLE001 - the file ends at its last whole line all the same
+            pass
+        self._close()
+
+    def _close(self) -> None:
+        if self._file is not None:
+            try:
+                self._file.close()
+            except OSError:
+                pass
+            self._file = None
 
     def finish(self, execution: Execution) -> None:
-        self._write_pending()
-        if self._file is not None:
-            self._file.close()
-            self._file = None
+        try:
+            self._write_pending()
+        finally:
+            self._close()
 
 
 class MemoryRecorder(_Sampler):
@@ -139,9 +211,10 @@ class MemoryRecorder(_Sampler):
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     """Read a results.csv back into arrays by column name."""
     path = Path(path)
-    with open(path, encoding="utf-8") as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    with open(path, encoding="utf-8", newline="") as f:
+        # the csv module's quoting: a name with a comma or a newline is one quoted cell
+        header = next(csv.reader(f), [])
+        data = np.loadtxt(f, delimiter=",", ndmin=2)
     if data.size == 0:
         return {name: np.zeros(0) for name in header}
     return {name: data[:, i] for i, name in enumerate(header)}

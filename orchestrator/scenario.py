@@ -92,7 +92,10 @@ class Scenario:
         if not system.exists():
             raise InputError(f"system {doc['system']!r} not found (looked in {path.parent})", file=file,
                              line=doc.lines["system"], expected="an .ssd/.ssp path relative to the scenario")
-        sc = cls(path=path, name=str(doc.get("name", path.stem)), description=str(doc.get("description", "")),
+        from orchestrator.outdir import safe_name
+
+        sc = cls(path=path, name=safe_name(str(doc.get("name", path.stem)), path.stem),
+                 description=str(doc.get("description", "")),
                  system=system, stop_time=v.positive("stop_time"), lines=dict(doc.lines))
         if "base_step" in doc:
             sc.base_step = v.positive("base_step")
@@ -172,14 +175,14 @@ class Scenario:
 
     # ------------------------------------------------------------------ running
     def simulation(self, overrides: dict[str, Any] | None = None, isolate: bool = False,
-                   direct: bool = False):  # noqa: ANN201
+                   direct: bool = False, step_timeout: float | None = None):  # noqa: ANN201
         from orchestrator.simulation import Simulation
 
         params = dict(self.parameters)
         params.update(overrides or {})
         sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
                                   algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
-                                  direct=direct, ecco=self.ecco)
+                                  direct=direct, ecco=self.ecco, step_timeout=step_timeout)
         self._check_against(sim.system)
         apply_holding_efforts(sim.system, set(params))
         return sim
@@ -207,10 +210,21 @@ class Scenario:
 
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
-            direct: bool = False, realtime: Any = None):  # noqa: ANN201
-        from orchestrator.simulation import write_summary
+            direct: bool = False, realtime: Any = None, step_timeout: float | None = None):  # noqa: ANN201
+        from orchestrator import outdir
 
-        sim = self.simulation(overrides, isolate, direct)
+        # the folder stays this run's until its summary, KPIs and plots are written
+        outdir.claim(out_dir)
+        try:
+            return self._run(out_dir, stop_time, overrides, progress, plots, isolate, direct, realtime, step_timeout)
+        finally:
+            outdir.release(out_dir)
+
+    def _run(self, out_dir: Path, stop_time: float | None, overrides: dict[str, Any] | None, progress: Any,
+             plots: bool, isolate: bool, direct: bool, realtime: Any, step_timeout: float | None):  # noqa: ANN202
+        from orchestrator.simulation import write_summary_or_report
+
+        sim = self.simulation(overrides, isolate, direct, step_timeout)
         stop = stop_time if stop_time is not None else self.stop_time
         for tl in self.timelines:
             var = sim.system.units[tl.instance].variables[tl.variable]
@@ -264,11 +278,14 @@ class Scenario:
         if plots:
             from orchestrator.plots import make_plots
 
-            summary["plots"] = [p.name for p in make_plots(arrays, Path(out_dir), self.name)]
-            replay = write_replay_if_possible(Path(out_dir))
-            if replay is not None:
-                summary["replay"] = replay.name
-        write_summary(Path(out_dir), summary)
+            try:
+                summary["plots"] = [p.name for p in make_plots(arrays, Path(out_dir), self.name)]
+                replay = write_replay_if_possible(Path(out_dir))
+                if replay is not None:
+                    summary["replay"] = replay.name
+            except OSError as exc:  # a full disk: the summary says so, where it still fits
+                summary.setdefault("warnings", []).append(f"plots not written: {exc.strerror or exc}")
+        result.summary_written = write_summary_or_report(Path(out_dir), summary)
         return result, kpis, assertions
 
 
@@ -487,7 +504,8 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
     result, kpis, assertions = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
                                             isolate=getattr(args, "isolate", False),
                                             direct=getattr(args, "direct", False),
-                                            realtime=realtime_from_args(args))
+                                            realtime=realtime_from_args(args),
+                                            step_timeout=getattr(args, "step_timeout", None))
     from orchestrator.cli import _report
 
     code = _report(result)

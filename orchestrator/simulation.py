@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
-import signal
 import time as _time
 import traceback
 from collections.abc import Iterable
@@ -25,6 +24,7 @@ import numpy as np
 
 from orchestrator import __version__
 from orchestrator.errors import InputError, SimulationError
+from orchestrator.interrupts import EXIT_INTERRUPTED, StopHandlers
 from orchestrator.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm, Manipulator, Observer
 from orchestrator.recording import CsvRecorder, MemoryRecorder
 from orchestrator.system import LoadedSystem, load_system
@@ -38,6 +38,7 @@ class RunResult:
     summary: dict[str, Any]
     out_dir: Path | None
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    summary_written: bool = True
 
     @property
     def ok(self) -> bool:
@@ -56,7 +57,8 @@ class Simulation:
     """A checked system plus how to run it (algorithm, step sizes)."""
 
     def __init__(self, system: LoadedSystem, algorithm: str = "jacobi", extrapolate: bool = False,
-                 isolate: bool = False, direct: bool = False, ecco: dict[str, float] | None = None) -> None:
+                 isolate: bool = False, direct: bool = False, ecco: dict[str, float] | None = None,
+                 step_timeout: float | None = None) -> None:
         if algorithm not in ALGORITHMS:
             raise InputError(f"unknown algorithm {algorithm!r}", expected="one of " + ", ".join(ALGORITHMS))
         if extrapolate and algorithm != "jacobi":
@@ -68,15 +70,18 @@ class Simulation:
         self.isolate = isolate  # each FMU in its own process
         self.direct = direct  # PythonFMU units stepped as Python objects (the fast path)
         self.ecco = dict(ecco or {})  # EccoParameters fields; step limits default from the base step
+        # seconds an isolated unit may take for one doStep before its process is killed
+        self.step_timeout = step_timeout
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
                  step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
-                 direct: bool = False, ecco: dict[str, float] | None = None) -> Simulation:
+                 direct: bool = False, ecco: dict[str, float] | None = None,
+                 step_timeout: float | None = None) -> Simulation:
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
                              override_source=parameter_source)
-        return cls(system, algorithm, extrapolate, isolate, direct, ecco)
+        return cls(system, algorithm, extrapolate, isolate, direct, ecco, step_timeout)
 
     def _make_algorithm(self):  # noqa: ANN202
         if self.algorithm == "gauss-seidel":
@@ -108,11 +113,27 @@ class Simulation:
         if not stop > self.system.structure.start_time:
             raise InputError(f"stop time {stop} is not after the start time {self.system.structure.start_time}",
                              expected="a stop time > start time")
+        check_run_length(stop - self.system.structure.start_time, self.system.base_step, self.system.file)
         out_path = Path(out_dir) if out_dir is not None else None
+        if out_path is None:
+            return self._run(stop, None, outputs, output_interval, manipulators, observers, keep_in_memory,
+                             extra_summary, progress)
+        from orchestrator import outdir
+
+        outdir.claim(out_path)
+        try:
+            outdir.mark_running(out_path)
+            return self._run(stop, out_path, outputs, output_interval, manipulators, observers, keep_in_memory,
+                             extra_summary, progress)
+        finally:
+            outdir.release(out_path)
+
+    def _run(self, stop: float, out_path: Path | None, outputs: list[str] | None, output_interval: float | None,
+             manipulators: Iterable[Manipulator], observers: Iterable[Observer], keep_in_memory: bool,
+             extra_summary: dict[str, Any] | None, progress: Any) -> RunResult:
         all_observers: list[Observer] = []
         csv = None
         if out_path is not None:
-            out_path.mkdir(parents=True, exist_ok=True)
             csv = CsvRecorder(out_path / "results.csv", outputs, output_interval)
             all_observers.append(csv)
         memory = MemoryRecorder(outputs, output_interval) if keep_in_memory else None
@@ -128,12 +149,42 @@ class Simulation:
         if progress is not None:
             all_observers.append(progress)
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
-                              stop_time=stop, isolate=self.isolate, direct=self.direct)
+                              stop_time=stop, isolate=self.isolate, direct=self.direct,
+                              step_timeout=self.step_timeout)
         status, error = "completed", None
-        # Signals only set a flag: raising from a handler could land inside a unit's Python code
-        # (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
-        previous_handlers = _install_stop_handlers(execution)
         started = _time.perf_counter()
+
+        def emergency(message: str, in_call: tuple[str, str] | None) -> None:
+            # from a signal handler while a unit's call does not return: whole rows, the
+            # summary, no unit process left, and out
+            import sys
+
+            if csv is not None:
+                csv.flush_now()
+            for rt in execution.runtimes:
+                kill = getattr(rt.slave, "kill", None)
+                if kill is not None:
+                    kill()
+            err = {"message": message, "instance": in_call[0] if in_call else None,
+                   "call": in_call[1] if in_call else None, "time": execution.time}
+            if out_path is not None:
+                try:
+                    summary = self._summary(execution, "interrupted", err, stop, _time.perf_counter() - started, csv)
+                except Exception:  # noqa: BLE001 - a unit in an unknown state: the reason still gets out
+                    summary = {"status": "interrupted", "error": err}
+                write_summary_or_report(out_path, summary)
+            from orchestrator.archive import remove_temporary
+
+            remove_temporary()
+            print(f"cranesim: run interrupted: {message}" + (f"; results so far in {out_path}" if out_path else ""),
+                  file=sys.stderr)
+            from orchestrator.process import end_process
+
+            end_process(EXIT_INTERRUPTED)
+
+        # The first request only sets a flag: raising from a handler could land inside a unit's
+        # Python code (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
+        handlers = StopHandlers(execution.request_stop, emergency).install()
         try:
             execution.initialize()
             execution.simulate_until(stop)
@@ -155,7 +206,12 @@ class Simulation:
         finally:
             wall = _time.perf_counter() - started
             execution.terminate()
-            _restore_handlers(previous_handlers)
+            handlers.restore()
+        if csv is not None and csv.write_error is not None and status != "failed":
+            # the last rows met a full disk as the recorder closed
+            status = "failed"
+            error = {"message": f"cannot write results.csv: {csv.write_error}", "instance": None, "variable": None,
+                     "time": execution.time, "detail": None}
         summary = self._summary(execution, status, error, stop, wall, csv)
         if energy is not None:
             summary.update(energy.summary())
@@ -173,7 +229,7 @@ class Simulation:
         arrays = memory.arrays() if memory is not None else {}
         result = RunResult(status, summary, out_path, arrays)
         if out_path is not None:
-            write_summary(out_path, summary)
+            result.summary_written = write_summary_or_report(out_path, summary)
         return result
 
     def _summary(self, execution: Execution, status: str, error: dict | None, stop: float, wall: float,
@@ -221,7 +277,11 @@ class Simulation:
 def write_summary(out_dir: Path, summary: dict[str, Any]) -> None:
     path = Path(out_dir) / "summary.json"
     tmp = path.with_suffix(".json.partial")
-    tmp.write_text(json.dumps(summary, indent=2, default=_json_default), encoding="utf-8")
+    try:
+        tmp.write_text(json.dumps(summary, indent=2, default=_json_default), encoding="utf-8")
+    except OSError:
+        tmp.unlink(missing_ok=True)  # a full disk: no zero-byte leftover beside the last good summary
+        raise
     tmp.replace(path)
 
 
@@ -233,22 +293,38 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-_SIGNAL_NAMES = {signal.SIGINT: "SIGINT (Ctrl-C)", signal.SIGTERM: "SIGTERM"}
+MAX_BASE_STEPS = 10**9  # a run of more base steps is refused (1e9 steps take hours at the least)
 
 
-def _install_stop_handlers(execution: Execution) -> dict:
-    previous = {}
-    for sig, name in _SIGNAL_NAMES.items():
-        try:
-            previous[sig] = signal.signal(sig, lambda signum, frame, name=name: execution.request_stop(name))
-        except ValueError:  # not the main thread: the caller handles signals
-            pass
-    return previous
+def check_run_length(duration: float, base_step: float, file: str) -> None:
+    """Refuse a run whose count of base steps is not a sane number (a base step of 1e-300 s)."""
+    steps = duration / base_step
+    if not steps <= MAX_BASE_STEPS:
+        raise InputError(f"a run of {duration:g} s at a base step of {base_step:g} s is {steps:.3g} base steps",
+                         file=file, expected=f"at most {MAX_BASE_STEPS:.0e} base steps (a larger base step or a "
+                         "shorter stop time)")
 
 
-def _restore_handlers(previous: dict) -> None:
-    for sig, handler in previous.items():
-        try:
-            signal.signal(sig, handler)
-        except ValueError:
-            pass
+def write_summary_or_report(out_dir: Path, summary: dict[str, Any]) -> bool:
+    """Write ``summary.json``; when the disk refuses, a short form, else say so on stderr and
+    leave no partial file. True when a summary is on disk."""
+    import sys
+
+    try:
+        write_summary(out_dir, summary)
+        return True
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+    error = summary.get("error") or {}
+    short = {"status": summary.get("status"), "error": {"message": error.get("message"),
+                                                        "instance": error.get("instance"), "time": error.get("time")},
+             "end_time": summary.get("end_time"), "results_rows": summary.get("results_rows"),
+             "last_recorded_time": summary.get("last_recorded_time"), "note": f"summary shortened: {reason}"}
+    try:
+        write_summary(out_dir, short)
+        print(f"cranesim: summary.json shortened: {reason}", file=sys.stderr)
+        return True
+    except OSError:
+        pass
+    print(f"cranesim: cannot write {Path(out_dir) / 'summary.json'}: {reason}", file=sys.stderr)
+    return False

@@ -8,7 +8,6 @@ step sizes and the base step use the Open Simulation Platform annotations, whose
 from __future__ import annotations
 
 import math
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,9 +28,6 @@ CRANESIM_ANNOTATION = "org.cranesim.powerbonds"
 VALUE_TYPES = ("Real", "Integer", "Boolean", "String")
 
 MAX_XML_BYTES = 20 * 1024 * 1024
-MAX_ARCHIVE_MEMBERS = 10_000
-MAX_ARCHIVE_BYTES = 2 * 1024 ** 3
-MAX_COMPRESSION_RATIO = 200
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -371,34 +367,11 @@ def _parse_power_bonds(system_el: etree._Element, system: SystemStructure, file:
 
 
 def safe_extract(archive: Path, dest: Path) -> None:
-    """Extract an .ssp/.fmu zip, refusing traversal, absolute paths, links and bombs before writing."""
-    try:
-        zf = zipfile.ZipFile(archive)
-    except zipfile.BadZipFile:
-        raise InputError("not a zip archive", file=str(archive), expected="an SSP package (.ssp zip)") from None
-    with zf:
-        members = zf.infolist()
-        if len(members) > MAX_ARCHIVE_MEMBERS:
-            raise InputError(f"archive holds {len(members)} files", file=str(archive),
-                             expected=f"at most {MAX_ARCHIVE_MEMBERS}")
-        total = 0
-        for m in members:
-            name = m.filename
-            parts = Path(name).parts
-            if name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":") or ".." in parts:
-                raise InputError(f"archive member {name!r} points outside the archive", file=str(archive),
-                                 expected="relative member paths")
-            if (m.external_attr >> 16) & 0o170000 == 0o120000:
-                raise InputError(f"archive member {name!r} is a symbolic link", file=str(archive),
-                                 expected="regular files only")
-            total += m.file_size
-            if m.compress_size and m.file_size / m.compress_size > MAX_COMPRESSION_RATIO:
-                raise InputError(f"archive member {name!r} expands {m.file_size / m.compress_size:.0f}x",
-                                 file=str(archive), expected=f"a compression ratio below {MAX_COMPRESSION_RATIO}")
-        if total > MAX_ARCHIVE_BYTES:
-            raise InputError(f"archive expands to {total} bytes", file=str(archive),
-                             expected=f"at most {MAX_ARCHIVE_BYTES} bytes")
-        zf.extractall(dest)
+    """Extract an .ssp/.fmu zip, refusing traversal, absolute paths, links and bombs before writing
+    (see :mod:`orchestrator.archive`)."""
+    from orchestrator.archive import safe_extract as extract
+
+    extract(archive, dest)
 
 
 def read_ssd(path: str | Path, extract_dir: Path | None = None) -> SystemStructure:
@@ -407,9 +380,9 @@ def read_ssd(path: str | Path, extract_dir: Path | None = None) -> SystemStructu
     if not path.exists():
         raise InputError("system file not found", file=str(path), expected="an .ssd file or an .ssp package")
     if path.suffix.lower() == ".ssp":
-        import tempfile
+        from orchestrator.archive import temporary_dir
 
-        dest = extract_dir or Path(tempfile.mkdtemp(prefix="cranesim_ssp_"))
+        dest = extract_dir or temporary_dir("cranesim_ssp_")
         safe_extract(path, dest)
         ssd_path = dest / "SystemStructure.ssd"
         if not ssd_path.is_file():

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -110,14 +109,22 @@ def _unpack_dir(fmu_path: Path) -> Path:
     target = cache_dir().parent / "unpacked" / f"{fmu_path.stem}-{digest}"
     if (target / "modelDescription.xml").is_file():
         return target
-    partial = Path(tempfile.mkdtemp(prefix=f"cranesim_{fmu_path.stem}_"))
-    safe_extract(fmu_path, partial)
+    import shutil
+
+    from orchestrator.archive import forget_temporary, temporary_dir
+
     target.parent.mkdir(parents=True, exist_ok=True)
+    # beside the target (one file system, so the move is atomic), and removed at exit unless moved
+    partial = temporary_dir(f".partial-{fmu_path.stem}-", parent=target.parent)
+    try:
+        safe_extract(fmu_path, partial)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)  # a refused FMU leaves nothing behind
+        raise
     try:
         os.replace(partial, target)  # atomic: a concurrent run sees the whole folder or none
+        forget_temporary(partial)
     except OSError:
-        import shutil
-
         shutil.rmtree(partial, ignore_errors=True)  # another process won the race
     return target
 
@@ -206,7 +213,13 @@ def _coerce(value: Any, var: VariableInfo, where: str, file: str, line: int | No
         if var.type_name == "Integer":
             if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
                 raise ValueError
-            return int(value)
+            out = int(value)
+            if not INT32_MIN <= out <= INT32_MAX:
+                # fmi2Integer is a C int: the unit would see the value cut to 32 bits
+                raise InputError(f"{where}: value {_short(value)} is beyond the 32-bit range of Integer variable "
+                                 f"{var.name!r}", file=file, line=line,
+                                 expected=f"an integer from {INT32_MIN} to {INT32_MAX}")
+            return out
         if var.type_name == "Boolean":
             if isinstance(value, str):
                 if value.lower() in ("true", "1"):
@@ -218,11 +231,22 @@ def _coerce(value: Any, var: VariableInfo, where: str, file: str, line: int | No
                 raise ValueError
             return bool(value)
         return str(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         expected = {"Real": "a finite number", "Integer": "an integer", "Boolean": "true or false"}.get(
             var.type_name, "text")
-        raise InputError(f"{where}: value {value!r} does not fit {var.type_name} variable {var.name!r}",
+        raise InputError(f"{where}: value {_short(value)} does not fit {var.type_name} variable {var.name!r}",
                          file=file, line=line, expected=expected) from None
+
+
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+
+
+def _short(value: Any) -> str:
+    """A value for a message: a huge integer by its size (its repr may even be refused)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        return f"of {value.bit_length()} bits"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"
 
 
 def _is_multiple(step: float, base: float) -> int | None:
@@ -248,7 +272,22 @@ def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
         system.sums = sums
         _check_sums(system)
         return system
-    return check_structure(read_ssd(path), overrides, base_step, step_sizes, override_source)
+    structure = read_ssd(path)
+    _check_sources(structure)
+    return check_structure(structure, overrides, base_step, step_sizes, override_source)
+
+
+def _check_sources(structure: SystemStructure) -> None:
+    """An SSD's component sources stay inside its folder (its package): no absolute paths, no
+    ``..``, as for ``.ssv`` bindings."""
+    for comp in structure.components:
+        source = comp.source or ""
+        plain = source[5:] if source.startswith("file:") else source
+        if plain.startswith(("/", "\\")) or (len(plain) > 1 and plain[1] == ":") or ".." in Path(plain).parts \
+                or ".." in plain.replace("\\", "/").split("/"):
+            raise InputError(f"component {comp.name!r} source {source!r} points outside the system folder",
+                             file=str(structure.path), line=comp.line,
+                             expected="a relative path inside the system folder (or package)")
 
 
 def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None = None,
