@@ -120,5 +120,6 @@ def safe_name(text: str, fallback: str = "run") -> str:
     leading dot (a scenario's ``name: ../../etc`` must not choose where results go)."""
     import re
 
-    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", text).lstrip(".")[:100]
+    parts = [p for p in re.split(r"[/\\]+", text) if p not in ("", ".", "..")]
+    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", "_".join(parts)).lstrip(".")[:100]
     return cleaned or fallback

@@ -1,7 +1,9 @@
 """Safe YAML loading that remembers where each value came from.
 
 Only plain data is constructed (``yaml.SafeLoader``): tags that would build Python
-objects are refused. Mappings and lists carry the line of each entry, so a scenario
+objects are refused, and so are aliases that expand beyond ``ALIAS_EXPANSION_BUDGET``
+values (a "billion laughs" of a few hundred bytes), integers beyond 64 bits and nesting
+deeper than the parser's recursion. Mappings and lists carry the line of each entry, so a scenario
 error can name the file, the line and the field.
 """
 
@@ -16,6 +18,10 @@ import yaml
 from orchestrator.errors import InputError
 
 MAX_YAML_BYTES = 2 * 1024 * 1024
+# values that aliases may add to a document beyond the ones written out: anchors for a few
+# shared settings cost a few hundred; an alias bomb needs billions
+ALIAS_EXPANSION_BUDGET = 10_000
+MAX_INT_DIGITS = 19  # 2**63 has 19 digits
 
 
 class LineDict(dict):
@@ -31,7 +37,74 @@ class LineList(list):
 
 
 class _Loader(yaml.SafeLoader):
-    pass
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.alias_lines: list[int] = []
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            self.alias_lines.append(self.peek_event().start_mark.line + 1)
+        return super().compose_node(parent, index)
+
+    def get_single_node(self) -> Any:
+        node = super().get_single_node()
+        if node is not None and self.alias_lines:
+            _check_expansion(node, self.alias_lines[0])
+        return node
+
+
+def _check_expansion(root: yaml.Node, first_alias: int) -> None:
+    """Refuse a document whose aliases expand it beyond the budget (counted without expanding:
+    each distinct node once, its expanded size from its children's)."""
+    size: dict[int, int] = {}
+    distinct = 0
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        key = id(node)
+        if children_done:
+            children = _children(node)
+            size[key] = 1 + sum(size[id(c)] for c in children)
+            if size[key] > distinct + ALIAS_EXPANSION_BUDGET:
+                break
+            continue
+        if key in size:
+            continue
+        distinct += 1
+        size[key] = -1  # in progress: reaching it again below is a cycle
+        stack.append((node, True))
+        for child in _children(node):
+            state = size.get(id(child))
+            if state == -1:
+                raise InputError("an alias refers to a mapping or list that contains it", line=first_alias,
+                                 expected="aliases of finished values only")
+            if state is None:
+                stack.append((child, False))
+    total = size.get(id(root), 0)
+    if total == -1 or total > distinct + ALIAS_EXPANSION_BUDGET:
+        raise InputError(f"aliases expand the document beyond {distinct + ALIAS_EXPANSION_BUDGET} values",
+                         line=first_alias, expected=f"aliases adding at most {ALIAS_EXPANSION_BUDGET} values")
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return []
+
+
+def _construct_int(loader: _Loader, node: yaml.ScalarNode) -> int:
+    text = str(node.value).replace("_", "").lstrip("+-")
+    digits = sum(ch.isalnum() for ch in text)
+    if digits > MAX_INT_DIGITS:
+        raise InputError(f"an integer of {digits} digits", line=node.start_mark.line + 1,
+                         expected="an integer within 64 bits, or a decimal number such as 1e6")
+    value = loader.construct_yaml_int(node)
+    if not -(2**63) <= value < 2**63:
+        raise InputError(f"an integer of {value.bit_length()} bits", line=node.start_mark.line + 1,
+                         expected="an integer within 64 bits")
+    return value
 
 
 def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LineDict:
@@ -66,6 +139,7 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"""^[-+]?(?
                                                                    |\.[0-9_]+)[eE][-+]?[0-9]+$""", re.X),
                               list("-+0123456789."))
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 
 
@@ -95,6 +169,9 @@ def load_yaml(path: Path) -> Any:
         raise InputError(f"YAML error: {problem}", file=str(path), line=line) from None
     except yaml.YAMLError as exc:
         raise InputError(f"YAML error: {exc}", file=str(path)) from None
+    except RecursionError:
+        raise InputError("YAML nested too deeply", file=str(path),
+                         expected="mappings and lists nested a few levels deep") from None
 
 
 def check_keys(mapping: LineDict, allowed: tuple[str, ...], file: str, section: str | None = None) -> None:
