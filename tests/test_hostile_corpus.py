@@ -122,7 +122,8 @@ def test_deeply_nested_yaml_is_refused(gain_system):
 @pytest.mark.parametrize("field", ["when", "assert"])
 def test_hostile_expressions_are_refused_at_parse_time(gain_system, expression, message, field):
     if field == "when":
-        body = f'stop_time: 1\nevents:\n  - {{when: "{expression}", model: g, variable: u, action: override, value: 1}}\n'
+        event = f'{{when: "{expression}", model: g, variable: u, action: override, value: 1}}'
+        body = f"stop_time: 1\nevents:\n  - {event}\n"
     else:
         body = f'stop_time: 1\nassert: ["{expression}"]\n'
     path = gain_system / "s.yaml"
