@@ -1,12 +1,12 @@
 """Ctrl-C and SIGTERM during a run, including a run whose unit never returns from a call.
 
-The first SIGINT, or a SIGTERM while the master itself is running, asks for a stop: the run
-ends after the current step (a batched run after its cycle) with everything on disk. A unit
-that hangs inside a call never gives the master that chance, so a second SIGINT, or a SIGTERM
-that arrives while a unit's call is under way, ends the run from the signal handler: the
-whole rows recorded so far are written, ``summary.json`` says which instance was in which
-call, unit processes are killed, and the process exits with 130. See docs/architecture.md
-(ending a run).
+The first SIGINT or SIGTERM asks for a stop: the run ends after the current step (a batched
+run after its cycle) with everything on disk. A unit that hangs inside a call never gives the
+master that chance, so a second SIGINT or SIGTERM, or a SIGTERM whose stop has not come
+``SIGTERM_GRACE_S`` later while a unit is still in its call, ends the run from the signal
+handler: the whole rows recorded so far are written, ``summary.json`` says which instance was
+in which call, unit processes are killed, and the process exits with 130. See
+docs/architecture.md (ending a run).
 
 Python runs signal handlers between bytecodes of the main thread, which is where PythonFMU
 units and the wait for an isolated unit's answer run; a native FMU that loops in C without
@@ -23,6 +23,9 @@ from typing import Any
 
 SIGNAL_NAMES = {signal.SIGINT: "SIGINT (Ctrl-C)", signal.SIGTERM: "SIGTERM"}
 EXIT_INTERRUPTED = 130
+# a supervisor's SIGTERM gets a stop at the end of the step; a run still inside one unit call
+# this much later is stuck there (a step of a real-time model takes milliseconds)
+SIGTERM_GRACE_S = 1.0
 
 _FMI_NAMES = {"do_step": "doStep", "step": "doStep", "step_with_io": "doStep", "enter_initialization_mode":
               "enterInitializationMode", "exit_initialization_mode": "exitInitializationMode",
@@ -61,19 +64,40 @@ class StopHandlers:
         self.emergency = emergency  # flushes, writes the summary and leaves the process
         self.requests = 0
         self.previous: dict[int, Any] = {}
+        self._first: str | None = None
+        self._alarm: Any = None
 
     def __call__(self, signum: int, frame: FrameType | None) -> None:
         name = SIGNAL_NAMES.get(signum, f"signal {signum}")
         self.requests += 1
-        in_call = unit_in_call(frame)
-        if self.requests == 1 and (signum == signal.SIGINT or in_call is None):
+        if self.requests == 1:
+            self._first = name
             self.request_stop(name)
+            if signum == signal.SIGTERM:
+                self._arm()
             return
+        self._end(name, unit_in_call(frame), "a second stop request")
+
+    def _end(self, name: str, in_call: tuple[str, str] | None, why: str) -> None:
         if in_call is None:
-            message = f"interrupted by {name} (a second stop request)"
+            message = f"interrupted by {name} ({why})"
         else:
             message = f"interrupted by {name} while instance {in_call[0]} was in {in_call[1]}"
         self.emergency(message, in_call)
+
+    def _arm(self) -> None:
+        try:
+            self._alarm = signal.signal(signal.SIGALRM, self._grace_over)
+            signal.setitimer(signal.ITIMER_REAL, SIGTERM_GRACE_S)
+        except (ValueError, OSError):  # not the main thread, or no timers: the second signal still works
+            self._alarm = None
+
+    def _grace_over(self, signum: int, frame: FrameType | None) -> None:
+        in_call = unit_in_call(frame)
+        if in_call is None:
+            signal.setitimer(signal.ITIMER_REAL, SIGTERM_GRACE_S)  # the master is busy: it stops on its own
+            return
+        self._end(self._first or "SIGTERM", in_call, "the stop did not come")
 
     def install(self) -> StopHandlers:
         for sig in SIGNAL_NAMES:
@@ -84,6 +108,10 @@ class StopHandlers:
         return self
 
     def restore(self) -> None:
+        if self._alarm is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self._alarm)
+            self._alarm = None
         for sig, handler in self.previous.items():
             try:
                 signal.signal(sig, handler)

@@ -154,7 +154,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                        progress=progress)
     outcomes = [report.outcomes[i] for i in sorted(report.outcomes)]
     bad = [o for o in outcomes if not o.ok]
-    print(f"{'interrupted' if report.interrupted else 'done'}: {describe(outcomes) or 'no cases'}"
+    # counted as sweep.csv lists them: a case never handed out is pending there too
+    listed = outcomes + [CaseOutcome(c.id, c.index, "pending") for c in report.cases if c.index not in report.outcomes]
+    print(f"{'interrupted' if report.interrupted else 'done'}: {describe(listed) or 'no cases'}"
           + (f" ({report.skipped} finished earlier)" if report.skipped else "")
           + f" in {report.wall_time_s:.1f} s; table in {report.csv}")
     for o in bad[:10]:
@@ -162,9 +164,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if len(bad) > 10:
         print(f"  ... and {len(bad) - 10} more (see {report.csv})")
     if report.interrupted:
-        pending = len(report.cases) - len(report.outcomes)
-        print(f"cranesim: sweep interrupted by {report.stop_reason} with {pending} case(s) not run; run the same "
-              "command again to resume", file=sys.stderr)
+        print(f"cranesim: sweep interrupted by {report.stop_reason} with {report.pending} case(s) pending and "
+              f"{report.count('interrupted')} interrupted (as in sweep.csv); run the same command again to resume",
+              file=sys.stderr)
     if report.table is not None:
         print(report.table.to_text())
         print("operability: " + ", ".join(str(f) for f in report.files))

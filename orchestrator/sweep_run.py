@@ -74,8 +74,13 @@ class CaseOutcome:
 
 
 # ---------------------------------------------------------------------------- the worker side
-def worker_init() -> None:
+def worker_init(parent_pid: int | None = None) -> None:
     """Initializer of the local pool's processes."""
+    from orchestrator.lifeline import die_with_parent
+
+    # a worker left behind by a killed sweep would finish its case into a folder a resumed
+    # sweep may be running again
+    die_with_parent(parent_pid)
     # One case per core: BLAS/OpenMP threads inside a case would oversubscribe the cores the pool
     # already fills (setdefault: the user's own setting wins).
     for name in _THREAD_VARIABLES:
@@ -91,9 +96,21 @@ def run_case(task: CaseTask) -> CaseOutcome:
     own problems (they become its status)."""
     if task.stop_file and os.path.exists(task.stop_file):
         return CaseOutcome(task.case_id, task.index, "pending", "not started: the sweep was stopped")
-    started, cpu_started = time.perf_counter(), time.process_time()
+    from orchestrator import outdir
+
     folder = Path(task.folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        outdir.claim(folder)  # one process per case folder: another run of the same case leaves it alone
+    except InputError as exc:
+        return CaseOutcome(task.case_id, task.index, "error", exc.message)
+    try:
+        return _run_claimed_case(task, folder)
+    finally:
+        outdir.release(folder)
+
+
+def _run_claimed_case(task: CaseTask, folder: Path) -> CaseOutcome:
+    started, cpu_started = time.perf_counter(), time.process_time()
     # A summary from an earlier attempt must not outlive this one if this process dies.
     (folder / "summary.json").unlink(missing_ok=True)
     marker = folder / STARTED_MARKER
@@ -139,8 +156,8 @@ def _write_summary(folder: Path, summary: dict[str, Any]) -> None:
     write_summary(folder, summary)
 
 
-def _isolated_entry(task: CaseTask, conn: Any) -> None:
-    worker_init()
+def _isolated_entry(task: CaseTask, conn: Any, parent_pid: int | None = None) -> None:
+    worker_init(parent_pid)
     conn.send(run_case(task))
     conn.close()
 
@@ -149,7 +166,7 @@ def run_isolated(task: CaseTask) -> CaseOutcome:
     """Run one case alone in a fresh spawned process; if the process dies, say how."""
     ctx = multiprocessing.get_context("spawn")
     receiver, sender = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_isolated_entry, args=(task, sender), name=f"cranesim-case-{task.index}")
+    proc = ctx.Process(target=_isolated_entry, args=(task, sender, os.getpid()), name=f"cranesim-case-{task.index}")
     proc.start()
     sender.close()
     try:
@@ -229,7 +246,7 @@ class ProcessPoolBackend(Backend):
         from concurrent.futures import ProcessPoolExecutor
 
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=worker_init, max_tasks_per_child=1)
+                                   initializer=worker_init, initargs=(os.getpid(),), max_tasks_per_child=1)
 
     def release(self, executor: Executor, interrupted: bool) -> None:
         if interrupted:
@@ -313,6 +330,12 @@ class SweepReport:
     @property
     def skipped(self) -> int:
         return sum(1 for o in self.outcomes.values() if not o.ran)
+
+    @property
+    def pending(self) -> int:
+        """Cases sweep.csv lists as pending: never handed out, or handed out and not begun."""
+        return sum(1 for c in self.cases if self.outcomes.get(c.index) is None
+                   or self.outcomes[c.index].status == "pending")
 
     @property
     def exit_code(self) -> int:
@@ -512,7 +535,18 @@ def run_cases(spec: SweepSpec, cases: list[Case], out_dir: Path, backend: Backen
               criteria_met: Callable[[CaseOutcome], bool | None] | None = None, progress: bool = False,
               log: Callable[[str], None] = print) -> SweepReport:
     """Run every case not finished yet, write ``sweep.csv`` as cases finish; returns the report."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from orchestrator import outdir
+
+    outdir.claim(out_dir)  # one sweep per folder: a second one (a resume started too early) exits 2
+    try:
+        return _run_cases(spec, cases, out_dir, backend, criteria_met, progress, log)
+    finally:
+        outdir.release(out_dir)
+
+
+def _run_cases(spec: SweepSpec, cases: list[Case], out_dir: Path, backend: Backend,
+               criteria_met: Callable[[CaseOutcome], bool | None] | None, progress: bool,
+               log: Callable[[str], None]) -> SweepReport:
     (out_dir / STOP_FILE).unlink(missing_ok=True)
     tasks = make_tasks(spec, cases, out_dir)
     outcomes: dict[int, CaseOutcome] = {}

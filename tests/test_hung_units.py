@@ -1,8 +1,8 @@
 """A unit that never returns from doStep, signals, and results folders shared by two runs.
 
-The first SIGINT asks for a stop (which a hung unit never lets happen); a second SIGINT, or a
-SIGTERM while the unit is in its call, writes the whole rows recorded so far and a summary
-naming the instance and the call, and exits 130. ``--step-timeout`` fails an isolated unit
+The first SIGINT or SIGTERM asks for a stop (which a hung unit never lets happen); a second
+one, or a SIGTERM whose stop has not come a second later, writes the whole rows recorded so far
+and a summary naming the instance and the call, and exits 130. ``--step-timeout`` fails an isolated unit
 that takes too long. No unit process outlives the master, even one killed by SIGKILL."""
 
 from __future__ import annotations
@@ -112,14 +112,16 @@ def test_a_second_sigint_ends_a_run_whose_unit_hangs(system_builder, mode):
 
 
 @pytest.mark.parametrize("mode", [[], ["--direct"], ["--isolate"]], ids=["in-process", "direct", "isolate"])
-def test_sigterm_while_a_unit_hangs_ends_the_run_at_once(system_builder, mode):
+def test_sigterm_while_a_unit_hangs_ends_the_run_after_its_grace(system_builder, mode):
     ssd = hung_system(system_builder)
     out = system_builder.folder / "out"
     proc = start(ssd, out, *mode)
     wait_until_hung(proc, out)
     helpers = children_of(proc.pid)
+    sent = time.time()
     proc.send_signal(signal.SIGTERM)
     assert_interrupted_in_do_step(proc, out, "SIGTERM")
+    assert time.time() - sent < 15  # SIGTERM_GRACE_S (1 s) and the write-out, on a crowded machine
     time.sleep(0.5)
     assert not [p for p in helpers if alive(p)]
 
