@@ -351,8 +351,8 @@ def _stderr(message: str) -> None:
 
 def realtime_plugins(rtf: float | None = 1.0, device: str | None = None, mapping: Path | str | None = None,
                      live: bool = False, port: int = DEFAULT_PORT, *, max_lag: float = 1.0,
-                     record: Path | str | None = None, announce: Callable[[str], None] = _stderr
-                     ) -> RealtimePlugins:
+                     record: Path | str | None = None, announce: Callable[[str], None] = _stderr,
+                     live_token: str | None = None) -> RealtimePlugins:
     """Observers, manipulators and a summary function for a real-time run.
 
     ``rtf`` None: no pacing (a live view of a run at full speed). ``device``: None,
@@ -390,7 +390,7 @@ def realtime_plugins(rtf: float | None = 1.0, device: str | None = None, mapping
     if live:
         from orchestrator.realtime_live import LiveServer
 
-        server = LiveServer(port=port, pacer=pacer, announce=announce)
+        server = LiveServer(port=port, pacer=pacer, announce=announce, token=live_token)
         observers.append(server)
     if pacer is not None:
         observers.append(pacer)
@@ -462,6 +462,9 @@ def add_realtime_arguments(parser: argparse.ArgumentParser) -> None:
                        help="serve a live view (numbers and 3-D crane) on http://127.0.0.1:PORT/")
     group.add_argument("--port", type=_port, default=DEFAULT_PORT,
                        help=f"port of the live view (default {DEFAULT_PORT}; 0: any free port)")
+    group.add_argument("--live-token", nargs="?", const="auto", default=None, metavar="TOKEN",
+                       help="the live view also needs ?token=TOKEN in its URL (no TOKEN: a random one, "
+                            "printed with the URL)")
 
 
 def realtime_requested(args: argparse.Namespace) -> bool:
@@ -479,5 +482,10 @@ def realtime_from_args(args: argparse.Namespace, announce: Callable[[str], None]
         return None
     paced = args.realtime or args.rtf is not None or args.device is not None
     rtf = (args.rtf if args.rtf is not None else 1.0) if paced else None
+    token = getattr(args, "live_token", None)
+    if token == "auto":
+        import secrets
+
+        token = secrets.token_urlsafe(16)
     return realtime_plugins(rtf, args.device, args.mapping, args.live, args.port, max_lag=args.max_lag,
-                            record=args.record_operator, announce=announce)
+                            record=args.record_operator, announce=announce, live_token=token)

@@ -10,6 +10,12 @@ crane's body poses from the joint angles with the same geometry the replay uses
 has taken the previous one, so a slow client skips frames instead of queueing them and
 never slows the simulation.
 
+Only the machine itself may look: every request (page, JSON, websocket) must name a loopback
+``Host`` (127.0.0.1, localhost, ::1: a DNS-rebinding page names its own host) and, when it
+has an ``Origin`` (a browser's websocket always does), a loopback origin (a page from
+another site cannot open the stream); with a ``token`` (``--live-token``), the URL must also
+carry ``?token=...``. Anything else gets 403.
+
 What the page shows: simulated time, lag behind the wall clock and achieved real-time
 factor (with a pacer), tip and payload height, ship heave, sway, wire tension and length,
 the operator's commands and modes, every hydraulic pressure the system outputs, and a
@@ -66,8 +72,9 @@ class LiveServer:
     """
 
     def __init__(self, port: int = 0, host: str = "127.0.0.1", rate: float = 20.0, pacer: Any = None,
-                 announce: Callable[[str], None] | None = None) -> None:
+                 announce: Callable[[str], None] | None = None, token: str | None = None) -> None:
         self.host = host
+        self.token = token
         self.port = port
         self.period = 1.0 / rate
         self.pacer = pacer
@@ -96,7 +103,7 @@ class LiveServer:
 
     @property
     def url(self) -> str:
-        return f"http://{self.host}:{self.port}/"
+        return f"http://{self.host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
 
     # ------------------------------------------------------------------ observer
     def start(self, execution: Execution) -> None:
@@ -323,6 +330,9 @@ class LiveServer:
             self._clients.discard(fresh)
 
     def _http(self, connection: Any, request: Any) -> Any:
+        refusal = refused_request(request.headers.get("Host"), request.headers.get("Origin"), request.path, self.token)
+        if refusal is not None:
+            return connection.respond(HTTPStatus.FORBIDDEN, refusal + "\n")
         path = request.path.split("?", 1)[0]
         if path == "/ws":
             return None
@@ -345,6 +355,36 @@ class LiveServer:
     def summary(self) -> dict[str, Any]:
         return {"url": self.url, "clients": self.clients_served, "frames_published": self.frames_published,
                 "frames_sent": self.frames_sent}
+
+
+_LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
+
+
+def _loopback(host: str) -> bool:
+    host = host.strip().lower()
+    if host.startswith("["):  # [::1]:port
+        host = host[1:].split("]", 1)[0]
+    elif host.count(":") == 1:
+        host = host.split(":", 1)[0]
+    return host in _LOOPBACK_NAMES or host.startswith("127.")
+
+
+def refused_request(host: str | None, origin: str | None, path: str, token: str | None) -> str | None:
+    """Why a request to the live view is refused (None: served); see the module docstring."""
+    import hmac
+    from urllib.parse import parse_qs, urlsplit
+
+    if not host or not _loopback(host):
+        return "forbidden: the live view answers requests to a loopback host only"
+    if origin is not None:
+        parts = urlsplit(origin)
+        if parts.scheme not in ("http", "https") or not parts.netloc or not _loopback(parts.netloc):
+            return "forbidden: the live view answers pages from this machine only"
+    if token:
+        given = parse_qs(urlsplit(path).query).get("token", [""])[0]
+        if not hmac.compare_digest(given.encode(), token.encode()):
+            return "forbidden: a token is required (the URL printed at the start)"
+    return None
 
 
 # ---------------------------------------------------------------------- crane drawing

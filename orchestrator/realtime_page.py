@@ -276,7 +276,7 @@ window.addEventListener("resize", draw);
 
 // ------------------------------------------------------------------ connection
 function connect() {
-  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
+  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws" + location.search);
   ws.onopen = () => setState("live", "live");
   ws.onmessage = (e) => {
     const msg = JSON.parse(e.data);

@@ -191,3 +191,50 @@ def test_headless_chromium_shows_live_numbers_that_change(live_run, tmp_path):
         if crane_yellow.sum() > 500:
             break
     assert crane_yellow.sum() > 500, crane_yellow.sum()
+
+
+# ---------------------------------------------------------------------------- who may look
+def _status(url: str, headers: dict[str, str]) -> int:
+    request = urllib.request.Request(url, headers=headers)
+    try:
+        return urllib.request.urlopen(request, timeout=10).status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+@pytest.mark.parametrize("headers, status", [
+    ({}, 200),
+    ({"Host": "localhost"}, 200),
+    ({"Origin": "http://127.0.0.1:8000"}, 200),
+    ({"Host": "evil.example:8765"}, 403),  # DNS rebinding: the attacker's name resolves to 127.0.0.1
+    ({"Origin": "http://evil.example"}, 403),  # another site's page
+    ({"Origin": "null"}, 403),
+], ids=["plain", "localhost", "loopback-origin", "rebound-host", "foreign-origin", "null-origin"])
+def test_the_live_view_answers_loopback_hosts_and_origins_only(live_run, headers, status):
+    server, _, _ = live_run
+    assert _status(server.url + "state.json", headers) == status
+
+
+def test_a_cross_site_websocket_is_refused(live_run):
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    server, _, _ = live_run
+    with pytest.raises(InvalidStatus) as exc:
+        with connect(_ws_url(server), open_timeout=10, origin="http://evil.example"):
+            pass
+    assert exc.value.response.status_code == 403
+    with connect(_ws_url(server), open_timeout=10, origin=f"http://127.0.0.1:{server.port}") as ws:
+        assert json.loads(ws.recv(timeout=10))["type"] == "scene"
+
+
+def test_with_a_token_every_request_must_carry_it():
+    from orchestrator.realtime_live import refused_request
+
+    assert refused_request("127.0.0.1:1", None, "/state.json?token=s3cret", "s3cret") is None
+    assert "token" in refused_request("127.0.0.1:1", None, "/state.json", "s3cret")
+    assert "token" in refused_request("127.0.0.1:1", None, "/ws?token=guess", "s3cret")
+    assert refused_request("[::1]:8765", "http://localhost:8765", "/ws", None) is None
+    assert refused_request(None, None, "/", None) is not None  # HTTP/1.0 without Host: not a browser of ours
+    server = LiveServer(port=8765, token="s3cret")
+    assert server.url == "http://127.0.0.1:8765/?token=s3cret"
