@@ -276,7 +276,8 @@ window.addEventListener("resize", draw);
 
 // ------------------------------------------------------------------ connection
 function connect() {
-  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws" + location.search);
+  const scheme = location.protocol === "https:" ? "wss://" : "ws://";
+  const ws = new WebSocket(scheme + location.host + "/ws" + location.search);  // the search holds a token
   ws.onopen = () => setState("live", "live");
   ws.onmessage = (e) => {
     const msg = JSON.parse(e.data);
