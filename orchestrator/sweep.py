@@ -85,6 +85,8 @@ def run_sweep(sweep: str | Path | SweepSpec, out_dir: str | Path | None = None, 
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
     check_against_system(spec)
     out = Path(out_dir) if out_dir is not None else Path("results") / spec.name
+    if spec.case_count() > 10_000:
+        log(f"sweep {spec.name}: preparing {spec.case_count()} cases (about 0.1 ms each) ...")
     cases = spec.cases()
     judge: Callable[[CaseOutcome], bool | None] | None = None
     if spec.criteria:

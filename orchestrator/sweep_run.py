@@ -351,14 +351,17 @@ def scenario_digest(path: Path) -> str:
 def make_tasks(spec: SweepSpec, cases: list[Case], out_dir: Path) -> list[CaseTask]:
     digest = scenario_digest(spec.scenario)
     tasks = []
+    # resolved once: resolving per case cost 0.2 ms each, 20 s for a sweep of 10^5 cases
+    scenario = str(spec.scenario.resolve())
+    cases_dir = str((out_dir / CASES_FOLDER).resolve())
+    stop_file = str((out_dir / STOP_FILE).resolve())
     for case in cases:
         overrides = {**spec.parameters, **case.parameters}
         # What makes a finished case the same case: its values, its stop time, its scenario's text.
         fingerprint = json.loads(json.dumps({"parameters": overrides, "stop_time": spec.stop_time,
                                              "scenario_sha256": digest}, sort_keys=True))
-        tasks.append(CaseTask(case.id, case.index, str(spec.scenario.resolve()),
-                              str((out_dir / CASES_FOLDER / case.id).resolve()), overrides, spec.stop_time,
-                              spec.plots, fingerprint, str((out_dir / STOP_FILE).resolve())))
+        tasks.append(CaseTask(case.id, case.index, scenario, os.path.join(cases_dir, case.id), overrides,
+                              spec.stop_time, spec.plots, fingerprint, stop_file))
     return tasks
 
 

@@ -46,7 +46,26 @@ COMBINATIONS = ("grid", "zip")
 RANDOM_KINDS = ("uniform", "normal")
 DEFAULT_SEED_PARAMETER = "ship.sea.seed"
 MAX_AXIS_POINTS = 100_000
-MAX_CASES = 1_000_000
+# Every case has a folder, a row in sweep.csv and a future in the pool: 10^5 cases take about
+# 10 s and 250 MB before the first one starts; 10^6 would take minutes and gigabytes.
+MAX_CASES = 100_000
+
+
+def max_cases() -> int:
+    """The most cases a sweep may have: ``CRANESIM_MAX_SWEEP_CASES`` or :data:`MAX_CASES`."""
+    import os
+
+    raw = os.environ.get("CRANESIM_MAX_SWEEP_CASES", "")
+    if raw.strip():
+        try:
+            value = int(raw)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise InputError(f"CRANESIM_MAX_SWEEP_CASES={raw!r} is not a positive integer", place="environment",
+                             expected=f"a number of cases (default {MAX_CASES})")
+        return value
+    return MAX_CASES
 
 
 @dataclass(frozen=True)
@@ -230,10 +249,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
         raise InputError(f"combination zip needs axes of one length; they have {lengths}", file=file,
                          line=doc.lines["combination"], expected="as many values on each axis")
     _check_duplicates(spec, file)
-    count = spec.case_count()
-    if count > MAX_CASES:
+    count, limit = spec.case_count(), max_cases()
+    if count > limit:
         raise InputError(f"the axes make {count} cases", file=file, line=doc.lines.get("axes", doc.line),
-                         expected=f"at most {MAX_CASES} cases (coarser ranges or fewer seeds)")
+                         expected=f"at most {limit} cases (coarser ranges, fewer seeds, or "
+                         "CRANESIM_MAX_SWEEP_CASES)")
     if "criteria" in doc:
         spec.criteria = _criteria(r, doc["criteria"], doc.lines["criteria"])
     if "operability" in doc:

@@ -299,6 +299,7 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     multiple of the base step is rounded to the nearest multiple, with a warning.
     """
     file = str(structure.path)
+    _check_size(structure, file)
     base_dir = structure.path.parent
     warnings: list[str] = []
     units: dict[str, UnitInstance] = {}
@@ -374,6 +375,27 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     _check_inputs_fed(structure, units, connections, file)
     bonds = _check_power_bonds(structure, units, connections, file)
     return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
+
+
+MAX_COMPONENTS = 1000  # a run instantiates each one: 1000 PythonFMU units take about 10 s to start
+
+
+def _check_size(structure: SystemStructure, file: str) -> None:
+    """Refuse a system with more components than a run can start in reasonable time."""
+    import os
+
+    raw = os.environ.get("CRANESIM_MAX_COMPONENTS", "")
+    try:
+        limit = int(raw) if raw.strip() else MAX_COMPONENTS
+    except ValueError:
+        limit = 0
+    if limit < 1:
+        raise InputError(f"CRANESIM_MAX_COMPONENTS={raw!r} is not a positive integer", place="environment",
+                         expected=f"a number of components (default {MAX_COMPONENTS})")
+    if len(structure.components) > limit:
+        raise InputError(f"the system has {len(structure.components)} components", file=file,
+                         line=structure.components[limit].line,
+                         expected=f"at most {limit} (CRANESIM_MAX_COMPONENTS)")
 
 
 def _same_unit(a: str, b: str) -> bool:

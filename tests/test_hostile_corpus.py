@@ -363,3 +363,37 @@ def test_column_names_with_commas_quotes_and_formulas_stay_in_their_cells(system
     proc = cranesim("plot", out)
     assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+# ---------------------------------------------------------------------------- scale
+def test_a_system_of_more_components_than_the_limit_is_refused_before_any_unit_loads(system_builder):
+    for i in range(1001):
+        system_builder.add(f"g{i}", "TestGain", 0.01, {"gain": 1.0, "u": 0.0},
+                           connectors=[("u", "input", None), ("y", "output", None)])
+    ssd = system_builder.write(0.01, 0.1)
+    started = time.perf_counter()
+    proc = cranesim("run", ssd, "--out", system_builder.folder / "out")
+    assert time.perf_counter() - started < 30
+    assert_refused(proc, f"{ssd}:", "the system has 1001 components", "at most 1000 (CRANESIM_MAX_COMPONENTS)")
+    proc = cranesim("inspect", ssd, env={"CRANESIM_MAX_COMPONENTS": "2000"})
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_a_sweep_of_a_million_cases_is_refused_at_once(gain_system):
+    (gain_system / "scenario.yaml").write_text("system: SystemStructure.ssd\nstop_time: 0.1\n")
+    path = gain_system / "sweep.yaml"
+    path.write_text("scenario: scenario.yaml\naxes:\n  g.gain: {start: 0, stop: 1, num: 1000}\n"
+                    "  g.u: {start: 0, stop: 1, num: 1000}\n")
+    started = time.perf_counter()
+    proc = cranesim("sweep", path, "--out", gain_system / "sw")
+    assert time.perf_counter() - started < 30
+    assert_refused(proc, f"{path}:2:", "the axes make 1000000 cases", "at most 100000 cases")
+    assert not (gain_system / "sw").exists()
+
+
+def test_a_scenario_base_step_of_1e_300_is_refused_at_once(gain_system):
+    path = scenario(gain_system, "stop_time: 1\nbase_step: 1e-300\n")
+    started = time.perf_counter()
+    proc = cranesim("run", path, "--out", gain_system / "out")
+    assert time.perf_counter() - started < 30
+    assert_refused(proc, "base steps", "at most 1e+09 base steps")

@@ -255,3 +255,21 @@ def test_a_full_disk_fails_the_run_with_whole_lines_and_the_reason(system_builde
             assert "cannot write" in proc.stderr and "summary.json" in proc.stderr
     finally:
         subprocess.run(["umount", str(mount)], check=True)
+
+
+# ---------------------------------------------------------------------------- rows on disk
+def test_rows_reach_the_file_at_least_once_a_second_so_sigkill_loses_at_most_a_second(system_builder):
+    ssd = oscillator_pair(system_builder, 0.1, 0.1, 0.1, 100.0)
+    out = system_builder.folder / "out"
+    # paced at the wall clock: 10 rows a second, far fewer than the 200 rows of a batch flush
+    proc = start(ssd, out, "--realtime")
+    wait_until_hung(proc, out, 3.5)
+    proc.kill()
+    proc.communicate(timeout=30)
+    text = (out / "results.csv").read_text()
+    assert text.endswith("\n")
+    data = np.loadtxt(out / "results.csv", delimiter=",", skiprows=1, ndmin=2)
+    # 3.5 s of wall time ran at RTF 1 (less on a crowded machine: it starts late, never early);
+    # a flush at least every second leaves at least 1.5 s of simulated time on disk
+    assert data[-1, 0] >= 1.5, data[-1, 0]
+    assert len(data) < 200
