@@ -208,6 +208,15 @@ class MemoryRecorder(_Sampler):
         return {name: data[:, i] for i, name in enumerate(self.names)}
 
 
+def read_header(path: Path) -> tuple[list[str], int]:
+    """The column names of a results.csv (the csv module's quoting undone) and the lines the
+    header spans (a quoted name may hold a newline)."""
+    with open(path, encoding="utf-8", newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, [])
+        return header, reader.line_num
+
+
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     """Read a results.csv back into arrays by column name."""
     path = Path(path)

@@ -130,12 +130,13 @@ def load_run(run_dir: Path) -> RunData:
             raise InputError(f"summary.json cannot be read: {exc}", file=str(summary_file)) from None
         if not isinstance(summary, dict):
             raise InputError("summary.json is not a JSON object", file=str(summary_file))
+    from orchestrator.recording import read_header
+
     try:
-        with open(csv, encoding="utf-8") as f:
-            header = f.readline().strip().split(",")
-    except (OSError, UnicodeDecodeError) as exc:
+        header, header_lines = read_header(csv)  # quoted names may hold commas and newlines
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise InputError(f"results.csv cannot be read: {exc}", file=str(csv)) from None
-    if header[0] != "time":
+    if not header or header[0] != "time":
         raise InputError("results.csv has no time column", file=str(csv), expected="time,instance.variable,...")
     names = dict.fromkeys(header)
     crane = _instance_of(summary, names, _CRANE_MODEL, "boom.angle")
@@ -149,7 +150,7 @@ def load_run(run_dir: Path) -> RunData:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # numpy warns about a header-only file
-            table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2, usecols=used)
+            table = np.loadtxt(csv, delimiter=",", skiprows=header_lines, ndmin=2, usecols=used)
     except (OSError, ValueError) as exc:
         raise InputError(f"results.csv cannot be read: {exc}", file=str(csv)) from None
     if table.size == 0:

@@ -350,15 +350,19 @@ def test_column_names_with_commas_quotes_and_formulas_stay_in_their_cells(system
     system_builder.add('=a,"b', "TestGain", 0.01, {"gain": 2.0, "u": 1.0},
                        connectors=[("u", "input", None), ("y", "output", None)])
     system_builder.add("@c", "TestGain", 0.01, {"gain": 1.0}, connectors=[("u", "input", None), ("y", "output", None)])
+    system_builder.add("two\nlines", "TestGain", 0.01, {"gain": 1.0},
+                       connectors=[("u", "input", None), ("y", "output", None)])
     system_builder.connect('=a,"b.y', "@c.u")
+    system_builder.connect("@c.y", "two\nlines.u")
     ssd = system_builder.write(0.01, 0.1)
     out = system_builder.folder / "out"
     proc = cranesim("run", ssd, "--out", out, "--quiet")
     assert proc.returncode == 0, proc.stderr
-    header = (out / "results.csv").read_text().splitlines()[0]
-    assert header == 'time,"\'=a,""b.y",\'@c.y'
+    header = "\n".join((out / "results.csv").read_text().splitlines()[:2])
+    assert header == 'time,"\'=a,""b.y",\'@c.y,"two\nlines.y"'
     arrays = read_csv(out / "results.csv")
-    assert list(arrays) == ["time", "'=a,\"b.y", "'@c.y"]
+    assert list(arrays) == ["time", "'=a,\"b.y", "'@c.y", "two\nlines.y"]
+    assert arrays["two\nlines.y"][-1] == pytest.approx(2.0)
     assert arrays["'@c.y"][-1] == pytest.approx(2.0)
     proc = cranesim("plot", out)
     assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr

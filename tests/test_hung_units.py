@@ -273,3 +273,27 @@ def test_rows_reach_the_file_at_least_once_a_second_so_sigkill_loses_at_most_a_s
     # a flush at least every second leaves at least 1.5 s of simulated time on disk
     assert data[-1, 0] >= 1.5, data[-1, 0]
     assert len(data) < 200
+
+
+def test_a_package_run_ended_by_signals_leaves_no_temporary_extraction(system_builder, tmp_path):
+    import zipfile
+
+    ssd = hung_system(system_builder)
+    package = system_builder.folder / "hung.ssp"
+    with zipfile.ZipFile(package, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        zf.write(ssd, "SystemStructure.ssd")
+        for fmu in ("TestOscillator.fmu", "TestFaulty.fmu"):
+            zf.write(system_builder.folder / fmu, fmu)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(package), "--out", str(out),
+                             "--quiet"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, TMPDIR=str(tmp)))
+    wait_until_hung(proc, out)
+    assert list(tmp.iterdir())  # the package is extracted while it runs
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    assert_interrupted_in_do_step(proc, out, "SIGINT (Ctrl-C)")
+    assert list(tmp.iterdir()) == []
