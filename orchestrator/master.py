@@ -236,7 +236,11 @@ def _as_c_value(type_name: str, value: Any) -> Any:
         return float(value)
     if type_name == "Boolean":
         return 1 if value in (True, 1, "true", "1") else 0
-    return int(value)
+    out = int(value)
+    if not -(2**31) <= out < 2**31:
+        # a C int would keep the low 32 bits: the unit would see another value than was asked
+        raise SimulationError(f"value {value!r} is beyond the 32-bit range of an Integer input")
+    return out
 
 
 @dataclass

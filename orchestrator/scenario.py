@@ -197,11 +197,15 @@ class Scenario:
                                  expected=f"a multiple of {system.base_step} s")
         for tl in self.timelines:
             _check_input(system, tl.instance, tl.variable, file, self.lines.get("operator"))
+            for value in tl.values:
+                _check_value(system, tl.instance, tl.variable, value, file, self.lines.get("operator"))
         for ev in self.time_events:
             _check_input(system, ev.action.instance, ev.action.variable, file, ev.action.line)
+            _check_value(system, ev.action.instance, ev.action.variable, ev.action.value, file, ev.action.line)
         for ev in self.condition_events:
             for a in ev.actions:
                 _check_input(system, a.instance, a.variable, file, a.line)
+                _check_value(system, a.instance, a.variable, a.value, file, a.line)
             for name in ev.when.names:
                 inst, _, var = name.partition(".")
                 if inst not in system.units or var not in system.units[inst].variables:
@@ -213,18 +217,19 @@ class Scenario:
             direct: bool = False, realtime: Any = None, step_timeout: float | None = None):  # noqa: ANN201
         from orchestrator import outdir
 
+        outdir.check_out_dir(out_dir, make=False)
+        sim = self.simulation(overrides, isolate, direct, step_timeout)
         # the folder stays this run's until its summary, KPIs and plots are written
         outdir.claim(out_dir)
         try:
-            return self._run(out_dir, stop_time, overrides, progress, plots, isolate, direct, realtime, step_timeout)
+            return self._run(sim, out_dir, stop_time, progress, plots, realtime)
         finally:
             outdir.release(out_dir)
 
-    def _run(self, out_dir: Path, stop_time: float | None, overrides: dict[str, Any] | None, progress: Any,
-             plots: bool, isolate: bool, direct: bool, realtime: Any, step_timeout: float | None):  # noqa: ANN202
+    def _run(self, sim: Any, out_dir: Path, stop_time: float | None, progress: Any, plots: bool,
+             realtime: Any):  # noqa: ANN202
         from orchestrator.simulation import write_summary_or_report
 
-        sim = self.simulation(overrides, isolate, direct, step_timeout)
         stop = stop_time if stop_time is not None else self.stop_time
         for tl in self.timelines:
             var = sim.system.units[tl.instance].variables[tl.variable]
@@ -359,6 +364,19 @@ def _check_input(system, instance: str, variable: str, file: str, line: int | No
     if var.causality != "input":
         raise InputError(f"{instance}.{variable} is a {var.causality}; timelines and events act on inputs",
                          file=file, line=line, expected="an input")
+
+
+def _check_value(system, instance: str, variable: str, value: Any, file: str,  # noqa: ANN001
+                 line: int | None) -> None:
+    """An Integer input takes whole numbers within 32 bits (fmi2Integer is a C int)."""
+    from orchestrator.system import INT32_MAX, INT32_MIN
+
+    var = system.units[instance].variables[variable]
+    if var.type_name != "Integer" or value is None or isinstance(value, bool):
+        return
+    if not (isinstance(value, (int, float)) and float(value).is_integer() and INT32_MIN <= value <= INT32_MAX):
+        raise InputError(f"value {value!r} for {instance}.{variable} is not a 32-bit integer", file=file, line=line,
+                         expected=f"a whole number from {INT32_MIN} to {INT32_MAX}")
 
 
 def _window(window: Any, file: str, line: int, name: str) -> tuple[float, float | None]:

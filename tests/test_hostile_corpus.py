@@ -401,3 +401,25 @@ def test_a_scenario_base_step_of_1e_300_is_refused_at_once(gain_system):
     proc = cranesim("run", path, "--out", gain_system / "out")
     assert time.perf_counter() - started < 30
     assert_refused(proc, "base steps", "at most 1e+09 base steps")
+
+
+@pytest.mark.parametrize("body, line", [
+    ("events:\n  - {time: 1, model: control, variable: mode.ahc, action: override, value: 4294967298}\n", 4),
+    ("operator:\n  control.mode.ahc: [[0, 1], [1, 4294967298]]\n", 3),
+], ids=["event", "timeline"])
+def test_an_integer_input_beyond_32_bits_in_a_scenario_is_refused(tmp_path, body, line):
+    ideal = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
+    path = tmp_path / "s.yaml"
+    path.write_text(f"system: {ideal}\nstop_time: 2\n" + body)
+    proc = cranesim("run", path, "--out", tmp_path / "out")
+    assert_refused(proc, f"{path}:{line}:", "4294967298", "not a 32-bit integer")
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_integer_beyond_32_bits_never_reaches_a_unit_cut_short():
+    from orchestrator.errors import SimulationError
+    from orchestrator.master import _as_c_value
+
+    assert _as_c_value("Integer", 2**31 - 1) == 2**31 - 1
+    with pytest.raises(SimulationError, match="beyond the 32-bit range"):
+        _as_c_value("Integer", 2**32 + 4)
