@@ -146,26 +146,37 @@ def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
     key = (fmu_path, stat.st_size, stat.st_mtime_ns)
     if key not in _UNPACKED:
         unzip = _unpack_dir(fmu_path)
-        md_file = unzip / "modelDescription.xml"
-        if not md_file.is_file():
-            raise InputError("cannot read its modelDescription.xml: the FMU has none", file=str(fmu_path),
-                             expected="an FMU with modelDescription.xml at its top level")
-        # Our safe parser first: no entities, no DTD; and the FMI version before fmpy reads it.
-        root = parse_xml_bytes(md_file.read_bytes(), f"{fmu_path}!modelDescription.xml")
-        version = root.get("fmiVersion")
-        if version != "2.0" or root.find("CoSimulation") is None:
-            kind = "co-simulation" if root.find("CoSimulation") is not None else "model exchange only"
-            raise InputError(f"is FMI {version} {kind}", file=str(fmu_path),
-                             expected="an FMI 2.0 co-simulation FMU")
         try:
-            md = read_model_description(str(unzip / "modelDescription.xml"), validate=False)
-        except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad files
-            raise InputError(f"cannot read its modelDescription.xml: {exc}", file=str(fmu_path)) from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise InputError(f"is FMI {md.fmiVersion} {'co-simulation' if md.coSimulation else 'model exchange'}",
-                             file=str(fmu_path), expected="an FMI 2.0 co-simulation FMU")
-        _UNPACKED[key] = (md, unzip)
+            _UNPACKED[key] = _read_unpacked(fmu_path, unzip)
+        except InputError:
+            import shutil
+
+            shutil.rmtree(unzip, ignore_errors=True)  # a refused FMU leaves nothing in the unpack cache
+            raise
     return _UNPACKED[key]
+
+
+def _read_unpacked(fmu_path: Path, unzip: Path) -> tuple[ModelDescription, Path]:
+    """The checks of an unpacked FMU, before anything runs it."""
+    md_file = unzip / "modelDescription.xml"
+    if not md_file.is_file():
+        raise InputError("cannot read its modelDescription.xml: the FMU has none", file=str(fmu_path),
+                         expected="an FMU with modelDescription.xml at its top level")
+    # Our safe parser first: no entities, no DTD; and the FMI version before fmpy reads it.
+    root = parse_xml_bytes(md_file.read_bytes(), f"{fmu_path}!modelDescription.xml")
+    version = root.get("fmiVersion")
+    if version != "2.0" or root.find("CoSimulation") is None:
+        kind = "co-simulation" if root.find("CoSimulation") is not None else "model exchange only"
+        raise InputError(f"is FMI {version} {kind}", file=str(fmu_path),
+                         expected="an FMI 2.0 co-simulation FMU")
+    try:
+        md = read_model_description(str(unzip / "modelDescription.xml"), validate=False)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad files
+        raise InputError(f"cannot read its modelDescription.xml: {exc}", file=str(fmu_path)) from None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise InputError(f"is FMI {md.fmiVersion} {'co-simulation' if md.coSimulation else 'model exchange'}",
+                         file=str(fmu_path), expected="an FMI 2.0 co-simulation FMU")
+    return md, unzip
 
 
 def variables_of(md: ModelDescription) -> dict[str, VariableInfo]:

@@ -423,3 +423,20 @@ def test_an_integer_beyond_32_bits_never_reaches_a_unit_cut_short():
     assert _as_c_value("Integer", 2**31 - 1) == 2**31 - 1
     with pytest.raises(SimulationError, match="beyond the 32-bit range"):
         _as_c_value("Integer", 2**32 + 4)
+
+
+@pytest.mark.parametrize("description", [None, b'<?xml version="1.0"?><fmiModelDescription fmiVersion="1.0" '
+                                               b'modelName="m" modelIdentifier="m" guid="g"><ModelVariables/>'
+                                               b'</fmiModelDescription>'], ids=["no-description", "fmi1"])
+def test_a_refused_fmu_leaves_nothing_in_the_unpack_cache_or_tmp(tmp_path, description):
+    fmu = tmp_path / "Broken.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.writestr("binaries/linux64/x.so", b"")
+        if description is not None:
+            zf.writestr("modelDescription.xml", description)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = cranesim("inspect", fmu, env={"TMPDIR": str(tmp), "CRANESIM_CACHE": str(tmp_path / "cache" / "fmu")})
+    assert_refused(proc, str(fmu))
+    assert list(tmp.iterdir()) == []
+    assert list((tmp_path / "cache" / "unpacked").iterdir()) == []
