@@ -159,6 +159,10 @@ class Simulation:
             # summary, no unit process left, and out
             import sys
 
+            if out_path is None:
+                # nothing on disk to keep (the Python API without a folder): the caller's interpreter
+                # stays, and the interrupt goes where Ctrl-C would have gone
+                raise KeyboardInterrupt(message)
             if csv is not None:
                 csv.flush_now()
             for rt in execution.runtimes:
@@ -167,17 +171,15 @@ class Simulation:
                     kill()
             err = {"message": message, "instance": in_call[0] if in_call else None,
                    "call": in_call[1] if in_call else None, "time": execution.time}
-            if out_path is not None:
-                try:
-                    summary = self._summary(execution, "interrupted", err, stop, _time.perf_counter() - started, csv)
-                except Exception:  # noqa: BLE001 - a unit in an unknown state: the reason still gets out
-                    summary = {"status": "interrupted", "error": err}
-                write_summary_or_report(out_path, summary)
+            try:
+                summary = self._summary(execution, "interrupted", err, stop, _time.perf_counter() - started, csv)
+            except Exception:  # noqa: BLE001 - a unit in an unknown state: the reason still gets out
+                summary = {"status": "interrupted", "error": err}
+            write_summary_or_report(out_path, summary)
             from orchestrator.archive import remove_temporary
 
             remove_temporary()
-            print(f"cranesim: run interrupted: {message}" + (f"; results so far in {out_path}" if out_path else ""),
-                  file=sys.stderr)
+            print(f"cranesim: run interrupted: {message}; results so far in {out_path}", file=sys.stderr)
             from orchestrator.process import end_process
 
             end_process(EXIT_INTERRUPTED)
