@@ -192,7 +192,12 @@ def test_a_killed_rerun_leaves_a_running_summary_not_the_old_completed_one(syste
     assert done.returncode == 0, done.stderr
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"
     rerun = start(ssd, out)
-    wait_until_hung(rerun, out, 0.5)
+    deadline = time.time() + 60
+    while json.loads((out / "summary.json").read_text()).get("pid") != rerun.pid:
+        # until the rerun has loaded its system, the folder holds the old run, whole and untouched
+        assert time.time() < deadline and rerun.poll() is None
+        time.sleep(0.05)
+    time.sleep(0.5)
     rerun.kill()
     rerun.communicate(timeout=30)
     summary = json.loads((out / "summary.json").read_text())
