@@ -244,6 +244,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     from orchestrator.export import export_all
 
     out = Path(args.out)
+    if args.system_fmu is not None:
+        from orchestrator.system_fmu import export_system_fmu
+
+        print(f"system fmu  {export_system_fmu(args.system_fmu, out, args.expose)}")
+        return 0
+    if args.expose:
+        raise InputError("--expose applies to a system FMU only", place="command line",
+                         expected="--system-fmu SYSTEM with --expose instance.variable")
     result = export_all(out)
     for name, fmu in result["fmus"].items():
         print(f"fmu     {name}: {fmu}")
@@ -309,6 +317,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     export = sub.add_parser("export", help="package the FMUs and shipped systems for other tools (.ssp, OSP)")
     export.add_argument("--out", default="export")
+    export.add_argument("--system-fmu", metavar="SYSTEM", default=None,
+                        help="instead: one co-simulation FMU of a whole system (ideal, hydraulic, or an .ssd/.ssp "
+                             "path), with the operator's inputs and the crane's outputs on its interface")
+    export.add_argument("--expose", action="append", default=[], metavar="INSTANCE.VARIABLE",
+                        help="with --system-fmu: show this inner variable too (repeatable)")
     export.set_defaults(func=cmd_export)
 
     plot = sub.add_parser("plot", help="redraw the plots of a results folder")

@@ -20,7 +20,7 @@ from pathlib import Path
 from orchestrator.build import bundled_packages, ensure_fmu
 from orchestrator.catalog import UNITS_ROOT, project_units
 from orchestrator.osp import PortSpec, model_description_xml, system_structure_xml
-from orchestrator.ssp import ParameterBinding, SystemStructure, read_ssd, ssd_element, validate_schema, write_ssv
+from orchestrator.ssp import ParameterBinding, SystemStructure, read_ssd, ssd_element, validate_schema
 
 REPO_ROOT = UNITS_ROOT.parent
 SYSTEMS_DIR = REPO_ROOT / "scenarios" / "systems"
@@ -82,41 +82,47 @@ def port_group_connections(system: SystemStructure) -> tuple[list[tuple[str, str
     return groups, covered
 
 
+def write_ssp_members(system: SystemStructure, fmus: dict[str, Path], label: str) -> dict[str, bytes | Path]:
+    """The members of a self-contained ``.ssp`` of ``system`` (changed in place): the SSD with
+    its FMUs under ``resources/`` and each component's parameter values in an ``.ssv`` file.
+    ``fmus`` maps a component source's stem to the FMU file to pack."""
+    from lxml import etree
+
+    from orchestrator.ssp import ParameterSet, ssv_element
+
+    members: dict[str, bytes | Path] = {}
+    ssv_files: dict[str, bytes] = {}
+    for comp in system.components:
+        model = Path(comp.source).stem
+        comp.source = f"resources/{model}.fmu"
+        merged = comp.parameter_values()
+        if merged:
+            pset = ParameterSet(f"{comp.name}_parameters", list(merged.values()))
+            ssv_files[f"resources/{comp.name}.ssv"] = etree.tostring(ssv_element(pset), pretty_print=True,
+                                                                     xml_declaration=True, encoding="UTF-8")
+            comp.bindings = [ParameterBinding(pset, source=f"resources/{comp.name}.ssv")]
+    root = ssd_element(system)
+    validate_schema(root, "SystemStructureDescription.xsd", label)
+    members["SystemStructure.ssd"] = etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+    for comp in system.components:
+        model = Path(comp.source).stem
+        members.setdefault(f"resources/{model}.fmu", fmus[model])
+    members.update(ssv_files)
+    return members
+
+
 def export_system(ssd: Path, out: Path, fmus: dict[str, Path]) -> dict[str, Path]:
     """Write ``<name>.ssp`` and the OSP folder of one system; returns what was written."""
     system = read_ssd(ssd)
     name = ssd.parent.name
     written: dict[str, Path] = {}
-    # .ssp: FMUs under resources/, parameter values in .ssv files.
-    packaged = copy.deepcopy(system)
-    ssv_files: dict[str, bytes] = {}
-    for comp in packaged.components:
-        model = Path(comp.source).stem
-        comp.source = f"resources/{model}.fmu"
-        merged = comp.parameter_values()
-        if merged:
-            from orchestrator.ssp import ParameterSet
-
-            pset = ParameterSet(f"{comp.name}_parameters", list(merged.values()))
-            tmp = out / f".{name}.{comp.name}.ssv"
-            write_ssv(pset, tmp)
-            ssv_files[f"resources/{comp.name}.ssv"] = tmp.read_bytes()
-            tmp.unlink()
-            comp.bindings = [ParameterBinding(pset, source=f"resources/{comp.name}.ssv")]
-    root = ssd_element(packaged)
-    validate_schema(root, "SystemStructureDescription.xsd", f"{name}.ssp")
-    from lxml import etree
-
     ssp_path = out / f"{name}.ssp"
     with zipfile.ZipFile(ssp_path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("SystemStructure.ssd", etree.tostring(root, pretty_print=True, xml_declaration=True,
-                                                          encoding="UTF-8"))
-        for comp in packaged.components:
-            model = Path(comp.source).stem
-            if f"resources/{model}.fmu" not in zf.namelist():
-                zf.write(fmus[model], f"resources/{model}.fmu")
-        for arc, data in ssv_files.items():
-            zf.writestr(arc, data)
+        for arc, data in write_ssp_members(copy.deepcopy(system), fmus, f"{name}.ssp").items():
+            if isinstance(data, Path):
+                zf.write(data, arc)
+            else:
+                zf.writestr(arc, data)
     written["ssp"] = ssp_path
     # OSP: the system structure, the FMUs and their variable groups side by side.
     osp_dir = out / name
