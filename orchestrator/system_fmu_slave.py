@@ -53,7 +53,7 @@ class OffshoreCrane(CranesimSlave):
                                                     step_size=self._interface["default_step"])
         self._inputs: list[tuple[str, str, str]] = []  # (attribute, instance, variable)
         self._outputs: list[tuple[str, str, str]] = []
-        self._parameters: list[tuple[str, str]] = []  # (attribute, instance.variable)
+        self._parameters: list[tuple[str, str, Any]] = []  # (attribute, instance.variable, start)
         for var in self._interface["variables"]:
             unit = var.get("unit")
             self.declare(var["name"], var["causality"], var["start"], type_name=var["type"],
@@ -65,7 +65,7 @@ class OffshoreCrane(CranesimSlave):
             elif var["causality"] == "output":
                 self._outputs.append((attr, var["instance"], var["variable"]))
             else:
-                self._parameters.append((attr, f"{var['instance']}.{var['variable']}"))
+                self._parameters.append((attr, f"{var['instance']}.{var['variable']}", var["start"]))
         self._base_step = float(self._interface["base_step"])
         self._start_time = 0.0
         self._execution: Any = None
@@ -81,7 +81,10 @@ class OffshoreCrane(CranesimSlave):
         from orchestrator.scenario import HOLDING_EFFORTS, apply_holding_efforts
         from orchestrator.system import load_system
 
-        parameters = {name: getattr(self, attr) for attr, name in self._parameters}
+        # Only what the host changed: a model description's start value may be rounded (PythonFMU
+        # writes 16 digits), and passing it back would move the inner value by a bit or two.
+        parameters = {name: getattr(self, attr) for attr, name, start in self._parameters
+                      if getattr(self, attr) != start}
         system = load_system(Path(self.resources) / self._interface["system"], parameters,
                              override_source=f"{type(self).__name__} parameters")
         # An effort exposed as a parameter is the host's to set; the others hold the start attitude.

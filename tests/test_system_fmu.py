@@ -248,3 +248,26 @@ def test_a_system_that_does_not_load_is_refused_with_its_file_and_line(tmp_path)
                            "--system-fmu", str(broken)], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert str(broken) in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_the_hydraulic_system_fmu_equals_cranesim_run_at_every_outer_step(tmp_path):
+    fmu = export_system_fmu("hydraulic", tmp_path / "hydraulic")
+    hydraulic = SYSTEMS_DIR / "hydraulic" / "SystemStructure.ssd"
+    timelines = {"control.cmd.vx": [[0, 0], [0.5, 0], [1.0, 0.3]],
+                 "control.cmd.winch_speed": [[0, 0], [1.0, 0], [1.5, -0.3]]}
+    outputs = COMPARED + ["hydraulics.boom_cyl.p_a", "winch.motor.p_a"]
+    spec = {"stop_time": 3.0, "step": OUTER_STEP, "parameters": {"crane.load.mass": 15_000.0},
+            "timelines": timelines, "outputs": outputs}
+    fmu_arrays, _ = drive("run", fmu, spec, tmp_path)
+    ref = reference(hydraulic, {"crane.load.mass": 15_000.0}, timelines, 3.0, outputs)
+    assert_parity(fmu_arrays, ref, outputs)
+
+
+def test_the_system_fmu_benchmark_reports_its_cost_beside_cranesim_run():
+    proc = subprocess.run([sys.executable, "benchmarks/system_fmu.py", "--stop-time", "0.2", "--repeat", "1"],
+                          capture_output=True, text=True, cwd=REPO, timeout=600)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    for key in ("fmu_s_per_s", "direct_s_per_s", "run_s_per_s", "fmu_vs_run"):
+        assert np.isfinite(report[key]) and report[key] > 0.0, key
+    assert np.isfinite(report["outer_overhead"])
