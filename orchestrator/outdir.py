@@ -107,7 +107,9 @@ def mark_running(path: str | Path) -> None:
 
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     summary = {"status": "running", "error": None, "pid": os.getpid(), "started": started,
-               "note": "a run is writing this folder; if no process has this pid, the run was killed"}
+               "note": "a run is writing this folder; if no process has this pid, the run was killed",
+               # room for the short summary that a full disk leaves space for (written over this one)
+               "reserved": " " * 1024}
     try:
         write_summary(Path(path), summary)
     except OSError as exc:

@@ -196,7 +196,7 @@ class Simulation:
         except SimulationError as exc:
             status = "failed"
             error = {"message": exc.message, "instance": exc.instance, "variable": exc.variable,
-                     "time": exc.time, "detail": exc.detail}
+                     "time": exc.time if exc.time is not None else execution.time, "detail": exc.detail}
         except KeyboardInterrupt:
             status, error = "interrupted", {"message": "interrupted by SIGINT (Ctrl-C)", "time": execution.time}
         except InputError:
@@ -328,5 +328,19 @@ def write_summary_or_report(out_dir: Path, summary: dict[str, Any]) -> bool:
         return True
     except OSError:
         pass
-    print(f"cranesim: cannot write {Path(out_dir) / 'summary.json'}: {reason}", file=sys.stderr)
+    # Last, in place over the summary the run began with (its "running" mark reserved the space
+    # for this): not atomic, but a full disk has no room for a second file.
+    path = Path(out_dir) / "summary.json"
+    try:
+        text = json.dumps(short, default=_json_default).encode()
+        with open(path, "r+b") as f:
+            room = f.seek(0, 2)
+            if len(text) <= room:
+                f.seek(0)
+                f.write(text + b" " * (room - len(text)))  # JSON ends at whitespace
+                print(f"cranesim: summary.json shortened: {reason}", file=sys.stderr)
+                return True
+    except OSError:
+        pass
+    print(f"cranesim: cannot write {path}: {reason}", file=sys.stderr)
     return False

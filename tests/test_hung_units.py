@@ -231,7 +231,8 @@ def test_a_folder_cannot_be_claimed_twice_by_two_processes(tmp_path):
 
 
 # ---------------------------------------------------------------------------- a full disk
-def test_a_full_disk_fails_the_run_with_whole_lines_and_the_reason(system_builder, tmp_path):
+@pytest.mark.parametrize("kind", ["system", "scenario"])
+def test_a_full_disk_fails_the_run_with_whole_lines_and_the_reason(system_builder, tmp_path, kind):
     ssd = oscillator_pair(system_builder, 0.001, 0.001, 0.001, 1000.0)
     mount = tmp_path / "small"
     mount.mkdir()
@@ -240,7 +241,11 @@ def test_a_full_disk_fails_the_run_with_whole_lines_and_the_reason(system_builde
         pytest.skip(f"cannot mount a small tmpfs here: {made.stderr.decode().strip()}")
     try:
         out = mount / "out"
-        proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(ssd), "--out", str(out),
+        target = ssd
+        if kind == "scenario":
+            target = ssd.parent / "s.yaml"
+            target.write_text(f"system: {ssd.name}\nstop_time: 1000\n")
+        proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(target), "--out", str(out),
                                "--quiet"], cwd=REPO, capture_output=True, text=True, timeout=120)
         assert proc.returncode == 1, proc.stderr
         assert "Traceback" not in proc.stderr
@@ -250,14 +255,12 @@ def test_a_full_disk_fails_the_run_with_whole_lines_and_the_reason(system_builde
         assert text.endswith("\n") and all(len(line.split(",")) == 7 for line in text.splitlines())
         rows = len(text.splitlines()) - 1
         assert not (out / "summary.json.partial").exists()
-        summary_file = out / "summary.json"
-        if summary_file.exists():
-            summary = json.loads(summary_file.read_text())
-            assert summary["status"] == "failed"
-            assert "No space left on device" in summary["error"]["message"]
-            assert summary["results_rows"] == rows
-        else:
-            assert "cannot write" in proc.stderr and "summary.json" in proc.stderr
+        # the summary fits where the run's "running" mark reserved room for it
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["status"] == "failed"
+        assert "No space left on device" in summary["error"]["message"]
+        assert summary["results_rows"] == rows
+        assert summary["last_recorded_time"] == pytest.approx(float(text.splitlines()[-1].split(",")[0]))
     finally:
         subprocess.run(["umount", str(mount)], check=True)
 
