@@ -3,8 +3,8 @@
 The first SIGINT or SIGTERM asks for a stop: the run ends after the current step (a batched
 run after its cycle) with everything on disk. A unit that hangs inside a call never gives the
 master that chance, so a second SIGINT or SIGTERM, or a SIGTERM whose stop has not come
-``SIGTERM_GRACE_S`` later while a unit is still in its call, ends the run from the signal
-handler: the whole rows recorded so far are written, ``summary.json`` says which instance was
+``SIGTERM_GRACE_S`` later while the run has not advanced and a unit is in its call, ends the
+run from the signal handler: the whole rows recorded so far are written, ``summary.json`` says which instance was
 in which call, unit processes are killed, and the process exits with 130. See
 docs/architecture.md (ending a run).
 
@@ -58,10 +58,13 @@ def unit_in_call(frame: FrameType | None) -> tuple[str, str] | None:
 class StopHandlers:
     """SIGINT/SIGTERM handlers for one run (install, then restore)."""
 
-    def __init__(self, request_stop: Callable[[str], None], emergency: Callable[[str, tuple[str, str] | None], Any]
-                 ) -> None:
+    def __init__(self, request_stop: Callable[[str], None], emergency: Callable[[str, tuple[str, str] | None], Any],
+                 progress: Callable[[], float] | None = None) -> None:
         self.request_stop = request_stop
         self.emergency = emergency  # flushes, writes the summary and leaves the process
+        # the run's simulated time: a run still advancing is slow, not stuck (it stops on its own)
+        self.progress = progress or (lambda: 0.0)
+        self._seen = 0.0
         self.requests = 0
         self.previous: dict[int, Any] = {}
         self._first: str | None = None
@@ -86,6 +89,7 @@ class StopHandlers:
         self.emergency(message, in_call)
 
     def _arm(self) -> None:
+        self._seen = self.progress()
         try:
             self._alarm = signal.signal(signal.SIGALRM, self._grace_over)
             signal.setitimer(signal.ITIMER_REAL, SIGTERM_GRACE_S)
@@ -94,8 +98,10 @@ class StopHandlers:
 
     def _grace_over(self, signum: int, frame: FrameType | None) -> None:
         in_call = unit_in_call(frame)
-        if in_call is None:
-            signal.setitimer(signal.ITIMER_REAL, SIGTERM_GRACE_S)  # the master is busy: it stops on its own
+        now = self.progress()
+        if in_call is None or now != self._seen:
+            self._seen = now
+            signal.setitimer(signal.ITIMER_REAL, SIGTERM_GRACE_S)  # busy, not stuck: it stops on its own
             return
         self._end(self._first or "SIGTERM", in_call, "the stop did not come")
 

@@ -186,7 +186,7 @@ class Simulation:
 
         # The first request only sets a flag: raising from a handler could land inside a unit's
         # Python code (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
-        handlers = StopHandlers(execution.request_stop, emergency).install()
+        handlers = StopHandlers(execution.request_stop, emergency, lambda: execution.time).install()
         try:
             execution.initialize()
             execution.simulate_until(stop)
