@@ -305,3 +305,30 @@ def test_a_package_run_ended_by_signals_leaves_no_temporary_extraction(system_bu
     proc.send_signal(signal.SIGINT)
     assert_interrupted_in_do_step(proc, out, "SIGINT (Ctrl-C)")
     assert list(tmp.iterdir()) == []
+
+
+def test_sigterm_to_a_slow_unit_that_still_advances_stops_gracefully(system_builder):
+    system_builder.add("src", "TestOscillator", 0.01, {"x0": 1.0})
+    system_builder.add("f", "TestFaulty", 0.01, {"mode": 7, "fail_time": HANG_AT}, connectors=FAULTY)
+    # a unit at 0.1 s makes the batched run's cycle 10 base steps: 3 s of wall time, so the stop
+    # at the cycle's end comes after SIGTERM_GRACE_S, while the run still advances
+    system_builder.add("slow", "TestOscillator", 0.1, {"x0": 1.0})
+    system_builder.connect("src.x", "f.u")
+    for comp in (system_builder.components[0], system_builder.components[2]):
+        comp.connectors = [c for c in comp.connectors if c.name != "x_other"]
+    ssd = system_builder.write(0.01, 10.0)
+    out = system_builder.folder / "out"
+    proc = start(ssd, out)
+    wait_until_hung(proc, out, 1.5)  # each step now takes 0.3 s
+    sent = time.time()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert time.time() - sent > 1.0  # it waited out the grace (more than one cycle's part)
+    summary = json.loads((out / "summary.json").read_text())
+    # the stop came at the end of a cycle: not the hard way, no instance named
+    assert summary["status"] == "interrupted" and summary["error"]["message"] == "interrupted by SIGTERM"
+    data = np.loadtxt(out / "results.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert data[-1, 0] == pytest.approx(summary["last_recorded_time"]) and data[-1, 0] >= HANG_AT
+    assert summary["end_time"] == pytest.approx(round(summary["end_time"] / 0.1) * 0.1)  # at a cycle's end

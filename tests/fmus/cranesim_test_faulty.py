@@ -2,7 +2,8 @@
 
 mode 0: never fails; 1: doStep returns error; 2: a Python exception inside doStep;
 3: the output becomes NaN; 4: the output becomes +Inf; 5: the process dies (os._exit);
-6: the step never returns (a hung unit: it sleeps in short naps, so it stays stoppable only by signals).
+6: the step never returns (a hung unit: it sleeps in short naps, so it stays stoppable only by signals);
+7: every step takes 0.3 s of wall time (slow, not stuck).
 """
 
 import math
@@ -17,7 +18,7 @@ class TestFaulty(CranesimSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.declare("mode", "parameter", 0, description="0 none, 1 error, 2 exception, 3 NaN, 4 Inf, 5 die, 6 hang")
+        self.declare("mode", "parameter", 0, description="0 none, 1 error, 2 exception, 3 NaN, 4 Inf, 5 die, 6 hang, 7 slow")
         self.declare("fail_time", "parameter", 1.0, unit="s", description="When to fail")
         self.declare("u", "input", 0.0, description="Input, passed through")
         self.declare("y", "output", 0.0, description="Input plus time")
@@ -41,5 +42,7 @@ class TestFaulty(CranesimSlave):
             if self.mode == 6:
                 while True:
                     time.sleep(0.05)
+            if self.mode == 7:
+                time.sleep(0.3)
         self.y = self.u + t_end
         return True
