@@ -18,7 +18,8 @@ class TestFaulty(CranesimSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.declare("mode", "parameter", 0, description="0 none, 1 error, 2 exception, 3 NaN, 4 Inf, 5 die, 6 hang, 7 slow")
+        self.declare("mode", "parameter", 0,
+                     description="0 none, 1 error, 2 exception, 3 NaN, 4 Inf, 5 die, 6 hang, 7 slow")
         self.declare("fail_time", "parameter", 1.0, unit="s", description="When to fail")
         self.declare("u", "input", 0.0, description="Input, passed through")
         self.declare("y", "output", 0.0, description="Input plus time")
