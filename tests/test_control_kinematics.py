@@ -137,8 +137,8 @@ def test_end_stops_are_respected_when_the_tip_is_driven_into_them(v_tip):
 
 def test_the_free_joints_keep_the_tip_moving_when_one_joint_is_at_its_stop():
     # Jib at its extended soft stop, command outward and up: the jib is held, and slew and
-    # boom give the best of what is left, weighted to keep the tip's height first (vertical
-    # weight 10): closer to the commanded vertical speed than an unweighted fit would be.
+    # boom give the commanded vertical speed exactly (height first) and the best horizontal
+    # fit the one direction left in joint space allows.
     stroke_j = GEOMETRY.jib_cylinder.stroke - KIN.limits.stroke_margin
     theta = (0.0, 0.4, GEOMETRY.jib_angle_from_stroke(stroke_j))
     strokes = (GEOMETRY.boom_stroke(theta[1]), stroke_j)
@@ -147,13 +147,28 @@ def test_the_free_joints_keep_the_tip_moving_when_one_joint_is_at_its_stop():
     assert sol.clamped == (False, False, True)
     assert abs(sol.rates[2]) < 1e-12
     achieved = GEOMETRY.jacobian(theta) @ sol.rates
+    assert achieved[2] == pytest.approx(v[2], rel=1e-12)
     free = GEOMETRY.jacobian(theta)[:, :2]
-    w = np.sqrt(np.array([1.0, 1.0, KIN.limits.vertical_weight]))
-    best = free @ np.linalg.lstsq(free * w[:, None], v * w, rcond=None)[0]
-    assert np.allclose(achieved, best, atol=1e-9)
-    unweighted = free @ np.linalg.lstsq(free, v, rcond=None)[0]
-    assert abs(achieved[2] - v[2]) < 0.5 * abs(unweighted[2] - v[2])
+    # among the rates that give v_z, the least-squares horizontal fit: a 1-D search says the same
+    particular = free[2] * v[2] / (free[2] @ free[2])
+    null = np.array([-free[2, 1], free[2, 0]])
+    candidates = [particular + z * null for z in np.linspace(-5, 5, 20001)]
+    errors = [np.linalg.norm((free @ c)[:2] - v[:2]) for c in candidates]
+    assert np.linalg.norm(achieved[:2] - v[:2]) <= min(errors) + 1e-9
     assert achieved @ v > 0.0  # still moving with the command
+
+
+def test_a_held_boom_keeps_the_tip_height_and_gives_up_horizontal_speed():
+    # Boom at its extended soft stop, a horizontal inward command: the jib alone is left in
+    # the luffing plane, and it holds the height (v_z = 0) rather than trading it for reach.
+    stroke_b = GEOMETRY.boom_cylinder.stroke - KIN.limits.stroke_margin
+    theta = (0.0, GEOMETRY.boom_angle_from_stroke(stroke_b), -math.pi / 3)
+    strokes = (stroke_b, GEOMETRY.jib_stroke(theta[2]))
+    v = np.array([-0.5, 0.0, 0.0])
+    sol = KIN.joint_rates(theta, v, strokes)
+    assert sol.clamped[1]
+    achieved = GEOMETRY.jacobian(theta) @ sol.rates
+    assert abs(achieved[2]) < 1e-12
 
 
 def test_rate_limits_scale_the_whole_vector_and_keep_the_tip_direction():
@@ -184,7 +199,8 @@ def test_limits_reject_damping_above_the_threshold():
 
 def _svd_joint_rates(kin: TipKinematics, theta, v_tip, strokes):
     """The resolved-rate law as the module docstring states it, on numpy's SVD: the reference
-    for the closed form TipKinematics evaluates (same active set, same rate scaling)."""
+    for the closed form TipKinematics evaluates (same active set, vertical first, same rate
+    scaling)."""
     lim = kin.limits
     jac, v_tip = kin.jacobian(theta), np.asarray(v_tip, dtype=float)
     pinv, s_min, lam = damped_inverse(jac, lim.sigma_threshold, lim.damping_max)
@@ -204,8 +220,19 @@ def _svd_joint_rates(kin: TipKinematics, theta, v_tip, strokes):
             free = [i for i in range(3) if not clamped[i]]
             rates = fixed.copy()
             if free:
-                sub = damped_inverse(jac[:, free] * w[:, None], lim.sigma_threshold, lim.damping_max)[0]
-                rates[free] = sub @ (w * (v_tip - jac @ fixed))
+                rest = v_tip - jac @ fixed
+                vertical = jac[2, free]
+                if np.linalg.norm(vertical) >= lim.sigma_threshold:  # the height first, exactly
+                    particular = np.linalg.pinv(vertical[None, :]) @ rest[2:]
+                    x = particular
+                    if len(free) == 2:
+                        null = np.linalg.svd(vertical[None, :])[2][1:].T  # 2 x 1
+                        fit = damped_inverse(jac[:2, free] @ null, lim.sigma_threshold, lim.damping_max)[0]
+                        x = particular + null @ (fit @ (rest[:2] - jac[:2, free] @ particular))
+                    rates[free] = x
+                else:
+                    sub = damped_inverse(jac[:, free] * w[:, None], lim.sigma_threshold, lim.damping_max)[0]
+                    rates[free] = sub @ (w * rest)
         rates = np.minimum(np.maximum(rates, lo), hi)
     need = (abs(rates[0]) / lim.slew_max_rate, abs(arms[0] * rates[1]) / lim.boom_max_velocity,
             abs(arms[1] * rates[2]) / lim.jib_max_velocity)

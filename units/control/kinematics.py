@@ -18,10 +18,14 @@ CraneMultibody builds its bodies from, so the controller inverts the crane it dr
 * Joint limits. The luffing joints' limits are the cylinders' end stops; each cylinder
   gets a soft stop ``stroke_margin`` inside its end stop and may approach it no faster
   than ``distance / stop_time_constant``. A joint whose rate would break that bound is
-  held at the bound and the others are re-solved for what is left of the tip velocity,
-  by least squares weighted ``vertical_weight`` : 1 for the vertical against each
-  horizontal direction, so the tip keeps moving as close to the command as the crane
-  allows and gives up horizontal speed before height.
+  held at the bound and the others are re-solved for what is left of the tip velocity
+  with the vertical first: when the free joints can give the vertical tip velocity with
+  bounded rates (their vertical row has a norm of at least ``sigma_threshold``), they
+  give it exactly, and what freedom is left fits the horizontal velocity by (damped)
+  least squares; the tip keeps its height and gives up horizontal speed first (a payload
+  hanging in heave compensation must not sink because the boom reached its stop). Only
+  where they cannot (the free joints move the tip sideways alone) do they fall back to
+  least squares weighted ``vertical_weight`` : 1.
 * Rate limits (slew rate, cylinder speeds): the whole joint-rate vector is scaled down by
   one factor, which keeps the tip's direction of motion.
 * Cylinder velocities from joint rates (eqs. 3-4): ``v_cyl = (dl/dtheta) dtheta``.
@@ -61,8 +65,8 @@ class KinematicLimits:
     """Soft stop inside the slew limits, when the geometry has any (rad)."""
     vertical_weight: float = 10.0
     """Weight of the vertical tip velocity against the horizontal ones when a joint is held at
-    a stop and the others cannot give the whole command: the tip keeps its height (heave
-    compensation, a hanging payload) and gives up horizontal speed first."""
+    a stop and the free joints cannot give the vertical velocity exactly (their vertical
+    row is shorter than ``sigma_threshold``); where they can, the vertical comes first."""
 
     def __post_init__(self) -> None:
         for name in ("sigma_threshold", "damping_max", "slew_max_rate", "boom_max_velocity",
@@ -310,12 +314,46 @@ class TipKinematics:
             free = [i for i in range(3) if not clamped[i]]
             if free:
                 y = (v[0] - (j00 * f0 + j01 * f1 + j02 * f2), v[1] - (j10 * f0 + j11 * f1 + j12 * f2),
-                     wz * (v[2] - (j20 * f0 + j21 * f1 + j22 * f2)))
-                cols = [(jac[0][j], jac[1][j], wz * jac[2][j]) for j in free]
-                for j, x in zip(free, _damped_lstsq(cols, y, lim.sigma_threshold, lim.damping_max), strict=True):
+                     v[2] - (j20 * f0 + j21 * f1 + j22 * f2))
+                solution = _vertical_first(jac, free, y, lim.sigma_threshold, lim.damping_max)
+                if solution is None:
+                    cols = [(jac[0][j], jac[1][j], wz * jac[2][j]) for j in free]
+                    solution = _damped_lstsq(cols, (y[0], y[1], wz * y[2]), lim.sigma_threshold, lim.damping_max)
+                for j, x in zip(free, solution, strict=True):
                     rates[j] = x
         return [min(max(rates[0], lo[0]), hi[0]), min(max(rates[1], lo[1]), hi[1]),
                 min(max(rates[2], lo[2]), hi[2])], (clamped[0], clamped[1], clamped[2])
+
+
+def _vertical_first(jac: tuple, free: list[int], y: tuple[float, float, float], sigma_threshold: float,
+                    damping_max: float) -> list[float] | None:
+    """Rates of the ``free`` joints (one or two) that give the vertical tip velocity ``y[2]``
+    exactly and fit the horizontal ``y[0], y[1]`` in what freedom is left (damped like
+    :func:`damped_inverse`); None when the free joints' vertical row is shorter than
+    ``sigma_threshold`` (the height would need unbounded rates)."""
+    vertical = [jac[2][j] for j in free]
+    vv = sum(c * c for c in vertical)
+    if vv < sigma_threshold * sigma_threshold:
+        return None
+    # the smallest rates that give the vertical velocity
+    rates = [c * y[2] / vv for c in vertical]
+    if len(free) == 1:
+        return rates
+    # one direction in joint space leaves the height alone: n = (-V1, V0) / |V|
+    norm = math.sqrt(vv)
+    n0, n1 = -vertical[1] / norm, vertical[0] / norm
+    a, b = free
+    h0 = jac[0][a] * n0 + jac[0][b] * n1
+    h1 = jac[1][a] * n0 + jac[1][b] * n1
+    r0 = y[0] - (jac[0][a] * rates[0] + jac[0][b] * rates[1])
+    r1 = y[1] - (jac[1][a] * rates[0] + jac[1][b] * rates[1])
+    hh = h0 * h0 + h1 * h1
+    s = math.sqrt(hh)
+    lam2 = 0.0 if s >= sigma_threshold else (1.0 - (s / sigma_threshold) ** 2) * damping_max * damping_max
+    if hh + lam2 == 0.0:
+        return rates
+    z = (h0 * r0 + h1 * r1) / (hh + lam2)
+    return [rates[0] + z * n0, rates[1] + z * n1]
 
 
 def _damped_lstsq(cols: list[tuple[float, float, float]], y: tuple[float, float, float], sigma_threshold: float,
