@@ -284,3 +284,16 @@ def test_a_geometry_with_other_kinematics_is_refused():
 def test_nan_joint_angles_fail_instead_of_giving_nan_demands():
     with pytest.raises(ValueError):
         KIN.joint_rates((0.0, math.nan, -1.0), np.array([0.1, 0.0, 0.0]))
+
+
+def test_the_horizontal_speed_limits_are_the_fastest_tip_speeds_inside_the_rate_limits():
+    theta = (0.3, math.pi / 4, -math.pi / 3)
+    radial, tangential = KIN.horizontal_speed_limits(theta)
+    c, s = math.cos(theta[0]), math.sin(theta[0])
+    for speed, direction in ((radial, (c, s)), (tangential, (-s, c))):
+        at_limit = KIN.joint_rates(theta, np.array([speed * direction[0], speed * direction[1], 0.0]))
+        assert at_limit.scale == pytest.approx(1.0, abs=1e-9)  # just inside: nothing scaled
+        over = KIN.joint_rates(theta, np.array([1.01 * speed * direction[0], 1.01 * speed * direction[1], 0.0]))
+        assert over.scale < 1.0  # 1 % faster needs more than some actuator may give
+    reach = GEOMETRY.boom_length * math.cos(theta[1]) + GEOMETRY.jib_length * math.cos(theta[1] + theta[2])
+    assert tangential == pytest.approx(KIN.limits.slew_max_rate * reach, rel=1e-12)  # slew alone

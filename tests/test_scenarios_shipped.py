@@ -21,12 +21,26 @@ def _runnable(path: Path) -> bool:
     return Scenario.load(path).system.parent.name in available()
 
 
+@pytest.fixture(scope="session")
+def shipped_runs(tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, Path]]:
+    """Each shipped scenario run once from the command line, kept for every test that reads it."""
+    runs: dict[str, tuple[subprocess.CompletedProcess, Path]] = {}
+    root = tmp_path_factory.mktemp("shipped")
+
+    def run(path: Path) -> tuple[subprocess.CompletedProcess, dict, Path]:
+        if path.stem not in runs:
+            out = root / path.stem
+            proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(path), "--out", str(out),
+                                   "--quiet"], capture_output=True, text=True, cwd=REPO, timeout=900)
+            runs[path.stem] = (proc, out)
+        proc, out = runs[path.stem]
+        return proc, json.loads((out / "summary.json").read_text()), out
+    return run
+
+
 @pytest.mark.parametrize("path", [p for p in SCENARIOS if _runnable(p)], ids=lambda p: p.stem)
-def test_shipped_scenario_runs_and_its_assertions_hold(tmp_path, path):
-    out = tmp_path / path.stem
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(path), "--out", str(out), "--quiet"],
-                          capture_output=True, text=True, cwd=REPO, timeout=600)
-    summary = json.loads((out / "summary.json").read_text())
+def test_shipped_scenario_runs_and_its_assertions_hold(shipped_runs, path):
+    proc, summary, out = shipped_runs(path)
     failed = [a for a in summary.get("assertions", []) if not a["passed"]]
     assert proc.returncode == 0, (proc.stdout, proc.stderr, failed)
     assert summary["status"] == "completed" and summary["assertions"] and not failed
@@ -41,22 +55,27 @@ def test_demo_is_the_readme_main_job_and_runs_in_under_a_minute():
     assert Scenario.load(REPO / "scenarios" / "demo.yaml").stop_time <= 60
 
 
-def test_winch_compensation_beats_crane_compensation_with_hydraulic_actuators(tmp_path):
-    """The paper's finding (section 4.1), on the full hydraulic model."""
-    from orchestrator.kpis import compute_kpis
-    from orchestrator.shipped import SYSTEMS_DIR
-    from orchestrator.simulation import Simulation
+def test_winch_compensation_beats_crane_compensation_with_hydraulic_actuators(shipped_runs):
+    """The paper's finding (section 4.1, Fig. 10(b)), on the full hydraulic model: the shipped
+    pair ahc_winch_hydraulic / ahc_crane_hydraulic, same sea, same window.
 
-    efficiency = {}
-    for mode in (1, 2):
-        parameters = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0,
-                      "ship.ramp_time": 5.0, "control.mode.ahc": mode}
-        result = Simulation.from_ssd(SYSTEMS_DIR / "hydraulic" / "SystemStructure.ssd", parameters).run(
-            stop_time=30.0, outputs=["crane.load.z", "crane.base.z"])
-        assert result.ok, result.summary["error"]
-        efficiency[mode] = compute_kpis(result.arrays, (10.0, 30.0))["heave_compensation_efficiency"]
-    print(f"heave compensation efficiency with hydraulics: crane {efficiency[1]:.4f}, winch {efficiency[2]:.4f}")
-    assert efficiency[2] > efficiency[1] > 0.8
+    With ideal actuators the pair is a tie (ahc_winch / ahc_crane, efficiency 0.992 against
+    0.993): both follow their demanded velocities exactly, and what is left is what the two
+    share, the MRU's estimate and the 10 ms controller. With the hydraulics only the
+    actuators differ between the pair: the crane's boom and jib cylinders (270 t of force,
+    0.03 s spool lags, a finite oil column) against the winch's motor paying out line.
+    """
+    kpis = {}
+    for mode in ("winch", "crane"):
+        proc, summary, _ = shipped_runs(REPO / "scenarios" / f"ahc_{mode}_hydraulic.yaml")
+        assert summary["status"] == "completed", summary.get("error")
+        kpis[mode] = summary["kpis"]
+    print(f"heave compensation with hydraulics: winch {kpis['winch']['heave_compensation_efficiency']:.4f} "
+          f"({kpis['winch']['residual_heave_m']:.4f} m), crane {kpis['crane']['heave_compensation_efficiency']:.4f} "
+          f"({kpis['crane']['residual_heave_m']:.4f} m)")
+    assert kpis["winch"]["heave_compensation_efficiency"] > kpis["crane"]["heave_compensation_efficiency"] > 0.8
+    # the residual heave says it more plainly: measured 0.031 m against 0.035 m
+    assert kpis["winch"]["residual_heave_m"] < 0.95 * kpis["crane"]["residual_heave_m"]
 
 
 def test_start_efforts_hold_the_crane_at_a_scenario_attitude_unless_given(tmp_path):

@@ -173,11 +173,21 @@ class CraneController(CranesimSlave):
             self._next_sample = self._start_time
             self._last_sample = None
             self._error = None
+            self._warn_unreachable_antisway_speed()
         except Exception as exc:  # noqa: BLE001
             self._model = None
             self._error = f"CraneController set-up failed: {exc}"
             self.log(f"{self._error}\n{traceback.format_exc()}", Fmi2Status.error)
         self._publish()
+
+    def _warn_unreachable_antisway_speed(self) -> None:
+        theta = (float(self.slew_angle), float(self.boom_angle), float(self.jib_angle))
+        radial, tangential = self._model.kinematics.horizontal_speed_limits(theta)
+        vmax = self._model.params.antisway_vmax
+        if vmax > min(radial, tangential):
+            self.log(f"antisway.vmax = {vmax:g} m/s is above what the rate limits allow the tip at the start "
+                     f"attitude ({radial:.2f} m/s radially, {tangential:.2f} m/s tangentially): anti-sway "
+                     f"saturates at those speeds instead", Fmi2Status.warning)
 
     # ------------------------------------------------------------------ stepping
     def _publish(self) -> None:

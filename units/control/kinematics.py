@@ -292,6 +292,21 @@ class TipKinematics:
             r0, r1, r2 = r0 * scale, r1 * scale, r2 * scale
         return r0, r1, r2, s_min, math.sqrt(lam2), clamped, scale, arm_b, arm_j
 
+    def horizontal_speed_limits(self, theta: np.ndarray | tuple[float, float, float]) -> tuple[float, float]:
+        """The largest radial and tangential tip speeds the rate limits allow at theta (m/s).
+
+        Radial speed takes the luffing joints, tangential speed the slew: the rate limits cap
+        each, and the smaller cap is what a command in any horizontal direction can count on
+        (an anti-sway ``v_max`` above it saturates before it acts).
+        """
+        t1, t2, t3 = (float(t) for t in theta)
+        probe = 1.0e3  # far above any limit: solve() scales it down onto the limits
+        speeds = []
+        for dx, dy in ((math.cos(t1), math.sin(t1)), (-math.sin(t1), math.cos(t1))):
+            *_, scale, _, _ = self.solve(t1, t2, t3, probe * dx, probe * dy, 0.0)
+            speeds.append(probe * scale)
+        return speeds[0], speeds[1]
+
     def _clamp(self, rates: list[float], lo: list[float], hi: list[float], jac: tuple, v: tuple[float, float, float],
                ) -> tuple[list[float], tuple[bool, bool, bool]]:
         """Active set: hold each violating joint at its bound, re-solve the others for the rest
