@@ -14,7 +14,15 @@ parameters:
   ship.ramp_time: 5.0
   crane.slew.angle0: -1.0      # boom over the starboard side: the payload hangs outside the hull
   crane.sway.y0: 0.785         # 45 degrees in the transverse (y-z) plane
-  control.antisway.vmax: 0.6   # what the 900 L/min pump can follow with boom and jib together
+  # Anti-sway on the full hydraulics settles the 45 degree swing within 1.5 periods of the
+  # 10.75 m pendulum (6.58 s): the tip may ask 1.2 m/s (the pump-limited cylinders give what
+  # they can; no line goes above 350 bar) and the winch modulates the wire at up to 1.5 m/s,
+  # paying out near the bottom of each swing and in near its ends (docs/physics.md#anti-sway).
+  # Measured over the first 20 s: 0.6 m/s and the default modulation (gain 0.5, 0.5 m/s):
+  # 14.7 s; the modulation off: 17.3 s; this: 8.4 s.
+  control.antisway.vmax: 1.2
+  control.antisway.wire_gain: 2.0
+  control.antisway.wire_vmax: 1.5
 operator:
   control.mode.antisway: [[0, 1]]
   control.cmd.vy: [[0, 0], [20, 0], [21, 0.6], [52, 0.6], [53, 0]]
@@ -29,10 +37,9 @@ kpis:
   windows:
     sway_settle_time_s: [0, 20]      # from the 45 degree release
     peak_sway_deg: [0, 20]
+    peak_pressure_bar: [0, 90]       # the whole operation
 assert:
-  # Below 1 degree within three periods of the 10 m pendulum (6.6 s) at the tip speed the
-  # pump allows; with ideal actuators it is two (tests/test_control_closed_loop.py).
-  - sway_settle_time_s < 20
+  - sway_settle_time_s < 9.87         # 1.5 periods of the 6.58 s pendulum
   - peak_sway_deg > 40                 # (the run really starts from the 45 degree swing)
   - heave_compensation_efficiency > 0.8
-  - peak_pressure_bar < 357
+  - peak_pressure_bar < 350           # the relief setting: no line above it

@@ -170,6 +170,49 @@ def test_antisway_is_an_order_of_magnitude_faster_than_a_free_swing(system):
     assert free_settle > 10.0 * controlled_settle, (free_settle, controlled_settle)
 
 
+def velocity_limited_settle_periods(swing: float, threshold: float, speed: float, wire: float,
+                                    omega: float) -> float:
+    """The fastest a pivot limited to ``speed`` can take a pendulum from ``swing`` to ``threshold``
+    (in periods): each velocity jump takes at most jump / (L w) off the swing's amplitude, best
+    at the bottom of the swing; from rest the first jump is ``speed``, every later one (one per
+    half period, reversing) ``2 speed``. The swing ends at the bottom where the sum suffices."""
+    step = speed / (wire * omega)
+    need, removed, t = swing - threshold, step, 0.25
+    while removed < need:
+        removed += 2.0 * step
+        t += 0.5
+    return t
+
+
+def test_antisway_settles_at_the_bound_the_crane_s_tip_speed_sets(system):
+    """Issue 25's targets, measured against what the kinematics allow at the start attitude.
+
+    A swing across the boom (y at slew 0) is the slew's: 0.2 rad/s at 23 m gives 4.6 m/s, and
+    with anti-sway allowed 3 m/s the swing is below 1 degree within one period. A swing along
+    the boom (x) needs the luffing cylinders, which cap the radial tip speed at 1.60 m/s: no
+    law settles it faster than the velocity-limited bound, 1.25 periods, and this one gets
+    there within 5 % of the period.
+    """
+    from units.control.kinematics import TipKinematics
+
+    params = MultibodyParams()
+    radial, tangential = TipKinematics().horizontal_speed_limits(ANGLES)
+    settled = {}
+    for axis in (0, 1):
+        period = pendulum_period(params, SWAY_WIRE, axis)
+        a = _run(system, 2.0 * period, {f"crane.sway.{'xy'[axis]}0": math.radians(45.0),
+                                         "control.mode.antisway": True, "control.antisway.vmax": 3.0,
+                                         "actuators.wire.length0": SWAY_WIRE}, ["crane.sway.*"])
+        sway = np.hypot(a["crane.sway.x"], a["crane.sway.y"])
+        settled[axis] = settle_time(a["time"], sway, math.radians(1.0)) / period
+    assert settled[1] < 1.0, settled
+    length = SWAY_WIRE + 0.75  # tip sheave to the payload's centre
+    bound = velocity_limited_settle_periods(math.radians(45.0), math.radians(1.0), radial, length,
+                                            math.sqrt(params.gravity / length))
+    assert bound == 1.25 and tangential > 3.0
+    assert bound - 0.1 < settled[0] < bound + 0.05, (settled, bound)
+
+
 # ---------------------------------------------------------------------- FMU compliance
 def test_crane_controller_fmu_is_compliant():
     assert check_fmu(ensure_fmu("CraneController"), stop_time=1.0, step_size=0.01) == []
