@@ -54,6 +54,15 @@ _LOOPS = (
 )
 
 
+# (prefix, params field, what the lag acts on)
+_LAGS = (
+    ("slew", "slew_lag", "slew rate"),
+    ("boom_cyl", "boom_lag", "boom cylinder velocity"),
+    ("jib_cyl", "jib_lag", "jib cylinder velocity"),
+    ("wire", "wire_lag", "wire speed"),
+)
+
+
 class IdealActuators(CranesimSlave):
     description = "Effort sources in PID velocity loops, ideal winch"
 
@@ -71,6 +80,10 @@ class IdealActuators(CranesimSlave):
           description="Shortest wire length: the ideal winch stops paying in there")
         d("pid.derivative_filter", "parameter", _DEFAULTS.derivative_filter, unit="s", minimum=0.0,
           description="Time constant of the filter on the D terms' error rate")
+        for prefix, field_name, what in _LAGS:
+            d(f"{prefix}.lag", "parameter", getattr(_DEFAULTS, field_name), unit="s", minimum=0.0,
+              description=f"Actuator bandwidth: time constant of a first-order lag on the demanded {what} "
+                          "(0: none, the ideal actuator)")
         for prefix, field_name, effort, effort_unit, kp_unit, ki_unit, kd_unit, what in _LOOPS:
             gains: LoopGains = getattr(_DEFAULTS, field_name)
             d(f"{prefix}.kp", "parameter", gains.kp, unit=kp_unit, minimum=0.0,
@@ -99,9 +112,10 @@ class IdealActuators(CranesimSlave):
                 kp=float(getattr(self, f"{prefix}_kp")), ki=float(getattr(self, f"{prefix}_ki")),
                 kd=float(getattr(self, f"{prefix}_kd")), effort0=float(getattr(self, f"{prefix}_{effort}")),
                 stroke_range=None if stroke_max is None else (0.0, float(stroke_max)))
+        lags = {field_name: float(getattr(self, f"{prefix}_lag")) for prefix, field_name, _ in _LAGS}
         return IdealActuatorsParams(derivative_filter=float(self.pid_derivative_filter),
                                     wire_length0=float(self.wire_length0),
-                                    wire_min_length=float(self.wire_length_min), **loops)
+                                    wire_min_length=float(self.wire_length_min), **loops, **lags)
 
     def _start_outputs(self) -> None:
         self.slew_torque = float(self.slew_torque0)

@@ -19,6 +19,12 @@ measured on CraneMultibody's mass matrix at boom 45 deg, jib -60 deg: boom cylin
 ``F / ki`` (under 6 mm for a 10 t payload) unless ``effort0`` carries it from the start.
 
 The end stops feed an anti-windup: at a stop the integral does not grow further into it.
+
+Actuator bandwidth, optionally: each demanded velocity (slew rate, cylinder velocities,
+wire speed) may pass a first-order lag ``tau x' = ref - x`` before its loop, integrated
+exactly over the step for the held demand (``x += (1 - exp(-h / tau)) (ref - x)``);
+``tau = 0`` (the default) is no lag. A perfect compensator behind such a lag leaves the
+residual ``w tau / sqrt(1 + w^2 tau^2)`` of a sinusoid of frequency ``w``.
 """
 
 from __future__ import annotations
@@ -80,8 +86,20 @@ class IdealActuatorsParams:
     """Paid-out wire length at the start (m)."""
     wire_min_length: float = 0.5
     """The winch stops paying in at this length (m)."""
+    slew_lag: float = 0.0
+    """Time constant of the first-order lag on the demanded slew rate (s); 0: none."""
+    boom_lag: float = 0.0
+    """Time constant of the lag on the demanded boom cylinder velocity (s); 0: none."""
+    jib_lag: float = 0.0
+    """Time constant of the lag on the demanded jib cylinder velocity (s); 0: none."""
+    wire_lag: float = 0.0
+    """Time constant of the lag on the demanded wire speed (s); 0: none."""
 
     def __post_init__(self) -> None:
+        for name in ("slew_lag", "boom_lag", "jib_lag", "wire_lag"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be non-negative and finite (s), got {value!r}")
         if not (math.isfinite(self.derivative_filter) and self.derivative_filter > 0.0):
             raise ValueError(f"derivative_filter must be positive, got {self.derivative_filter!r}")
         if not (math.isfinite(self.wire_min_length) and self.wire_min_length > 0.0):
@@ -128,6 +146,8 @@ class IdealActuatorsState:
     jib: LoopState = field(default_factory=LoopState)
     wire_length: float = 10.0
     wire_length_rate: float = 0.0
+    lagged: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
+    """The demands after their lags: slew rate, boom and jib cylinder velocities, wire speed."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -135,7 +155,15 @@ class IdealActuatorsState:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> IdealActuatorsState:
         return cls(slew=LoopState(**data["slew"]), boom=LoopState(**data["boom"]), jib=LoopState(**data["jib"]),
-                   wire_length=float(data["wire_length"]), wire_length_rate=float(data["wire_length_rate"]))
+                   wire_length=float(data["wire_length"]), wire_length_rate=float(data["wire_length_rate"]),
+                   lagged=[float(x) for x in data.get("lagged", (0.0, 0.0, 0.0, 0.0))])
+
+
+def lag_step(state: float, demand: float, dt: float, tau: float) -> float:
+    """A first-order lag advanced exactly over dt with the demand held (tau 0: the demand)."""
+    if tau <= 0.0:
+        return demand
+    return state + (1.0 - math.exp(-dt / tau)) * (demand - state)
 
 
 @dataclass
@@ -168,11 +196,22 @@ class IdealActuatorsModel:
         """Advance by dt with the inputs held over the step."""
         p = self.params
         tau = p.derivative_filter
-        loop_step(p.slew, st.slew, inp.slew_rate_ref, inp.slew_rate, dt, tau)
-        loop_step(p.boom, st.boom, inp.boom_cyl_velocity_ref, inp.boom_cyl_velocity, dt, tau, inp.boom_cyl_stroke)
-        loop_step(p.jib, st.jib, inp.jib_cyl_velocity_ref, inp.jib_cyl_velocity, dt, tau, inp.jib_cyl_stroke)
-        # The ideal winch pays out exactly the demanded speed; it stops at its shortest length.
-        speed = inp.wire_speed_ref
+        lagged = st.lagged
+        # The lag's state is the demand at the end of the step: the loops follow it from there.
+        slew_ref = lagged[0] = lag_step(lagged[0], inp.slew_rate_ref, dt, p.slew_lag)
+        boom_ref = lagged[1] = lag_step(lagged[1], inp.boom_cyl_velocity_ref, dt, p.boom_lag)
+        jib_ref = lagged[2] = lag_step(lagged[2], inp.jib_cyl_velocity_ref, dt, p.jib_lag)
+        loop_step(p.slew, st.slew, slew_ref, inp.slew_rate, dt, tau)
+        loop_step(p.boom, st.boom, boom_ref, inp.boom_cyl_velocity, dt, tau, inp.boom_cyl_stroke)
+        loop_step(p.jib, st.jib, jib_ref, inp.jib_cyl_velocity, dt, tau, inp.jib_cyl_stroke)
+        # The ideal winch pays out exactly the (lagged) demanded speed; it stops at its shortest length.
+        if p.wire_lag > 0.0:
+            # the paid-out length integrates the lag's output exactly over the step
+            x0, a = lagged[3], math.exp(-dt / p.wire_lag)
+            lagged[3] = inp.wire_speed_ref + (x0 - inp.wire_speed_ref) * a
+            speed = inp.wire_speed_ref + (x0 - inp.wire_speed_ref) * p.wire_lag * (1.0 - a) / dt
+        else:
+            lagged[3] = speed = inp.wire_speed_ref
         length = st.wire_length + speed * dt
         if length <= p.wire_min_length:
             length, speed = p.wire_min_length, 0.0
