@@ -69,6 +69,7 @@ class OffshoreCrane(CranesimSlave):
         self._base_step = float(self._interface["base_step"])
         self._start_time = 0.0
         self._execution: Any = None
+        self._output_slots: list[tuple[str, Any, int]] | None = None
         self._sent: dict[str, Any] = {}
         self._failed: str | None = None
 
@@ -144,9 +145,16 @@ class OffshoreCrane(CranesimSlave):
             self._execution = None
 
     def _read_outputs(self) -> None:
-        value = self._execution.value
-        for attr, instance, variable in self._outputs:
-            setattr(self, attr, value(instance, variable))
+        slots = self._output_slots
+        if slots is None:
+            # where each output lives in the master's buffers: resolved once, read every step
+            slots = self._output_slots = []
+            for attr, instance, variable in self._outputs:
+                rt = self._execution.by_name[instance]
+                buffer, index = rt.out_index[variable] if variable in rt.out_index else rt.in_index[variable]
+                slots.append((attr, buffer.values, index))
+        # outputs are plain instance attributes (declare() sets them): one dict update sets them all
+        self.__dict__.update([(attr, values[index]) for attr, values, index in slots])
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict[str, Any]:
