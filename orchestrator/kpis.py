@@ -1,4 +1,4 @@
-"""Key performance indicators offshore engineers use (PHYSICS.md), from a run's signals.
+"""Key performance indicators offshore engineers use (docs/physics.md#kpis), from a run's signals.
 
 Signals are found by their variable names (``*.load.z``, ``*.wire.tension``, ...), so the
 KPIs work for any system following the naming contract. A KPI whose signals a system does

@@ -1,6 +1,6 @@
 """Compose SSD systems from the project's units by the naming contract.
 
-A signal keeps its variable name on both ends of a connection (ARCHITECTURE.md), so a
+A signal keeps its variable name on both ends of a connection (docs/architecture.md#wiring), so a
 system is the list of instances: every input is wired to the one instance whose output
 has the same name. Ambiguous or missing sources are errors unless stated explicitly.
 """

@@ -1,4 +1,4 @@
-"""Constitutive laws against the PHYSICS.md check values."""
+"""Constitutive laws against the check values of docs/physics.md#hydraulics."""
 
 from __future__ import annotations
 

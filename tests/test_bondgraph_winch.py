@@ -1,4 +1,4 @@
-"""The paper's Fig. 8(b) winch chain with the PHYSICS.md defaults settles at the static stretch m g / k."""
+"""The paper's Fig. 8(b) winch chain with the docs/physics.md defaults settles at the static stretch m g / k."""
 
 from __future__ import annotations
 

@@ -56,7 +56,7 @@ def _run(system: Path, stop: float, parameters: dict, outputs: list[str]) -> dic
 
 
 def efficiency(load_z: np.ndarray, base_z: np.ndarray) -> float:
-    """PHYSICS.md's heave compensation efficiency, 1 - std(z_payload) / std(z_crane_base)."""
+    """The heave compensation efficiency of docs/physics.md#kpis, 1 - std(z_payload) / std(z_crane_base)."""
     return 1.0 - float(np.std(load_z)) / float(np.std(base_z))
 
 

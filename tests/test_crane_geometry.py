@@ -88,7 +88,7 @@ def test_cylinder_velocities_and_torques_are_eqs_3_4_and_virtual_work():
 
 
 def test_ship_rotation_matches_the_small_angle_heave_formula():
-    # PHYSICS.md: z = heave + y roll - x pitch for small angles
+    # docs/physics.md#reference-crane: z = heave + y roll - x pitch for small angles
     x, y, z = G.base_position
     for roll, pitch in [(1e-4, 0.0), (0.0, 1e-4), (-2e-4, 1e-4)]:
         world = ship_to_world(G.base_position, 0.5, roll, pitch)

@@ -1,4 +1,4 @@
-"""Hydraulic components: PHYSICS.md's orifice and chamber checks, the laws' inlined templates,
+"""Hydraulic components: the orifice and chamber checks of docs/physics.md#hydraulics, the laws' inlined templates,
 the aeration model's energy, the valve driver."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ FLUID = Fluid()
 
 
 def test_orifice_cd_061_one_cm2_10_bar_passes_175_5_l_per_min():
-    # PHYSICS.md: Q = Cd A sqrt(2 dp / rho) = 175.48 L/min; the laminar core changes it by
+    # docs/physics.md#hydraulics: Q = Cd A sqrt(2 dp / rho) = 175.48 L/min; the laminar core changes it by
     # (1 + (dp_l/dp)^2)^(-1/4) - 1 = -2.2e-4 at 10 bar, hence the 1e-3 tolerance
     q = orifice_flow(FLUID, 1.0e-4, 10.0e5) * 60000.0
     assert q == pytest.approx(175.5, rel=1e-3)

@@ -1,6 +1,6 @@
 """CraneHydraulics model against simple loads: speeds, compensation, stall, cavitation, oil springs.
 
-The model takes flows and gives efforts (ARCHITECTURE.md), so each test closes the loop
+The model takes flows and gives efforts (docs/architecture.md#power-bonds), so each test closes the loop
 with its own load, co-simulated the way the master does it (1 ms steps, the force of the
 last step held): a mass per actuator, a constant load force and, where a steady state is
 wanted, a viscous damper that settles the oil-spring mode within the run.
@@ -206,7 +206,7 @@ def test_crane_holds_its_start_load_without_sagging():
 
 
 def test_natural_frequency_of_a_cylinder_against_a_mass_at_mid_stroke():
-    # PHYSICS.md's check: bore 350 / rod 250 mm, stroke 2 m, 5 L dead volume per side,
+    # the check in docs/physics.md#hydraulics: bore 350 / rod 250 mm, stroke 2 m, 5 L dead volume per side,
     # 200 t, beta 1 GPa: omega_h = sqrt(beta / m (A_A^2 / V_A + A_B^2 / V_B)) = 25.9 rad/s
     fluid = Fluid(bulk_modulus=1.0e9)
     a_a = math.pi / 4 * 0.35 ** 2

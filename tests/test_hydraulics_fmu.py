@@ -14,7 +14,7 @@ from units.hydraulics.cranesim_crane_hydraulics import CraneHydraulics
 from units.hydraulics.cranesim_winch_hydraulics import WinchHydraulics
 
 DT = 1e-3
-CONTRACT = {  # ARCHITECTURE.md
+CONTRACT = {  # docs/architecture.md#wiring
     "CraneHydraulics": ({"slew.rate_ref", "boom_cyl.velocity_ref", "jib_cyl.velocity_ref", "slew.rate",
                          "boom_cyl.stroke", "boom_cyl.velocity", "jib_cyl.stroke", "jib_cyl.velocity"},
                         {"slew.torque", "boom_cyl.force", "jib_cyl.force", "pump.pressure", "pump.flow", "pump.power",

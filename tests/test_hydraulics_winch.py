@@ -142,7 +142,7 @@ def test_payload_on_a_wire_spring_follows_a_ramped_demand_without_slack(speed):
         o = state.outputs
         line = -(o.wire_length - length0)
         k_wire = ea / max(o.wire_length, 0.5)
-        damping = 0.05 * 2.0 * np.sqrt(k_wire * m)  # PHYSICS.md: 5 % of critical
+        damping = 0.05 * 2.0 * np.sqrt(k_wire * m)  # docs/physics.md#reference-crane: 5 % of critical
         tension = max(k_wire * (line - z + stretch) + damping * (-o.wire_length_rate - vz), 0.0)
         ref = speed * min(max((k - 200) * H, 0.0), 1.0)
         model.step(state, WinchInputs(ref, tension), H)

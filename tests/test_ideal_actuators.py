@@ -117,7 +117,7 @@ def test_winch_stops_paying_in_at_its_shortest_length():
 
 
 # ---------------------------------------------------------------------- the FMU slave
-# ARCHITECTURE.md: IdealActuators takes the inputs of CraneHydraulics and WinchHydraulics and
+# docs/architecture.md#wiring: IdealActuators takes the inputs of CraneHydraulics and WinchHydraulics and
 # gives the efforts and the wire length, so an SSD swaps it for the pair.
 _CRANE_HYDRAULICS_INPUTS = {"slew.rate_ref", "boom_cyl.velocity_ref", "jib_cyl.velocity_ref", "slew.rate",
                             "boom_cyl.stroke", "boom_cyl.velocity", "jib_cyl.stroke", "jib_cyl.velocity"}

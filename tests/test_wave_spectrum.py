@@ -46,7 +46,7 @@ def test_gamma_zero_or_negative_selects_the_dnv_rule_and_positive_is_kept():
 
 def test_jonswap_m0_of_the_check_case_is_0_3895_m2():
     m0 = _m0(HS, TP)
-    # PHYSICS.md gives 0.3895; quadrature gives 0.38968. DNV's normalising factor
+    # docs/physics.md#shipmotion gives 0.3895; quadrature gives 0.38968. DNV's normalising factor
     # 1 - 0.287 ln(gamma) is an approximation, so m0 is not exactly Hs^2 / 16 = 0.3906.
     assert m0 == pytest.approx(0.3895, rel=1e-3)
     assert 4.0 * math.sqrt(m0) == pytest.approx(HS, rel=2e-3)

@@ -1,6 +1,6 @@
 """Named bond graphs of the project: ``cranesim bondgraph NAME`` prints ``GRAPHS[NAME]().to_dot()``.
 
-Each entry is a zero-argument factory (defaults from PHYSICS.md); the hydraulic units
+Each entry is a zero-argument factory (defaults from docs/physics.md#reference-crane); the hydraulic units
 register their graphs here too.
 """
 

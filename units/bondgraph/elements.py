@@ -154,7 +154,7 @@ class C(Element):
 
     ``state="e"``: the state is the effort itself and ``de/dt = law(e, *signals) * f``, the
     law being the stiffness de/dq; give ``c`` (constant, ``de/dt = f / c``) or ``law``. This
-    is the hydraulic chamber of PHYSICS.md, ``dp/dt = beta / V(x) * Q``, exactly: with a
+    is the hydraulic chamber of docs/physics.md#hydraulics, ``dp/dt = beta / V(x) * Q``, exactly: with a
     q-state and a modulated volume the pressure would carry an extra ``-p A dx / V`` term.
 
     ``x0`` is the initial state (q or e). ``energy(state, *signals)`` overrides the law's.

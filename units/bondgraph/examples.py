@@ -1,6 +1,6 @@
 """Reference graphs: textbook checks, the paper's winch chain (Fig. 8(b)), a hydraulic benchmark.
 
-Parameter defaults follow ``/work/shared/design/PHYSICS.md``; values it does not fix
+Parameter defaults follow ``docs/physics.md#reference-crane``; values it does not fix
 (drum inertia, gear ratio, motor displacement, the benchmark's loads) are stated where
 they are chosen, with the reason.
 """
@@ -89,12 +89,12 @@ def tf_gy_chain(r_tf: float = 2.5, r_gy: float = 0.4, drive: str = "effort") -> 
 
 # ----------------------------------------------------------------------------- winch (Fig. 8(b))
 WINCH_DEFAULTS = dict(
-    drum_diameter=1.2,  # m, PHYSICS.md
-    ea=1.1e8,  # N, PHYSICS.md (E 100 GPa, 60 % metallic area of a 48 mm wire)
-    damping_ratio=0.05,  # PHYSICS.md
-    load_mass=10_000.0,  # kg, PHYSICS.md default payload
+    drum_diameter=1.2,  # m, docs/physics.md#reference-crane
+    ea=1.1e8,  # N, docs/physics.md#reference-crane (E 100 GPa, 60 % metallic area of a 48 mm wire)
+    damping_ratio=0.05,  # docs/physics.md#reference-crane
+    load_mass=10_000.0,  # kg, docs/physics.md#reference-crane default payload
     wire_length=50.0,  # m paid out
-    # Gear and motor "sized for 2 m/s line speed" (PHYSICS.md): drum 3.33 rad/s at 2 m/s;
+    # Gear and motor "sized for 2 m/s line speed" (docs/physics.md#reference-crane): drum 3.33 rad/s at 2 m/s;
     # a motor rated ~1600 rpm gives n = 50. Displacement for the 50 t SWL at 300 bar on
     # the first layer: T_motor = 50e3 * 9.81 * 0.6 / 50 = 5.9 kNm -> D = 1.23 L/rev.
     gear_ratio=50.0,
@@ -102,7 +102,7 @@ WINCH_DEFAULTS = dict(
     # Drum shell (2 t at r 0.6 m, ~360 kg m^2) plus motor and gear reflected (0.05 kg m^2 * n^2).
     drum_inertia=500.0,  # kg m^2 at the drum shaft
     line_volume=10e-3,  # m^3, oil between valve and motor (flow drive only)
-    bulk_modulus=1.0e9,  # Pa, PHYSICS.md (hoses included)
+    bulk_modulus=1.0e9,  # Pa, docs/physics.md#reference-crane (hoses included)
 )
 
 
@@ -193,7 +193,7 @@ def winch_static(**params: float) -> dict[str, float]:
 
 # ----------------------------------------------------------------------------- hydraulic benchmark
 HYDRAULIC_DEFAULTS = dict(
-    beta=1.0e9, rho=870.0, cd=0.61,  # PHYSICS.md fluid
+    beta=1.0e9, rho=870.0, cd=0.61,  # docs/physics.md#reference-crane fluid
     supply_volume=5e-3,  # m^3 pump line "ControlVolume"
     p_relief=350e5, relief_gain=2e-9,  # relief 350 bar, full pump flow at ~+75 bar over cracking
     dead_volume=5e-3,  # m^3 per cylinder side (hoses)
@@ -246,7 +246,7 @@ def hydraulic_bench(**params: float) -> BondGraph:
 
     Pump flow source (input ``pump.flow``) into a supply volume with a relief valve; three
     4/3 proportional valves (inputs ``boom.spool``, ``jib.spool``, ``slew.spool`` in [-1, 1])
-    feeding the boom and jib cylinders (PHYSICS.md bores/rods/strokes, chambers with
+    feeding the boom and jib cylinders (docs/physics.md#reference-crane bores/rods/strokes, chambers with
     position-dependent volume) and a slew motor. Loads are illustrative: equivalent masses
     and constant forces at the rods, chosen to give loaded pressures of 100-200 bar.
     States: supply pressure; per cylinder p_A, p_B, momentum, position; slew p_A, p_B, momentum.

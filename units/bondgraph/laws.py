@@ -63,7 +63,7 @@ def linear(k: float) -> Law:
 
 
 def tension_only_spring(k: float) -> Law:
-    """Wire stiffness ``F = k max(q, 0)``: a slack wire carries no compression (PHYSICS.md)."""
+    """Wire stiffness ``F = k max(q, 0)``: a slack wire carries no compression (docs/physics.md#bond-graph-kernel)."""
     k = float(k)
     return Law(lambda q, *_: k * q if q > 0.0 else 0.0,
                template=f"({_r(k)} * {{0}} if {{0}} > 0.0 else 0.0)",
@@ -95,7 +95,7 @@ def orifice(cd: float, area: float, rho: float, dp_laminar: float = 3.0e4) -> La
     """Turbulent orifice ``Q = Cd A sign(dp) sqrt(2 |dp| / rho)`` with a smooth laminar core.
 
     ``Q = K dp / (dp^2 + dp_l^2)^(1/4)``: equal to the turbulent law for |dp| >> dp_l and
-    linear through zero, so the Jacobian stays finite at dp = 0 (PHYSICS.md asks for it).
+    linear through zero, so the Jacobian stays finite at dp = 0 (docs/physics.md#hydraulics asks for it).
     """
     k = float(cd) * float(area) * math.sqrt(2.0 / float(rho))
     d2 = float(dp_laminar) ** 2
@@ -144,7 +144,7 @@ def relief_valve(p_crack: float, gain: float) -> Law:
 def hydraulic_stiffness(beta: float, v0: float, area: float = 0.0) -> Law:
     """Stiffness ``dp/dV = beta / (v0 + area * x)`` of a chamber; signal 1 is the piston position x.
 
-    For an effort-state C (state = pressure) this is the PHYSICS.md chamber equation
+    For an effort-state C (state = pressure) this is the chamber equation of docs/physics.md#hydraulics
     ``dp/dt = beta / (V0 + A x) * Q_net``. ``area`` may be negative (rod side: the
     volume shrinks as x grows). Energy ``V p^2 / (2 beta)``.
     """

@@ -34,7 +34,7 @@ the triangle the two pins make with the hinge between them (law of cosines), the
 ``length - min_length`` and the end stops at stroke 0 and full stroke are the joint
 limits. By virtual work a cylinder force F gives the joint torque ``F * dl/dtheta``.
 
-Default attachment points (chosen for this project like PHYSICS.md's defaults: a plausible
+Default attachment points (chosen for this project like the defaults in docs/physics.md#reference-crane: a plausible
 50 t SWL knuckle-boom crane, not one vendor's; the strokes set the joint ranges):
 
 * boom cylinder: lower pin 2.5 m below and 0.1 m in front of the boom hinge on the

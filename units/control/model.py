@@ -21,7 +21,7 @@ One sample builds a tip velocity in the ship frame and turns it into actuator de
 * Heave compensation by winch: the winch pays out the heave speed (the crane tip rises
   with the ship, the wire pays out), ``v_wire = v_heave + k (z_load - z_ref)``, with the
   payload height estimated as tip height minus paid-out wire. The drum speed that does it
-  is ``omega = 2 v / d`` (the paper's eq. 14; its eq. 6 drops the 2, see PHYSICS.md):
+  is ``omega = 2 v / d`` (the paper's eq. 14; its eq. 6 drops the 2, see docs/physics.md#paper-deviations):
   :func:`drum_speed_for_wire_speed`. ``z_ref`` follows ``cmd.winch_speed`` and ``cmd.vz``.
 * Anti-sway (eq. 7, energy dissipation): the tip moves toward the payload in both
   horizontal directions. Eq. (7)'s ``v_max sign(x_load - x_tip)`` chatters where the two

@@ -8,14 +8,14 @@ Pressures are **absolute** (Pa): the tank is at :attr:`Fluid.tank_pressure` (1 b
 
 Modelling choices worth knowing (each with its reason):
 
-* **Chamber** (e-state C, PHYSICS.md's chamber equation exactly): ``dp/dt = beta phi(p) /
+* **Chamber** (e-state C, docs/physics.md#hydraulics, the chamber equation exactly): ``dp/dt = beta phi(p) /
   V(x) * Q``. ``phi`` is 1 above :attr:`Fluid.aeration_pressure` (1 bar absolute),
   falls to :attr:`Fluid.aeration_floor` at 0 Pa (dissolved gas comes out of solution, the
   mixture gets soft) and decays exponentially below (a vacuum cannot be drawn): a chamber
   emptied faster than it is filled stays within a fraction of a bar of zero absolute
   instead of reaching the thousands of negative bar a constant bulk modulus gives (which
   would make a cylinder pull on its load). Above 1 bar it is
-  the constant-beta equation, so the analytic checks of PHYSICS.md hold unchanged.
+  the constant-beta equation, so the analytic checks of docs/physics.md#hydraulics hold unchanged.
 * **Metering edges** use the orifice law with a laminar core
   (``Q = K y / (y^2 + dp_l^2)^(1/4)``, turbulent for ``|y| >> dp_l``).
 * **Pressure-compensated meter-in edges**: the compensator (hydrostat) upstream of the
@@ -52,7 +52,7 @@ Modelling choices worth knowing (each with its reason):
   (0 Pa) when centred, so the standby pressure is the margin. The flow is
   ``Q_max * clamp((p_set - p) / band, 0, 1)``, optionally also limited to ``P_max / p``
   (a power-limited pump, the winch's).
-* **Spools** are first-order lags (PHYSICS.md: 0.03 s) integrated exactly by the slave
+* **Spools** are first-order lags (docs/physics.md#hydraulics: 0.03 s) integrated exactly by the slave
   between steps (signal blocks, as the paper's "low pass signal filters" are): the graph
   receives the spool's mean over the step as an input.
 """
@@ -79,7 +79,7 @@ def _r(value: float) -> str:
 # ----------------------------------------------------------------------------- parameters
 @dataclass(frozen=True)
 class Fluid:
-    """Oil and tank: PHYSICS.md defaults."""
+    """Oil and tank: docs/physics.md#reference-crane defaults."""
 
     bulk_modulus: float = 1.0e9
     """Effective bulk modulus, hoses included (Pa)."""
@@ -117,7 +117,7 @@ class PumpParams:
     """Pressure-compensated, load-sensing variable pump with its line volume and relief."""
 
     flow_max: float = 900.0 / 60000.0
-    """Largest flow (m3/s): PHYSICS.md 900 L/min."""
+    """Largest flow (m3/s): docs/physics.md#reference-crane, 900 L/min."""
     pressure_max: float = 350.0e5
     """Pressure compensator setting, absolute (Pa): the pump never builds more."""
     ls_margin: float = 20.0e5
@@ -151,7 +151,7 @@ class ValveParams:
     differential cylinder (a 2:1 spool), so both directions meter the same speed."""
     rated_drop: float = 10.0e5
     """Pressure drop of the return edges' rating, and the compensator setting of the
-    meter-in edges (Pa): PHYSICS.md rates valves at 10 bar."""
+    meter-in edges (Pa): docs/physics.md#hydraulics rates valves at 10 bar."""
     overrun_margin: float = 0.05
     """The meter-out command passes this fraction more than the demanded flow, so the
     outlet never throttles a resisting load and an overrunning one runs at most this fast."""
@@ -163,7 +163,7 @@ class ValveParams:
     at the oil springs' frequencies only, in proportion to the flow (the meter-in edge is
     compensated, so without it the inlet chamber has no damping)."""
     spool_time_constant: float = 0.03
-    """First-order lag of the spool (s): PHYSICS.md."""
+    """First-order lag of the spool (s): docs/physics.md#hydraulics."""
 
     def __post_init__(self) -> None:
         for name in ("flow_rated_a", "flow_rated_b", "rated_drop", "spool_time_constant", "pressure_filter_time"):
@@ -179,7 +179,7 @@ class PortValveParams:
     """Relief and anti-cavitation make-up of one work port."""
 
     relief_pressure: float = 350.0e5
-    """Cracking pressure, absolute (Pa): PHYSICS.md 350 bar."""
+    """Cracking pressure, absolute (Pa): docs/physics.md#reference-crane, 350 bar."""
     relief_flow: float = 0.03
     """Flow the relief passes 5 bar above cracking (m3/s): the port's rated flow."""
     makeup_flow: float = 0.03
@@ -197,7 +197,7 @@ class CylinderParams:
     stroke: float
     """Full stroke (m); the end stops (in the multibody unit) are at 0 and this."""
     dead_volume: float = 5.0e-3
-    """Oil volume of one side at its end of stroke, hoses included (m3): PHYSICS.md's check."""
+    """Oil volume of one side at its end of stroke, hoses included (m3): the check in docs/physics.md#hydraulics."""
     leakage: float = 2.0e-14
     """Internal leakage across the piston (m3/(s.Pa)): 0.03 L/min at 250 bar, a held boom creeps
     about 0.5 mm per minute."""

@@ -2,16 +2,16 @@
 
 One load-sensing, pressure-compensated pump feeds three proportional valve sections: the
 boom and jib cylinders and the slew motor with its gear. Efforts out, flows in
-(ARCHITECTURE.md): the multibody unit gives the cylinder velocities, strokes and the slew
+(docs/architecture.md#power-bonds): the multibody unit gives the cylinder velocities, strokes and the slew
 rate; this model gives back the forces, the slew torque and every pressure. The crane's
 masses live in the multibody unit, so the graph has pressure states only (7: pump line,
 4 cylinder chambers, 2 slew motor lines).
 
-Sizing (PHYSICS.md defaults, and where it leaves a choice, the choice and its reason):
+Sizing (docs/physics.md#reference-crane defaults, and where it leaves a choice, the choice and its reason):
 
 * cylinders from :mod:`units.common.crane_geometry` (bore 360/rod 250/stroke 3.0 m and
   320/220/2.5 m), so the hydraulics and the mechanics are the same cylinders; 5 L dead
-  volume per side (PHYSICS.md's check), seal friction 1 % of the force at 350 bar;
+  volume per side (the check in docs/physics.md#hydraulics), seal friction 1 % of the force at 350 bar;
 * valves rated for the controller's largest demands (0.3 m/s per cylinder, 0.2 rad/s
   slew; ``units.control.kinematics.KinematicLimits``): the driver maps a demand to the
   spool linearly, ``spool = v_ref / v_rated``. Rated flows are 1832 L/min boom, 1447 L/min

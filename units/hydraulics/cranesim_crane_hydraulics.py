@@ -1,6 +1,6 @@
 """CraneHydraulics FMU slave: a thin FMI layer over :class:`units.hydraulics.crane_circuit.CraneHydraulicsModel`.
 
-Efforts out, flows in (ARCHITECTURE.md): velocities, strokes and the slew rate come from
+Efforts out, flows in (docs/architecture.md#power-bonds): velocities, strokes and the slew rate come from
 CraneMultibody, the demanded velocities from CraneController; forces, torque and every
 pressure go out. Pressures are absolute (Pa). Parameters are read once, when
 initialisation ends; the outputs are valid from then on (t = 0). A pressure below

@@ -1,6 +1,6 @@
 """IdealActuators FMU slave: a thin FMI layer over :class:`units.hydraulics.ideal.IdealActuatorsModel`.
 
-Same connectors as CraneHydraulics plus WinchHydraulics (ARCHITECTURE.md), so a system
+Same connectors as CraneHydraulics plus WinchHydraulics (docs/architecture.md#wiring), so a system
 file swaps this one instance for that pair. Parameters are read once, when
 initialisation ends; the outputs follow the parameters during initialisation too, so the
 first exchange of values (``wire.length`` to CraneMultibody, which hangs the payload from

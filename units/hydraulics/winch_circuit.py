@@ -8,13 +8,13 @@ paid-out length. A brake on the drum shaft holds the load when nothing is demand
 Sign conventions: the drum shaft, motor and line are positive **hoisting** inside the
 graph (oil from line A to line B turns the motor to pay in, so ``motor.p_a`` is the
 load-holding side); the unit's outputs ``wire.length_rate`` and ``drum.speed`` are
-positive **paying out** (ARCHITECTURE.md, and the controller's ``2 v / d``);
+positive **paying out** (docs/architecture.md#frames-and-signs, and the controller's ``2 v / d``);
 ``motor.torque`` is the motor's shaft torque ``D (p_a - p_b)``, positive hoisting. Holding
 or lowering a hanging load keeps ``p_a > p_b`` (the meter-out edge holds the load on line
 A while paying out); ``p_a - p_b`` turns negative when the motor drives the drum
 outwards, i.e. paying out a load lighter than the drum's friction and inertia need.
 
-Sizing (the reasons, since PHYSICS.md fixes only the drum and the 2 m/s line speed):
+Sizing (the reasons, since docs/physics.md#reference-crane fixes only the drum and the 2 m/s line speed):
 
 * motor 1.23 L/rev through a 50:1 gear (the kernel's ``WINCH_DEFAULTS``): 0.00981 m3/rad
   at the drum, so the 50 t SWL on the first layer needs 300 bar and 2 m/s needs
@@ -77,7 +77,7 @@ class WinchHydraulicsParams:
     fluid: Fluid = field(default_factory=Fluid)
     pump: PumpParams = field(default_factory=_winch_pump)
     drum_diameter: float = 1.2
-    """Drum diameter on the working layer (m): PHYSICS.md."""
+    """Drum diameter on the working layer (m): docs/physics.md#reference-crane."""
     gear_ratio: float = 50.0
     """Motor turns per drum turn."""
     motor_displacement: float = 1.233e-3 / (2.0 * math.pi)
@@ -110,7 +110,7 @@ class WinchHydraulicsParams:
     speed_deadband: float = 0.01
     """Demanded wire speed below which the brake holds (m/s)."""
     speed_rated: float = 2.0
-    """Line speed at full spool (m/s): PHYSICS.md, the controller's winch_max_speed."""
+    """Line speed at full spool (m/s): docs/physics.md#reference-crane, the controller's winch_max_speed."""
     spool_time_constant: float = 0.03
     """Spool first-order lag (s)."""
     relief_pressure: float = 350.0e5

@@ -1,7 +1,7 @@
 """CraneMultibody FMU slave: the MuJoCo crane, wire and payload on the moving deck.
 
 A thin FMI layer over :class:`units.mechanics.model.CraneMultibodyModel`: it declares the
-variables of the wiring contract (ARCHITECTURE.md), builds the MuJoCo model from the
+variables of the wiring contract (docs/architecture.md#wiring), builds the MuJoCo model from the
 parameters when initialisation ends (so outputs are right at t = 0), copies inputs in
 and outputs out once per communication step, and saves the whole MuJoCo state for FMU
 get/set state.

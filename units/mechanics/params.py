@@ -123,5 +123,5 @@ class MultibodyParams:
         return self.wire_EA / max(length, self.wire_min_length)
 
     def wire_damping(self, length: float) -> float:
-        """c = xi * 2 * sqrt(k m) (N.s/m), m the payload mass (PHYSICS.md)."""
+        """c = xi * 2 * sqrt(k m) (N.s/m), m the payload mass (docs/physics.md#cranemultibody)."""
         return self.wire_damping_ratio * 2.0 * math.sqrt(self.wire_stiffness(length) * self.load_mass)
