@@ -358,3 +358,22 @@ def test_comments_and_strings_include_docstrings_and_comments_only(tmp_path):
     path = tmp_path / "m.py"
     path.write_text('"""doc"""\nx = 1  # note\n')
     assert comments_and_strings(path) == [(1, '"""doc"""'), (2, "# note")]
+
+
+def test_the_wiring_table_of_the_architecture_is_the_slaves_variables():
+    text = (DOCS / "architecture.md").read_text()
+    section = text.split("### Every unit's inputs and outputs\n", 1)[1].split("\n### ", 1)[0]
+    rows = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0] not in ("unit", "---"):
+            rows[cells[0]] = cells[1:]
+    assert set(rows) == {"ShipMotion", "CraneMultibody", "CraneHydraulics", "WinchHydraulics", "IdealActuators",
+                         "CraneController"}
+    for unit, (inputs, outputs) in rows.items():
+        specs, _ = _slave_specs(unit)
+        for causality, cell in (("input", inputs), ("output", outputs)):
+            shown = dict(re.findall(r"`([\w.]+)`(?: \(([^)]*)\))?", cell))
+            declared = {name: s.unit or ("" if s.type_name == "Real" else s.type_name)
+                        for name, s in specs.items() if s.causality == causality}
+            assert shown == declared, (unit, causality)
