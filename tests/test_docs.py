@@ -377,3 +377,25 @@ def test_the_wiring_table_of_the_architecture_is_the_slaves_variables():
             declared = {name: s.unit or ("" if s.type_name == "Real" else s.type_name)
                         for name, s in specs.items() if s.causality == causality}
             assert shown == declared, (unit, causality)
+
+
+@pytest.mark.parametrize(("system", "side"), [("ideal", 0), ("hydraulic", 1)])
+def test_the_connection_table_of_the_architecture_is_the_shipped_systems(system, side):
+    """A row ``actuators / hydraulics → crane`` names the ideal system's instance first."""
+    from orchestrator.ssp import read_ssd
+
+    text = (DOCS / "architecture.md").read_text()
+    section = text.split("### Connections (both shipped systems)\n", 1)[1].split("\n### ", 1)[0]
+    shown = set()
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 2 or "→" not in cells[0]:
+            continue
+        ends = []
+        for end in cells[0].split("→"):
+            names = [n.strip() for n in end.split("/")]
+            ends.append(names[side] if len(names) > 1 else names[0])
+        shown |= {(ends[0], ends[1], variable) for variable in re.findall(r"`([\w.]+)`", cells[1])}
+    structure = read_ssd(REPO / "scenarios" / "systems" / system / "SystemStructure.ssd")
+    assert all(c.start_connector == c.end_connector for c in structure.connections)  # the naming contract
+    assert shown == {(c.start_element, c.end_element, c.start_connector) for c in structure.connections}
