@@ -259,20 +259,44 @@ def test_the_parameter_tables_of_physics_are_the_slaves_declared_defaults(unit):
             assert int(shown) == value, name
 
 
-def _import_graph() -> dict[str, set[str]]:
-    """Module -> the orchestrator modules it imports, at module level, in functions or for typing."""
+def _imported_modules(node: ast.AST) -> set[str]:
+    if isinstance(node, ast.ImportFrom):
+        if node.module == "orchestrator":
+            return {a.name for a in node.names}
+        if node.module and node.module.startswith("orchestrator."):
+            return {node.module.split(".")[1]}
+    elif isinstance(node, ast.Import):
+        return {a.name.split(".")[1] for a in node.names if a.name.startswith("orchestrator.")}
+    return set()
+
+
+def _module_level_nodes(tree: ast.Module) -> list[ast.AST]:
+    """The nodes Python runs when it imports the module: not function bodies, not TYPE_CHECKING blocks."""
+    out = []
+    todo = list(tree.body)
+    while todo:
+        node = todo.pop()
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+            continue
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            todo += node.orelse
+            continue
+        out.append(node)
+        todo += list(ast.iter_child_nodes(node))
+    return out
+
+
+def _import_graph(module_level_only: bool = False) -> dict[str, set[str]]:
+    """Module -> the orchestrator modules it imports: at module level, in functions and for
+    typing, or with ``module_level_only`` those Python runs when it imports the module."""
     modules = {p.stem for p in (REPO / "orchestrator").glob("*.py")}
     graph: dict[str, set[str]] = {}
     for path in (REPO / "orchestrator").glob("*.py"):
+        tree = ast.parse(path.read_text())
+        nodes = _module_level_nodes(tree) if module_level_only else ast.walk(tree)
         targets = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom):
-                if node.module == "orchestrator":
-                    targets |= {a.name for a in node.names}
-                elif node.module and node.module.startswith("orchestrator."):
-                    targets.add(node.module.split(".")[1])
-            elif isinstance(node, ast.Import):
-                targets |= {a.name.split(".")[1] for a in node.names if a.name.startswith("orchestrator.")}
+        for node in nodes:
+            targets |= _imported_modules(node)
         graph[path.stem] = (targets & modules) - {path.stem}
     return graph
 
@@ -322,6 +346,13 @@ def test_the_import_circles_named_in_the_architecture_are_those_of_the_code():
             named.add(frozenset(re.findall(r"`(\w+)`", cells[0])))
     assert named, "no circle table found"
     assert named == _circles(_import_graph()), "update the table in docs/architecture.md#import-circles"
+
+
+def test_no_import_circle_closes_through_module_level_imports_alone():
+    # docs/architecture.md#orchestrator-modules says every circle needs a lazy or typing import
+    graph = _import_graph(module_level_only=True)
+    assert graph["master"] >= {"fmi", "system"} and "energy" not in graph["master"]  # the walk sees what it should
+    assert _circles(graph) == set()
 
 
 def test_the_circle_finder_finds_a_circle_through_three_modules_and_none_in_a_chain():
