@@ -137,15 +137,32 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _report(result) -> int:  # noqa: ANN001
     s = result.summary
     if result.ok:
-        rtf = s.get("real_time_factor")
-        print(f"completed: {s['end_time']:g} s simulated in {s['wall_time_s']:.2f} s"
-              + (f" (real-time factor {rtf:.1f})" if rtf else "") + f"; results in {result.out_dir}")
+        print(completion_line(s, result.out_dir))
         return 0
     err = s.get("error") or {}
     where = ", ".join(f"{k}={err[k]}" for k in ("instance", "variable", "time") if err.get(k) is not None)
     print(f"cranesim: run {result.status}: {err.get('message')}" + (f" ({where})" if where else "")
           + f"; results so far in {result.out_dir}", file=sys.stderr)
     return 1 if result.status == "failed" else 130
+
+
+def completion_line(summary: dict[str, Any], out_dir: Any) -> str:
+    """``completed: 47 s simulated; stepping 9.05 s wall (real-time factor 5.2); run 9.73 s wall with
+    start-up; command 17.2 s wall; results in DIR``: the factor counts the stepping loop only, so
+    the line names each time it states (the run adds loading and initializing the units, the
+    command the interpreter, imports, plots and the replay page)."""
+    from orchestrator.process import process_wall_seconds
+
+    simulated = summary["end_time"] - summary.get("start_time", 0.0)
+    parts = [f"completed: {simulated:g} s simulated"]
+    loop, rtf = summary.get("loop_wall_time_s"), summary.get("real_time_factor")
+    if loop is not None:
+        parts.append(f"stepping {loop:.2f} s wall" + (f" (real-time factor {rtf:.1f})" if rtf else ""))
+    parts.append(f"run {summary['wall_time_s']:.2f} s wall with start-up")
+    whole = process_wall_seconds()
+    if whole is not None:
+        parts.append(f"command {whole:.1f} s wall")
+    return "; ".join(parts) + f"; results in {out_dir}"
 
 
 def cmd_build(args: argparse.Namespace) -> int:

@@ -8,6 +8,7 @@ not have (no hydraulics, no pump) is absent from the result, never zero.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -83,3 +84,90 @@ def compute_kpis(arrays: dict[str, np.ndarray], window: tuple[float, float | Non
         out["pump_energy_kJ"] = sum(float(np.trapezoid(w(k), tw)) for k in powers) / 1000.0
     return out
 
+
+
+def window_text(window: tuple[float, float | None]) -> str:
+    start, end = window
+    return f"{start:g}-{end:g} s" if end is not None else f"from {start:g} s"
+
+
+def unreached_reason(window: tuple[float, float | None], start_time: float, end_time: float,
+                     stop_time: float | None = None) -> str | None:
+    """Why a KPI window gets no evaluation in a run that covered [start_time, end_time], or None.
+
+    A window is unreached when fewer than two recorded samples can fall in it: it starts at or
+    after the end of the run, or ends before its start. ``stop_time`` names the limit the user
+    set (the run may have ended earlier, e.g. by a fault)."""
+    start, end = window
+    if stop_time is not None and abs(stop_time - end_time) <= 1e-9 * max(1.0, abs(stop_time)):
+        what, limit = "the stop time", stop_time
+    else:  # the run ended before its stop time (a fault, an interrupt)
+        what, limit = "the end of the run", end_time
+    if start >= end_time - 1e-12:
+        return f"window {window_text(window)} lies beyond {what} {limit:g} s"
+    if end is not None and end <= start_time + 1e-12:
+        return f"window {window_text(window)} lies before the start time {start_time:g} s"
+    return None
+
+
+def evaluate_kpis(arrays: dict[str, np.ndarray], window: tuple[float, float | None],
+                  windows: dict[str, tuple[float, float | None]], load_mass: float | None,
+                  start_time: float, end_time: float, stop_time: float | None = None,
+                  names: list[str] | None = None) -> tuple[dict[str, float], dict[str, str]]:
+    """The KPIs of a run and, for those whose window the run did not reach, why they were not
+    evaluated (``{name: "window 26-36 s lies beyond the stop time 5 s"}``).
+
+    ``windows`` gives KPIs their own window; every other KPI is measured over ``window``. A KPI
+    the system has no signal for is in neither result (see :func:`compute_kpis`)."""
+    wanted = [n for n in KPI_NAMES if n != "worst_bond_energy_residual_J" and (names is None or n in names)]
+    kpis: dict[str, float] = {}
+    not_evaluated: dict[str, str] = {}
+    main_reason = unreached_reason(window, start_time, end_time, stop_time)
+    main = compute_kpis(arrays, window, load_mass) if main_reason is None else {}
+    # What the system has signals for, from the whole run: a KPI it cannot have is absent, not
+    # "not evaluated" (with fewer than two samples in the run, nothing can be told apart).
+    available = compute_kpis(arrays, (start_time, None), load_mass) if main_reason is not None or windows else None
+    for name in wanted:
+        if available and name not in available:
+            continue
+        own = windows.get(name)
+        reason = main_reason if own is None else unreached_reason(own, start_time, end_time, stop_time)
+        if reason is not None:
+            not_evaluated[name] = reason
+            continue
+        values = main if own is None else compute_kpis(arrays, own, load_mass)
+        if name in values:
+            kpis[name] = values[name]
+    return kpis, not_evaluated
+
+
+def judge_assertions(assertions: list[tuple[str, Any]], kpis: dict[str, float],
+                     not_evaluated: dict[str, str]) -> list[dict[str, Any]]:
+    """Each assertion (source text, compiled expression) judged on ``kpis``.
+
+    ``passed`` is True or False when every KPI it names was evaluated; None (with ``skipped``
+    and the reason) when one of them was not evaluated because the run did not reach its
+    window; False with a reason when the system has no signal for one of them."""
+    out: list[dict[str, Any]] = []
+    for source, expr in assertions:
+        skipped = [n for n in expr.names if n in not_evaluated]
+        if skipped:
+            out.append({"assert": source, "passed": None, "skipped": True,
+                        "reason": "; ".join(f"{n} not evaluated ({not_evaluated[n]})" for n in skipped)})
+            continue
+        missing = [n for n in expr.names if n not in kpis]
+        if missing:
+            out.append({"assert": source, "passed": False,
+                        "reason": f"KPI {', '.join(missing)} not available for this system (no signal for it)"})
+            continue
+        out.append({"assert": source, "passed": bool(expr(kpis)), "values": {n: kpis[n] for n in expr.names}})
+    return out
+
+
+def load_mass_of(system: Any) -> float | None:
+    """The payload mass a loaded system starts with (the dynamic amplification's static load), or None."""
+    for unit in system.units.values():
+        if "load.mass" in unit.variables:
+            value = unit.start_values.get("load.mass", unit.variables["load.mass"].start)
+            return float(value) if value is not None else None
+    return None

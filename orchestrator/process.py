@@ -21,3 +21,18 @@ def end_process(code: int | None = 0) -> NoReturn:
         except Exception:  # noqa: BLE001 - a closed pipe must not change the exit code
             pass
     os._exit(0 if code is None else int(code))
+
+
+def process_wall_seconds() -> float | None:
+    """Wall time since this process started (interpreter start-up and imports included), from
+    /proc; None where there is no /proc. The completion line reports it beside the run's own
+    times, so the three add up to what the user waited."""
+    try:
+        with open("/proc/self/stat", encoding="ascii") as f:
+            # the command name (field 2) may hold spaces: the fields after it follow the last ')'
+            fields = f.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime", encoding="ascii") as f:
+            uptime = float(f.read().split()[0])
+        return max(0.0, uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return None

@@ -39,7 +39,7 @@ from orchestrator.events import (
     TimelineManipulator,
 )
 from orchestrator.expressions import ExpressionError, compile_expression
-from orchestrator.kpis import KPI_NAMES, compute_kpis, signals_needed
+from orchestrator.kpis import KPI_NAMES, signals_needed
 from orchestrator.yaml_lines import LineDict, LineList, check_keys, load_mapping
 
 _FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "ecco",
@@ -230,34 +230,20 @@ class Scenario:
                          manipulators=manipulators, observers=observers, keep_in_memory=False, progress=progress)
         if realtime is not None:
             result.summary.update(realtime.summary())
-        from orchestrator.recording import read_csv
+        from orchestrator.kpis import evaluate_kpis, judge_assertions, load_mass_of
 
-        arrays = read_csv(Path(out_dir) / "results.csv")
-        load_mass = _load_mass(sim.system)
-        kpis = compute_kpis(arrays, self.kpi_window, load_mass)
-        for name, window in self.kpi_windows.items():  # a KPI measured over its own window
-            own = compute_kpis(arrays, window, load_mass)
-            if name in own:
-                kpis[name] = own[name]
-            else:
-                kpis.pop(name, None)
-        if result.summary.get("worst_bond_energy_residual_J") is not None:
-            kpis["worst_bond_energy_residual_J"] = result.summary["worst_bond_energy_residual_J"]
-        if self.kpi_names is not None:
-            kpis = {k: v for k, v in kpis.items() if k in self.kpi_names}
-        assertions = []
-        for a in self.assertions:
-            expr = compile_expression(a.source)
-            missing = [n for n in expr.names if n not in kpis]
-            if missing:
-                assertions.append({"assert": a.source, "passed": False,
-                                   "reason": f"KPI {', '.join(missing)} not available for this system"})
-                continue
-            passed = bool(expr(kpis))
-            assertions.append({"assert": a.source, "passed": passed,
-                               "values": {n: kpis[n] for n in expr.names}})
+        arrays = result.arrays  # read back from results.csv: the run kept nothing in memory
+        summary = result.summary
+        kpis, not_evaluated = evaluate_kpis(arrays, self.kpi_window, self.kpi_windows, load_mass_of(sim.system),
+                                            summary["start_time"], summary["end_time"], stop, self.kpi_names)
+        if summary.get("worst_bond_energy_residual_J") is not None and \
+                (self.kpi_names is None or "worst_bond_energy_residual_J" in self.kpi_names):
+            kpis["worst_bond_energy_residual_J"] = summary["worst_bond_energy_residual_J"]
+        assertions = judge_assertions([(a.source, compile_expression(a.source)) for a in self.assertions],
+                                      kpis, not_evaluated)
         summary = result.summary
         summary.update({"scenario": str(self.path), "scenario_name": self.name, "kpis": kpis,
+                        "kpis_not_evaluated": not_evaluated,
                         "kpi_window": list(self.kpi_window),
                         "kpi_windows": {k: list(w) for k, w in self.kpi_windows.items()},
                         "assertions": assertions, "events": log.fired})
@@ -269,7 +255,9 @@ class Scenario:
             if replay is not None:
                 summary["replay"] = replay.name
         write_summary(Path(out_dir), summary)
-        return result, kpis, assertions
+        from orchestrator.simulation import RunResult
+
+        return RunResult(result.status, summary, Path(out_dir), arrays, kpis, assertions)
 
 
 HOLDING_EFFORTS = ("slew.torque0", "boom_cyl.force0", "jib_cyl.force0")
@@ -321,14 +309,6 @@ def _matches_any(system, pattern: str) -> bool:  # noqa: ANN001
 
     return any(fnmatch.fnmatchcase(f"{u}.{v}", pattern) for u, unit in system.units.items()
                for v, info in unit.variables.items() if info.causality == "output")
-
-
-def _load_mass(system) -> float | None:  # noqa: ANN001
-    for unit in system.units.values():
-        if "load.mass" in unit.variables:
-            value = unit.start_values.get("load.mass", unit.variables["load.mass"].start)
-            return float(value) if value is not None else None
-    return None
 
 
 def _check_input(system, instance: str, variable: str, file: str, line: int | None) -> None:  # noqa: ANN001
@@ -484,20 +464,25 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
         progress = _Progress(stop)
     from orchestrator.realtime import realtime_from_args
 
-    result, kpis, assertions = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
-                                            isolate=getattr(args, "isolate", False),
-                                            direct=getattr(args, "direct", False),
-                                            realtime=realtime_from_args(args))
+    result = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
+                          isolate=getattr(args, "isolate", False), direct=getattr(args, "direct", False),
+                          realtime=realtime_from_args(args))
     from orchestrator.cli import _report
 
     code = _report(result)
-    for name, value in kpis.items():
+    for name, value in result.kpis.items():
         print(f"  {name:<32} {value:10.4g}")
-    failed = [a for a in assertions if not a["passed"]]
-    for a in assertions:
-        mark = "ok  " if a["passed"] else "FAIL"
+    for name, reason in result.summary.get("kpis_not_evaluated", {}).items():
+        print(f"  {name:<32} not evaluated ({reason})")
+    failed = [a for a in result.assertions if a["passed"] is False]
+    skipped = [a for a in result.assertions if a["passed"] is None]
+    for a in result.assertions:
+        mark = {True: "ok  ", False: "FAIL", None: "skip"}[a["passed"]]
         detail = a.get("reason") or ", ".join(f"{k}={v:.4g}" for k, v in a.get("values", {}).items())
         print(f"  [{mark}] {a['assert']}  ({detail})")
+    if skipped:
+        print(f"cranesim: {len(skipped)} assertion(s) skipped: the run does not reach their KPI window; "
+              f"the exit code judges the {len(result.assertions) - len(skipped)} evaluated", file=sys.stderr)
     if code == 0 and failed:
         print(f"cranesim: {len(failed)} assertion(s) failed", file=sys.stderr)
         return 1

@@ -17,7 +17,6 @@ import signal
 import time as _time
 import traceback
 from collections.abc import Iterable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,16 +31,85 @@ from orchestrator.system import LoadedSystem, load_system
 ALGORITHMS = ("jacobi", "gauss-seidel", "ecco")
 
 
-@dataclass
 class RunResult:
-    status: str
-    summary: dict[str, Any]
-    out_dir: Path | None
-    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    """What a run gives back, from :meth:`Simulation.run` and from ``Scenario.run``
+    (docs/architecture.md, "Python API").
+
+    ``arrays`` maps ``time`` and each recorded ``instance.variable`` to a numpy array (read from
+    the results folder's ``results.csv`` on first use when the run kept nothing in memory);
+    ``kpis`` the key performance indicators (over the scenario's windows, or over the whole run
+    for a plain system run); ``assertions`` the scenario's assertions judged; ``summary`` what
+    ``summary.json`` holds. ``to_pandas()`` gives the arrays as a DataFrame indexed by time.
+
+    A scenario run's result still unpacks as the older ``(result, kpis, assertions)`` tuple.
+    """
+
+    def __init__(self, status: str, summary: dict[str, Any], out_dir: Path | None,
+                 arrays: dict[str, np.ndarray] | None = None, kpis: dict[str, float] | None = None,
+                 assertions: list[dict[str, Any]] | None = None, load_mass: float | None = None) -> None:
+        self.status = status
+        self.summary = summary
+        self.out_dir = out_dir
+        self._arrays = arrays if arrays else None
+        self._kpis = kpis
+        self.assertions: list[dict[str, Any]] = list(assertions or [])
+        self._load_mass = load_mass
 
     @property
     def ok(self) -> bool:
         return self.status == "completed"
+
+    @property
+    def passed(self) -> bool:
+        """The run completed and no assertion that was evaluated failed (skipped ones do not count)."""
+        return self.ok and not any(a.get("passed") is False for a in self.assertions)
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        if self._arrays is None:
+            csv = self.out_dir / "results.csv" if self.out_dir is not None else None
+            if csv is not None and csv.is_file():
+                from orchestrator.recording import read_csv
+
+                self._arrays = read_csv(csv)
+            else:
+                self._arrays = {}
+        return self._arrays
+
+    @arrays.setter
+    def arrays(self, value: dict[str, np.ndarray]) -> None:
+        self._arrays = value
+
+    @property
+    def kpis(self) -> dict[str, float]:
+        if self._kpis is None:
+            from orchestrator.kpis import compute_kpis
+
+            self._kpis = compute_kpis(self.arrays, (self.summary.get("start_time") or 0.0, None), self._load_mass)
+            residual = self.summary.get("worst_bond_energy_residual_J")
+            if residual is not None:
+                self._kpis["worst_bond_energy_residual_J"] = residual
+        return self._kpis
+
+    def to_pandas(self):  # noqa: ANN201 - pandas is an optional extra
+        """The recorded arrays as a ``pandas.DataFrame`` indexed by ``time`` (``pip install cranesim[pandas]``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise InputError("to_pandas() needs pandas, which is not installed",
+                             expected="pip install 'cranesim[pandas]' (or pip install pandas)") from None
+        arrays = dict(self.arrays)
+        time = arrays.pop("time", None)
+        return pd.DataFrame(arrays, index=pd.Index(time, name="time") if time is not None else None)
+
+    def __iter__(self):  # noqa: ANN204 - the (result, kpis, assertions) tuple scenario runs returned
+        return iter((self, self.kpis, self.assertions))
+
+    def __getitem__(self, index: int) -> Any:
+        return (self, self.kpis, self.assertions)[index]
+
+    def __repr__(self) -> str:
+        return f"RunResult(status={self.status!r}, out_dir={self.out_dir!r}, kpis={len(self.kpis)})"
 
 
 def _sha256(path: Path) -> str:
@@ -170,8 +238,10 @@ class Simulation:
                                       "rejected": algorithm.rejected}
         if extra_summary:
             summary.update(extra_summary)
-        arrays = memory.arrays() if memory is not None else {}
-        result = RunResult(status, summary, out_path, arrays)
+        arrays = memory.arrays() if memory is not None else None
+        from orchestrator.kpis import load_mass_of
+
+        result = RunResult(status, summary, out_path, arrays, load_mass=load_mass_of(self.system))
         if out_path is not None:
             write_summary(out_path, summary)
         return result

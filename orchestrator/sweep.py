@@ -113,8 +113,13 @@ def _tables(spec: SweepSpec, report: SweepReport, log: Callable[[str], None]) ->
 
     _, rows = CsvTable(report.csv, spec, report.cases, None).rows(report.outcomes)
     for name, n in missing_kpis(spec.criteria, rows).items():
-        log(f"warning: KPI {name} is missing in {n} completed case(s) (the system has no signal for it?); "
-            "they are not judged")
+        reasons = [o.not_evaluated[name] for o in report.outcomes.values() if name in o.not_evaluated]
+        if reasons:
+            log(f"warning: KPI {name} was not evaluated in {len(reasons)} completed case(s) ({reasons[0]}); "
+                "they are not judged")
+        if n > len(reasons):
+            log(f"warning: KPI {name} is missing in {n - len(reasons)} completed case(s): the system has no signal "
+                "for it; they are not judged")
     if spec.operability is None:
         return
     table: OperabilityTable = operability_table(rows, spec.criteria, spec.operability)

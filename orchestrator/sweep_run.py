@@ -67,6 +67,7 @@ class CaseOutcome:
     wall_time_s: float | None = None
     cpu_time_s: float | None = None  # this process's CPU time for the case: wall >> CPU means a crowded machine
     ran: bool = True  # False: finished in an earlier run of the sweep, read back from its folder
+    not_evaluated: dict[str, str] = field(default_factory=dict)  # KPI -> why (its window lies beyond the run)
 
     @property
     def ok(self) -> bool:
@@ -123,7 +124,8 @@ def run_case(task: CaseTask) -> CaseOutcome:
     # KPIs of a run that stopped early cover part of the window only: they stay in the case's
     # summary.json, not in the sweep's table, where they would pass for results.
     kpis = dict(summary.get("kpis") or {}) if status == "completed" else {}
-    return CaseOutcome(task.case_id, task.index, status, error, kpis, wall, cpu)
+    return CaseOutcome(task.case_id, task.index, status, error, kpis, wall, cpu,
+                       not_evaluated=dict(summary.get("kpis_not_evaluated") or {}))
 
 
 def _run_error(err: dict | None) -> str | None:
@@ -351,7 +353,8 @@ def finished_outcome(task: CaseTask) -> CaseOutcome | None:
             info.get("fingerprint") != task.fingerprint:
         return None
     return CaseOutcome(task.case_id, task.index, "completed", None, dict(summary.get("kpis") or {}),
-                       info.get("case_wall_time_s"), info.get("case_cpu_time_s"), ran=False)
+                       info.get("case_wall_time_s"), info.get("case_cpu_time_s"), ran=False,
+                       not_evaluated=dict(summary.get("kpis_not_evaluated") or {}))
 
 
 def drive(tasks: list[CaseTask], backend: Backend, on_done: Callable[[CaseOutcome], None]) -> None:
