@@ -39,6 +39,7 @@ from orchestrator.events import (
     TimelineManipulator,
 )
 from orchestrator.expressions import ExpressionError, compile_expression
+from orchestrator.holding import HOLDING_EFFORTS, apply_holding_efforts  # noqa: F401 - their old home
 from orchestrator.kpis import KPI_NAMES, signals_needed
 from orchestrator.yaml_lines import LineDict, LineList, check_keys, load_mapping
 
@@ -181,7 +182,6 @@ class Scenario:
                                   algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
                                   direct=direct, ecco=self.ecco)
         self._check_against(sim.system)
-        apply_holding_efforts(sim.system, set(params))
         return sim
 
     def _check_against(self, system) -> None:  # noqa: ANN001
@@ -258,37 +258,6 @@ class Scenario:
         from orchestrator.simulation import RunResult
 
         return RunResult(result.status, summary, Path(out_dir), arrays, kpis, assertions)
-
-
-HOLDING_EFFORTS = ("slew.torque0", "boom_cyl.force0", "jib_cyl.force0")
-
-
-def apply_holding_efforts(system, given: set[str]) -> None:  # noqa: ANN001
-    """Start efforts of the actuator units that hold the crane and its payload still at the
-    start attitude, unless the scenario gives them: a run at another attitude or payload then
-    starts without a sag (the shipped systems bind the values of the default attitude)."""
-    crane = next((u for u in system.units.values() if u.model_name == "CraneMultibody"), None)
-    if crane is None:
-        return
-
-    def value(name: str) -> float:
-        return float(crane.start_values.get(name, crane.variables[name].start))
-
-    locked = crane.variables.get("crane.locked")
-    if locked is not None and crane.start_values.get("crane.locked", locked.start) in (True, 1, "true", "1"):
-        return  # a locked crane carries the load in its structure, not in the actuators
-    angles = (value("slew.angle0"), value("boom.angle0"), value("jib.angle0"))
-    efforts = None
-    for unit in system.units.values():
-        names = [n for n in HOLDING_EFFORTS if n in unit.variables and f"{unit.name}.{n}" not in given]
-        if not names:
-            continue
-        if efforts is None:
-            from orchestrator.shipped import holding_efforts
-
-            efforts = holding_efforts(angles, value("load.mass"))
-        for name in names:
-            unit.start_values[name] = efforts[name]
 
 
 def write_replay_if_possible(out_dir: Path) -> Path | None:

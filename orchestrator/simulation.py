@@ -144,6 +144,9 @@ class Simulation:
                  direct: bool = False, ecco: dict[str, float] | None = None) -> Simulation:
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
                              override_source=parameter_source)
+        from orchestrator.holding import apply_holding_efforts
+
+        apply_holding_efforts(system, set(parameters or {}))  # the same start equilibrium on every route
         return cls(system, algorithm, extrapolate, isolate, direct, ecco)
 
     def _make_algorithm(self):  # noqa: ANN202

@@ -22,6 +22,7 @@ from units.hydraulics.crane_circuit import (
     CraneOutputs,
     SlewDriveParams,
 )
+from units.hydraulics.start_efforts import declare_holding_inputs, start_effort
 
 _D = CraneHydraulicsParams()
 
@@ -98,6 +99,7 @@ class CraneHydraulics(CircuitSlave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._declare_tables(_INPUTS, _OUTPUTS, _PARAMETERS)
+        declare_holding_inputs(self, {"slew": _D.slew_torque0, "boom_cyl": _D.boom_force0, "jib_cyl": _D.jib_force0})
         self._input_attrs = tuple(name.replace(".", "_") for name, _, _ in _INPUTS)
 
     # ------------------------------------------------------------------ set-up
@@ -116,8 +118,8 @@ class CraneHydraulics(CircuitSlave):
             boom_velocity_rated=float(self.boom_cyl_velocity_rated),
             jib_velocity_rated=float(self.jib_cyl_velocity_rated),
             slew_rate_rated=float(self.slew_rate_rated), spool_time_constant=float(self.valve_spool_time_constant),
-            relief_pressure=float(self.relief_pressure), boom_force0=float(self.boom_cyl_force0),
-            jib_force0=float(self.jib_cyl_force0), slew_torque0=float(self.slew_torque0),
+            relief_pressure=float(self.relief_pressure), boom_force0=start_effort(self, "boom_cyl", "force"),
+            jib_force0=start_effort(self, "jib_cyl", "force"), slew_torque0=start_effort(self, "slew", "torque"),
             cavitation_pressure=float(self.cavitation_pressure), damping_gain=float(self.valve_damping_gain),
             rtol=float(self.solver_rtol))
 

@@ -22,6 +22,7 @@ from units.hydraulics.ideal import (
     IdealActuatorsState,
     LoopGains,
 )
+from units.hydraulics.start_efforts import declare_holding_inputs, start_effort
 
 _DEFAULTS = IdealActuatorsParams()
 
@@ -86,6 +87,9 @@ class IdealActuators(CranesimSlave):
                 d(f"{prefix}.stroke_max", "parameter", gains.stroke_range[1], unit="m", minimum=0.0,
                   description=f"Full stroke of the {what} (its end stops are 0 and this)")
 
+        declare_holding_inputs(self, {prefix: getattr(_DEFAULTS, field_name).effort0
+                                      for prefix, field_name, *_ in _LOOPS})
+
         self._model: IdealActuatorsModel | None = None
         self._state = IdealActuatorsState()
         self._error: str | None = None
@@ -97,16 +101,16 @@ class IdealActuators(CranesimSlave):
             stroke_max = getattr(self, f"{prefix}_stroke_max", None)
             loops[field_name] = LoopGains(
                 kp=float(getattr(self, f"{prefix}_kp")), ki=float(getattr(self, f"{prefix}_ki")),
-                kd=float(getattr(self, f"{prefix}_kd")), effort0=float(getattr(self, f"{prefix}_{effort}")),
+                kd=float(getattr(self, f"{prefix}_kd")), effort0=start_effort(self, prefix, effort[:-1]),
                 stroke_range=None if stroke_max is None else (0.0, float(stroke_max)))
         return IdealActuatorsParams(derivative_filter=float(self.pid_derivative_filter),
                                     wire_length0=float(self.wire_length0),
                                     wire_min_length=float(self.wire_length_min), **loops)
 
     def _start_outputs(self) -> None:
-        self.slew_torque = float(self.slew_torque0)
-        self.boom_cyl_force = float(self.boom_cyl_force0)
-        self.jib_cyl_force = float(self.jib_cyl_force0)
+        self.slew_torque = start_effort(self, "slew", "torque")
+        self.boom_cyl_force = start_effort(self, "boom_cyl", "force")
+        self.jib_cyl_force = start_effort(self, "jib_cyl", "force")
         self.wire_length = float(self.wire_length0)
         self.wire_length_rate = 0.0
 

@@ -18,8 +18,19 @@ from pythonfmu.enums import Fmi2Status
 from units.common.fmu_base import CranesimSlave
 from units.mechanics.model import CraneMultibodyModel
 from units.mechanics.params import INTEGRATORS, MultibodyParams
+from units.mechanics.statics import static_cylinder_forces
 
 _DEFAULTS = MultibodyParams()
+_DEFAULT_ANGLES = (0.0, math.pi / 4, -math.pi / 3)
+
+# (FMU output name, unit, what): the efforts that hold the crane and its hanging payload still at
+# the start attitude. Actuator units take their start efforts from these during initialization,
+# so a changed payload or attitude starts without a sag on every route (SSD, API, libcosim).
+_HOLDS = (
+    ("slew.torque_hold", "N.m", "Slew torque"),
+    ("boom_cyl.force_hold", "N", "Boom cylinder force"),
+    ("jib_cyl.force_hold", "N", "Jib cylinder force"),
+)
 
 # (FMU output name, unit, description); the attribute (dots as underscores) is the model's output name
 _OUTPUTS = (
@@ -129,6 +140,11 @@ class CraneMultibody(CranesimSlave):
         for name, unit, desc in _OUTPUTS:
             self.declare(name, "output", 1.0 if name == "load.qw" else 0.0, unit=unit, description=desc)
         self.declare("load.contact", "output", False, description="Payload touches the deck or the crane")
+        defaults = static_cylinder_forces(_DEFAULTS, _DEFAULT_ANGLES, _DEFAULTS.load_mass * _DEFAULTS.gravity)
+        for (name, unit, what), start in zip(_HOLDS, defaults, strict=True):
+            self.declare(name, "output", start, unit=unit,
+                         description=f"{what} that holds the crane and its hanging payload still at the start "
+                                     "attitude (statics; valid from initialization on, for the actuators' start)")
         self._model: CraneMultibodyModel | None = None
 
     # ------------------------------------------------------------------ FMI
@@ -147,7 +163,37 @@ class CraneMultibody(CranesimSlave):
             max_step=float(self.solver_max_step), integrator=INTEGRATORS[int(self.solver_integrator)],
         )
 
+    def enter_initialization_mode(self) -> None:
+        super().enter_initialization_mode()
+        # While initializing, every get refreshes the holding efforts from the parameters set so
+        # far (a master may set them before or during initialization). An instance attribute, so
+        # the class's fast get path stays as it is for stepping.
+        self.get_real = self._get_real_initializing
+
+    def _get_real_initializing(self, vrs: list[int]) -> list[float]:
+        self._update_holds(self._start_angles())
+        return CranesimSlave.get_real(self, vrs)
+
+    def _start_angles(self) -> tuple[float, float, float]:
+        angles = [float(self.slew_angle0), float(self.boom_angle0), float(self.jib_angle0)]
+        g = _DEFAULTS.geometry
+        for i, limits in enumerate((g.slew_range, g.boom_range, g.jib_range)):
+            if limits is not None:  # the end stops clip the start angles, as the model's reset does
+                angles[i] = min(max(angles[i], limits[0]), limits[1])
+        return angles[0], angles[1], angles[2]
+
+    def _update_holds(self, angles: tuple[float, float, float]) -> None:
+        try:
+            params = self._params()
+            torque, boom, jib = static_cylinder_forces(params, angles, params.load_mass * params.gravity,
+                                                       float(self.roll), float(self.pitch))
+        except Exception:  # noqa: BLE001 - a bad parameter is reported when initialization ends
+            return
+        self.slew_torque_hold, self.boom_cyl_force_hold, self.jib_cyl_force_hold = torque, boom, jib
+
     def exit_initialization_mode(self) -> None:
+        self.__dict__.pop("get_real", None)
+        self._update_holds(self._start_angles())
         # an exception here would become fmi2Fatal: log it and let the first step fail
         try:
             if not 0 <= int(self.solver_integrator) < len(INTEGRATORS):
