@@ -77,6 +77,7 @@ class Scenario:
     kpi_names: list[str] | None = None
     assertions: list[Assertion] = field(default_factory=list)
     lines: dict[str, int] = field(default_factory=dict)
+    parameter_lines: dict[str, int] = field(default_factory=dict)  # parameters:/initial: key -> its line
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -117,6 +118,7 @@ class Scenario:
                         raise InputError(f"{section}.{key} is {value}", file=file, line=params.lines[key],
                                          expected="a finite number")
                     sc.parameters[key] = value
+                    sc.parameter_lines[key] = params.lines[key]
         if "operator" in doc:
             sc.timelines = [_timeline(v, k, doc["operator"]) for k in v.mapping("operator")]
         if "events" in doc:
@@ -178,9 +180,13 @@ class Scenario:
 
         params = dict(self.parameters)
         params.update(overrides or {})
+        # a wrong value is blamed where it was written: its line here, or the command line (--set)
+        origins: dict[str, tuple[str | None, int | None]] = {
+            k: (str(self.path), self.parameter_lines.get(k)) for k in self.parameters}
+        origins.update({k: (None, None) for k in overrides or {}})
         sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
                                   algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
-                                  direct=direct, ecco=self.ecco)
+                                  direct=direct, ecco=self.ecco, parameter_origins=origins)
         self._check_against(sim.system)
         return sim
 

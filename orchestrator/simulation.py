@@ -141,9 +141,13 @@ class Simulation:
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
                  step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
-                 direct: bool = False, ecco: dict[str, float] | None = None) -> Simulation:
+                 direct: bool = False, ecco: dict[str, float] | None = None,
+                 parameter_origins: dict[str, tuple[str | None, int | None]] | None = None) -> Simulation:
+        """Load and check the system at ``path`` with ``parameters`` (``{"crane.load.mass": 20000.0}``)
+        on top of its own values; a wrong parameter is blamed on ``parameter_origins[name]``
+        (file, line) when given, else on ``parameter_source``."""
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
-                             override_source=parameter_source)
+                             override_source=parameter_source, override_origins=parameter_origins)
         from orchestrator.holding import apply_holding_efforts
 
         apply_holding_efforts(system, set(parameters or {}))  # the same start equilibrium on every route

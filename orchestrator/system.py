@@ -26,6 +26,10 @@ class VariableInfo:
     variability: str
     unit: str | None
     start: Any
+    minimum: float | None = None  # the model description's min/max (declared type's when the variable has none)
+    maximum: float | None = None
+    description: str = ""
+    enumeration: tuple[tuple[int, str, str], ...] = ()  # (value, name, description) of an Enumeration type
 
 
 @dataclass
@@ -161,15 +165,48 @@ def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
     return _UNPACKED[key]
 
 
+def _limit(var, which: str) -> float | None:  # noqa: ANN001 - fmpy ScalarVariable
+    for source in (var, var.declaredType):
+        raw = getattr(source, which, None) if source is not None else None
+        if raw not in (None, ""):
+            try:
+                value = float(raw)
+            except (TypeError, ValueError):
+                return None
+            return value if math.isfinite(value) else None
+    return None
+
+
 def variables_of(md: ModelDescription) -> dict[str, VariableInfo]:
     out = {}
     for v in md.modelVariables:
         if v.type not in ("Real", "Integer", "Boolean", "String", "Enumeration"):
             continue
         type_name = "Integer" if v.type == "Enumeration" else v.type
+        items: tuple[tuple[int, str, str], ...] = ()
+        if v.type == "Enumeration" and v.declaredType is not None:
+            items = tuple((int(i.value), i.name, i.description or "") for i in getattr(v.declaredType, "items", []))
         out[v.name] = VariableInfo(v.name, v.valueReference, type_name, v.causality, v.variability,
-                                   _unit_of(md, v), v.start)
+                                   _unit_of(md, v), v.start, _limit(v, "min"), _limit(v, "max"),
+                                   v.description or "", items)
     return out
+
+
+def check_limits(value: Any, var: VariableInfo, where: str, file: str | None, line: int | None,
+                 place: str | None = None) -> None:
+    """A value outside the variable's declared ``min``/``max`` is an input error naming the limit
+    (the FMU would refuse it at set-up, or discard the first step, with no detail)."""
+    if var.type_name not in ("Real", "Integer") or isinstance(value, bool):
+        return
+    unit = f" {var.unit}" if var.unit else ""
+    if var.minimum is not None and value < var.minimum:
+        raise InputError(f"{where}: {value:g}{unit} is below the minimum {var.minimum:g}{unit} that "
+                         f"{var.name!r} declares", file=file, line=line, place=place,
+                         expected=f"a value >= {var.minimum:g}{unit}")
+    if var.maximum is not None and value > var.maximum:
+        raise InputError(f"{where}: {value:g}{unit} is above the maximum {var.maximum:g}{unit} that "
+                         f"{var.name!r} declares", file=file, line=line, place=place,
+                         expected=f"a value <= {var.maximum:g}{unit}")
 
 
 def resolve_source(comp: Component, base_dir: Path, file: str) -> Path:
@@ -235,25 +272,30 @@ def _is_multiple(step: float, base: float) -> int | None:
 
 def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
                 base_step: float | None = None, step_sizes: dict[str, float] | None = None,
-                override_source: str = "--set") -> LoadedSystem:
+                override_source: str = "--set",
+                override_origins: dict[str, tuple[str, int | None]] | None = None) -> LoadedSystem:
     """Read and check a system (``.ssd``, ``.ssp`` or ``OspSystemStructure.xml``);
-    ``overrides`` maps ``instance.variable`` to a value."""
+    ``overrides`` maps ``instance.variable`` to a value. A wrong override is blamed on
+    ``override_origins[key]`` (file, line) when given (``(None, None)``: the command line), else
+    on ``override_source``."""
     path = Path(path)
     if path.suffix.lower() == ".xml" and path.name != "SystemStructure.ssd":
         from orchestrator.osp import read_osp_system
 
         structure, sums = read_osp_system(path)
         system = check_structure(structure, overrides, base_step, step_sizes, override_source,
-                                 round_step_sizes=True)
+                                 round_step_sizes=True, override_origins=override_origins)
         system.sums = sums
         _check_sums(system)
         return system
-    return check_structure(read_ssd(path), overrides, base_step, step_sizes, override_source)
+    return check_structure(read_ssd(path), overrides, base_step, step_sizes, override_source,
+                           override_origins=override_origins)
 
 
 def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None = None,
                     base_step: float | None = None, step_sizes: dict[str, float] | None = None,
-                    override_source: str = "--set", round_step_sizes: bool = False) -> LoadedSystem:
+                    override_source: str = "--set", round_step_sizes: bool = False,
+                    override_origins: dict[str, tuple[str, int | None]] | None = None) -> LoadedSystem:
     """Resolve the FMUs of a read system and check everything that can be checked before a run.
 
     ``round_step_sizes`` follows libcosim for OSP configurations: a step size that is not a
@@ -273,68 +315,142 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     if base is None or not (base > 0 and math.isfinite(base)):
         raise InputError("no base step: neither osp:FixedStepAlgorithm baseStepSize nor step size hints",
                          file=file, expected="a baseStepSize annotation in DefaultExperiment")
+    # Every problem of the file is reported, not only the first: each check below appends its
+    # error and the next one runs; the checks that need a complete unit table run only with one.
+    problems: list[InputError] = []
     for comp in structure.components:
-        fmu_path = resolve_source(comp, base_dir, file)
-        md, unzip = describe_fmu(fmu_path)
-        variables = variables_of(md)
-        step = step_sizes.get(comp.name, comp.step_size) or base
-        decimation = _is_multiple(step, base)
-        if decimation is None and round_step_sizes:
-            decimation = max(1, round(step / base))
-            warnings.append(f"step size {step} of {comp.name!r} rounded to {decimation * base:g} "
-                            f"({decimation} x base step {base})")
-            step = decimation * base
-        if decimation is None:
-            raise InputError(f"step size {step} of {comp.name!r} is not an integer multiple of the base step "
-                             f"{base}", file=file, line=comp.line,
-                             expected=f"a multiple of {base} s")
-        unit = UnitInstance(comp.name, fmu_path, md, unzip, variables, step, decimation)
+        try:
+            unit = _load_component(comp, base_dir, file, base, step_sizes, round_step_sizes, warnings)
+        except InputError as exc:
+            problems.append(exc)
+            continue
         for c in comp.connectors:
-            var = variables.get(c.name)
-            if var is None:
-                raise InputError(f"connector {comp.name}.{c.name} is not a variable of {fmu_path.name}",
-                                 file=file, line=c.line, expected=_close_names(c.name, variables))
-            if c.type_name != var.type_name:
-                raise InputError(f"connector {comp.name}.{c.name} is declared {c.type_name} but the FMU has "
-                                 f"{var.type_name}", file=file, line=c.line, expected=var.type_name)
-            if c.unit and var.unit and not _same_unit(c.unit, var.unit):
-                raise InputError(f"connector {comp.name}.{c.name} has unit {c.unit!r} but the FMU says "
-                                 f"{var.unit!r}", file=file, line=c.line, expected=repr(var.unit))
+            _collect(problems, _check_connector, comp, c, unit, file)
+        files = _parameter_files(comp, file)
         for pname, param in comp.parameter_values().items():
-            var = variables.get(pname)
-            if var is None:
-                raise InputError(f"parameter binding for {comp.name}.{pname}: no such variable in {fmu_path.name}",
-                                 file=file, line=param.line, expected=_close_names(pname, variables))
-            if var.causality not in ("parameter", "input") or var.variability == "constant":
-                raise InputError(f"parameter binding for {comp.name}.{pname}: it is a {var.variability} "
-                                 f"{var.causality} and cannot be set", file=file, line=param.line,
-                                 expected="a parameter or an input")
-            if param.type_name != var.type_name:
-                raise InputError(f"parameter binding for {comp.name}.{pname} is {param.type_name} but the "
-                                 f"variable is {var.type_name}", file=file, line=param.line, expected=var.type_name)
-            if param.unit and var.unit and not _same_unit(param.unit, var.unit):
-                raise InputError(f"parameter binding for {comp.name}.{pname} has unit {param.unit!r}, the "
-                                 f"variable {var.unit!r}", file=file, line=param.line, expected=repr(var.unit))
-            unit.start_values[pname] = _coerce(param.value, var, f"parameter {comp.name}.{pname}", file, param.line)
+            _collect(problems, _bind_parameter, comp, pname, param, unit, files.get(pname, file))
         units[comp.name] = unit
 
+    origins = override_origins or {}
     for key, value in (overrides or {}).items():
-        instance, _, var_name = key.partition(".")
-        if instance not in units or not var_name:
-            raise InputError(f"{key!r} does not name instance.variable", file=override_source,
-                             expected="one of the instances " + ", ".join(units))
-        var = units[instance].variables.get(var_name)
-        if var is None:
-            raise InputError(f"{instance!r} has no variable {var_name!r}", file=override_source,
-                             expected=_close_names(var_name, units[instance].variables))
-        if var.causality not in ("parameter", "input"):
-            raise InputError(f"{key} is a {var.causality} and cannot be set", file=override_source,
-                             expected="a parameter or an input")
-        units[instance].start_values[var_name] = _coerce(value, var, key, override_source, None)
+        origin = origins.get(key)
+        if origin is not None and origin[0] is not None:
+            where = {"file": origin[0], "line": origin[1]}
+        elif override_source == "--set" or origin is not None:  # (None, None): the command line
+            where = {"place": "command line, --set"}
+        else:
+            where = {"file": override_source}
+        _collect(problems, _apply_override, key, value, units, where, structure)
+    if problems:
+        raise problems[0] if len(problems) == 1 else InputErrors(problems)
     connections = _check_connections(structure, units, file)
     _check_inputs_fed(structure, units, connections, file)
     bonds = _check_power_bonds(structure, units, connections, file)
     return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
+
+
+class InputErrors(InputError):
+    """Several problems found in one pass over a system and the values given to it."""
+
+    def __init__(self, problems: list[InputError]) -> None:
+        self.problems = list(problems)
+        super().__init__(f"{len(self.problems)} problems:\n" + "\n".join(f"  {p}" for p in self.problems))
+
+
+def _collect(problems: list[InputError], check: Any, *args: Any) -> None:
+    try:
+        check(*args)
+    except InputError as exc:
+        problems.append(exc)
+
+
+def _load_component(comp: Component, base_dir: Path, file: str, base: float, step_sizes: dict[str, float],
+                    round_step_sizes: bool, warnings: list[str]) -> UnitInstance:
+    fmu_path = resolve_source(comp, base_dir, file)
+    md, unzip = describe_fmu(fmu_path)
+    variables = variables_of(md)
+    step = step_sizes.get(comp.name, comp.step_size) or base
+    decimation = _is_multiple(step, base)
+    if decimation is None and round_step_sizes:
+        decimation = max(1, round(step / base))
+        warnings.append(f"step size {step} of {comp.name!r} rounded to {decimation * base:g} "
+                        f"({decimation} x base step {base})")
+        step = decimation * base
+    if decimation is None:
+        raise InputError(f"step size {step} of {comp.name!r} is not an integer multiple of the base step "
+                         f"{base}", file=file, line=comp.line,
+                         expected=f"a multiple of {base} s")
+    return UnitInstance(comp.name, fmu_path, md, unzip, variables, step, decimation)
+
+
+def _check_connector(comp: Component, c: Any, unit: UnitInstance, file: str) -> None:
+    variables = unit.variables
+    var = variables.get(c.name)
+    if var is None:
+        raise InputError(f"connector {comp.name}.{c.name} is not a variable of {unit.fmu_path.name}",
+                         file=file, line=c.line, expected=_close_names(c.name, variables))
+    if c.type_name != var.type_name:
+        raise InputError(f"connector {comp.name}.{c.name} is declared {c.type_name} but the FMU has "
+                         f"{var.type_name}", file=file, line=c.line, expected=var.type_name)
+    if c.unit and var.unit and not _same_unit(c.unit, var.unit):
+        raise InputError(f"connector {comp.name}.{c.name} has unit {c.unit!r} but the FMU says "
+                         f"{var.unit!r}", file=file, line=c.line, expected=repr(var.unit))
+
+
+def _parameter_files(comp: Component, file: str) -> dict[str, str]:
+    """Which file each bound value comes from: an ``.ssv`` file's own lines are in that file."""
+    out: dict[str, str] = {}
+    for binding in comp.bindings:
+        source = str(binding.values.source) if binding.values.source is not None else file
+        for p in binding.values.parameters:
+            prefix = binding.prefix
+            out[p.name[len(prefix):] if prefix and p.name.startswith(prefix) else p.name] = source
+    return out
+
+
+def _bind_parameter(comp: Component, pname: str, param: Any, unit: UnitInstance, file: str) -> None:
+    variables = unit.variables
+    var = variables.get(pname)
+    if var is None:
+        raise InputError(f"parameter binding for {comp.name}.{pname}: no such variable in {unit.fmu_path.name}",
+                         file=file, line=param.line, expected=_close_names(pname, variables))
+    if var.causality not in ("parameter", "input") or var.variability == "constant":
+        raise InputError(f"parameter binding for {comp.name}.{pname}: it is a {var.variability} "
+                         f"{var.causality} and cannot be set", file=file, line=param.line,
+                         expected="a parameter or an input")
+    if param.type_name != var.type_name:
+        raise InputError(f"parameter binding for {comp.name}.{pname} is {param.type_name} but the "
+                         f"variable is {var.type_name}", file=file, line=param.line, expected=var.type_name)
+    if param.unit and var.unit and not _same_unit(param.unit, var.unit):
+        raise InputError(f"parameter binding for {comp.name}.{pname} has unit {param.unit!r}, the "
+                         f"variable {var.unit!r}", file=file, line=param.line, expected=repr(var.unit))
+    value = _coerce(param.value, var, f"parameter {comp.name}.{pname}", file, param.line)
+    check_limits(value, var, f"parameter {comp.name}.{pname}", file, param.line)
+    unit.start_values[pname] = value
+
+
+def _apply_override(key: str, value: Any, units: dict[str, UnitInstance], where: dict[str, Any],
+                    structure: SystemStructure) -> None:
+    instance, _, var_name = key.partition(".")
+    if instance not in units and structure.component(instance) is not None:
+        return  # its component failed to load: that problem is reported already
+    if instance not in units or not var_name:
+        known = [c.name for c in structure.components]
+        raise InputError(f"{key!r} does not name instance.variable", **where,
+                         expected="one of the instances " + ", ".join(known))
+    var = units[instance].variables.get(var_name)
+    if var is None:
+        raise InputError(f"{instance!r} has no variable {var_name!r}", **where,
+                         expected=_close_names(var_name, units[instance].variables))
+    if var.causality not in ("parameter", "input"):
+        raise InputError(f"{key} is a {var.causality} and cannot be set", **where,
+                         expected="a parameter or an input")
+    try:
+        coerced = _coerce(value, var, key, where.get("file"), where.get("line"))
+    except InputError as exc:
+        raise InputError(exc.message, **where, expected=exc.expected) from None
+    check_limits(coerced, var, key, where.get("file"), where.get("line"), where.get("place"))
+    units[instance].start_values[var_name] = coerced
 
 
 def _same_unit(a: str, b: str) -> bool:

@@ -16,7 +16,9 @@ from units.hydraulics.cranesim_winch_hydraulics import WinchHydraulics
 DT = 1e-3
 CONTRACT = {  # ARCHITECTURE.md
     "CraneHydraulics": ({"slew.rate_ref", "boom_cyl.velocity_ref", "jib_cyl.velocity_ref", "slew.rate",
-                         "boom_cyl.stroke", "boom_cyl.velocity", "jib_cyl.stroke", "jib_cyl.velocity"},
+                         "boom_cyl.stroke", "boom_cyl.velocity", "jib_cyl.stroke", "jib_cyl.velocity",
+                         # CraneMultibody's holding efforts: the start efforts (issue 23)
+                         "slew.torque_hold", "boom_cyl.force_hold", "jib_cyl.force_hold"},
                         {"slew.torque", "boom_cyl.force", "jib_cyl.force", "pump.pressure", "pump.flow", "pump.power",
                          "boom_cyl.p_a", "boom_cyl.p_b", "jib_cyl.p_a", "jib_cyl.p_b", "slew.p_a", "slew.p_b"}),
     "WinchHydraulics": ({"wire.speed_ref", "wire.tension"},

@@ -120,7 +120,8 @@ def test_winch_stops_paying_in_at_its_shortest_length():
 # ARCHITECTURE.md: IdealActuators takes the inputs of CraneHydraulics and WinchHydraulics and
 # gives the efforts and the wire length, so an SSD swaps it for the pair.
 _CRANE_HYDRAULICS_INPUTS = {"slew.rate_ref", "boom_cyl.velocity_ref", "jib_cyl.velocity_ref", "slew.rate",
-                            "boom_cyl.stroke", "boom_cyl.velocity", "jib_cyl.stroke", "jib_cyl.velocity"}
+                            "boom_cyl.stroke", "boom_cyl.velocity", "jib_cyl.stroke", "jib_cyl.velocity",
+                            "slew.torque_hold", "boom_cyl.force_hold", "jib_cyl.force_hold"}
 _WINCH_INPUTS = {"wire.speed_ref", "wire.tension"}
 _OUTPUTS = {"slew.torque", "boom_cyl.force", "jib_cyl.force", "wire.length", "wire.length_rate"}
 
@@ -140,19 +141,31 @@ def test_slave_has_the_connectors_of_the_hydraulic_pair():
     assert outputs == _OUTPUTS
     assert specs["wire.length0"].causality == "parameter" and specs["wire.length0"].unit == "m"
     for spec in specs.values():
-        assert spec.unit, spec.name
+        assert spec.unit or spec.type_name == "Boolean", spec.name
         assert spec.description, spec.name
 
 
 def test_outputs_follow_the_parameters_from_the_start_of_initialisation():
     # CraneMultibody hangs its payload from the wire length it reads during initialisation.
     slave = _slave(**{"wire.length0": 25.0, "boom_cyl.force0": 2.5e6, "jib_cyl.force0": 1.0e6,
-                      "slew.torque0": -3.0})
+                      "slew.torque0": -3.0, "holding.from_crane": False})
     slave.enter_initialization_mode()
     assert (slave.wire_length, slave.boom_cyl_force, slave.jib_cyl_force, slave.slew_torque) == \
         (25.0, 2.5e6, 1.0e6, -3.0)
     slave.exit_initialization_mode()
     assert slave.wire_length == 25.0 and slave.wire_length_rate == 0.0
+
+
+def test_start_efforts_come_from_the_cranes_holding_inputs_when_initialization_ends():
+    slave = _slave(**{"boom_cyl.force0": 2.5e6, "boom_cyl.force_hold": 4.0e6, "jib_cyl.force_hold": 1.9e6,
+                      "slew.torque_hold": 5.0})
+    slave.enter_initialization_mode()
+    slave.boom_cyl_force_hold = 4.1e6  # the crane's value after a parameter set during initialization
+    slave.exit_initialization_mode()
+    assert (slave.boom_cyl_force, slave.jib_cyl_force, slave.slew_torque) == (4.1e6, 1.9e6, 5.0)
+    slave.boom_cyl_force_hold = 0.0  # read once: later values of the input change nothing
+    assert slave.do_step(0.0, DT)
+    assert slave.boom_cyl_force == pytest.approx(4.1e6, rel=1e-9)
 
 
 def test_fmu_state_round_trip_reproduces_the_continued_run():
