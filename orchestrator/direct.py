@@ -38,6 +38,7 @@ class DirectSlave:
         self.md = model_description
         self.name = instance_name
         self.log: list[LogRecord] = []
+        self._log_sink = log_sink
         self._resources = Path(unzip_dir) / "resources"
         module_name = (self._resources / "slavemodule.txt").read_text().strip()
         if str(self._resources) not in sys.path:
@@ -58,7 +59,10 @@ class DirectSlave:
         queue = getattr(self.slave, "log_queue", None)
         if queue:
             for msg in queue:
-                self.log.append(LogRecord(self.name, int(msg.status), msg.category, msg.msg))
+                record = LogRecord(self.name, int(msg.status), msg.category, msg.msg)
+                self.log.append(record)
+                if self._log_sink is not None:
+                    self._log_sink(record)
             queue.clear()
 
     def _guard(self, function: str, call: Callable[[], Any]) -> Any:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import threading
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,6 +82,10 @@ class FmiCallError(Exception):
         super().__init__(f"{function} returned {STATUS_NAMES.get(status, status)}")
 
 
+# instance name -> the newest live SlaveInstance of that name (see SlaveInstance._on_log)
+_LIVE: weakref.WeakValueDictionary[str, SlaveInstance] = weakref.WeakValueDictionary()
+
+
 class SlaveInstance:
     """One instantiated FMI 2.0 co-simulation slave."""
 
@@ -106,6 +111,7 @@ class SlaveInstance:
         except Exception:  # noqa: BLE001 - without the proxy messages arrive unformatted
             pass
         self._instantiated = False
+        _LIVE[instance_name] = self
         # The hot calls get prototypes of plain addresses: converting ints costs ctypes less than
         # checking pointer objects against typed argtypes (0.15 us a call here).
         dll = self._fmu.dll
@@ -115,13 +121,17 @@ class SlaveInstance:
         self.component: ctypes.c_void_p | None = None
 
     def _on_log(self, env, instance, status, category, message) -> None:  # noqa: ANN001 - C callback
-        record = LogRecord(self.name, int(status), (category or b"").decode(errors="replace"),
+        # fmpy's formatting proxy keeps one logger for the process: every FMU's messages arrive at
+        # the instance that registered last, so the FMU's own instance name says whose they are.
+        name = (instance or b"").decode(errors="replace")
+        owner = _LIVE.get(name, self) if name != self.name else self
+        record = LogRecord(owner.name, int(status), (category or b"").decode(errors="replace"),
                            (message or b"").decode(errors="replace"))
-        self.log.append(record)
-        if len(self.log) > 1000:
-            del self.log[:500]
-        if self._log_sink is not None:
-            self._log_sink(record)
+        owner.log.append(record)
+        if len(owner.log) > 1000:
+            del owner.log[:500]
+        if owner._log_sink is not None:
+            owner._log_sink(record)
 
     def last_error_message(self) -> str:
         for record in reversed(self.log):

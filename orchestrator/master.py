@@ -850,6 +850,9 @@ class Execution:
         self.algorithm_checks_finite = False
         self._initialized = False
         self._batch: Callable[[int, int], Any] | None = None  # built anew when what it holds changes
+        from orchestrator.unit_log import UnitLog
+
+        self.unit_log = UnitLog(lambda: self.time)  # the units' warnings and errors, with their time
 
     @property
     def time(self) -> float:
@@ -872,7 +875,7 @@ class Execution:
 
                 if is_python_fmu(unit.unzip_dir):
                     kind = DirectSlave
-            slave = kind(unit.model_description, unit.unzip_dir, unit.name)
+            slave = kind(unit.model_description, unit.unzip_dir, unit.name, log_sink=self.unit_log)
             runtime = UnitRuntime(unit, slave, periods.get(unit.name), read_periods.get(unit.name))
             self.runtimes.append(runtime)
             self.by_name[unit.name] = runtime

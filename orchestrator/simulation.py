@@ -232,6 +232,7 @@ class Simulation:
             execution.terminate()
             _restore_handlers(previous_handlers)
         summary = self._summary(execution, status, error, stop, wall, csv)
+        summary.update(execution.unit_log.summary())
         if energy is not None:
             summary.update(energy.summary())
         algorithm = execution.algorithm
