@@ -119,7 +119,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.realtime import realtime_from_args
 
     realtime = realtime_from_args(args)
-    result = sim.run(stop_time=stop, out_dir=out_dir, outputs=args.output or None,
+    result = sim.run(stop_time=stop, start_time=args.start_time, out_dir=out_dir, outputs=args.output or None,
                      output_interval=args.output_interval, keep_in_memory=False, progress=progress,
                      observers=list(realtime.observers) if realtime else (),
                      manipulators=list(realtime.manipulators) if realtime else ())
@@ -185,7 +185,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         if md.description:
             print(f"  {md.description}")
         for v in variables_of(md).values():
-            print(f"  {v.causality:<12} {v.type_name:<8} {v.name:<28} [{v.unit or '-'}] start={v.start}")
+            print(describe_variable(v))
         return 0
     from orchestrator.system import load_system
 
@@ -200,6 +200,21 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         extra = f"  (x{c.factor:g} {c.offset:+g})" if (c.factor != 1.0 or c.offset != 0.0) else ""
         print(f"  {c.source}.{c.source_variable} -> {c.target}.{c.target_variable}{extra}")
     return 0
+
+
+def describe_variable(v: Any) -> str:
+    """One variable for ``cranesim inspect``: causality, type, name, unit, start, limits, then its
+    description and, for an enumeration, its values (``1 = regular``)."""
+    limits = ""
+    if v.minimum is not None or v.maximum is not None:
+        limits = f"  range [{'' if v.minimum is None else f'{v.minimum:g}'}, " \
+                 f"{'' if v.maximum is None else f'{v.maximum:g}'}]"
+    text = f"  {v.causality:<12} {v.type_name:<8} {v.name:<28} [{v.unit or '-'}] start={v.start}{limits}"
+    if v.description:
+        text += f"\n      {v.description}"
+    for value, name, description in v.enumeration:
+        text += f"\n        {value} = {name}" + (f" ({description})" if description else "")
+    return text
 
 
 def _fmu_path(target: Path) -> Path:
@@ -288,52 +303,77 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="cranesim", description="Offshore crane operations as FMI co-simulation")
+    from orchestrator import __version__
+
+    parser.add_argument("--version", action="version", version=f"cranesim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
 
     run = sub.add_parser("run", help="run a system (.ssd/.ssp) or a scenario (.yaml)")
-    run.add_argument("target")
-    run.add_argument("--out", help="results folder (default results/<name>-<time>/)")
-    run.add_argument("--stop-time", type=float)
-    run.add_argument("--base-step", type=float)
-    run.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="set a parameter (repeatable)")
-    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default="jacobi")
-    run.add_argument("--extrapolate", action="store_true", help="linear extrapolation of held inputs")
-    run.add_argument("--output", action="append", metavar="PATTERN", help="glob of variables to record")
-    run.add_argument("--output-interval", type=float)
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("target", metavar="SYSTEM_OR_SCENARIO",
+                     help="a SystemStructure.ssd, an .ssp package, an OspSystemStructure.xml or a scenario .yaml")
+    run.add_argument("--out", metavar="DIR", help="results folder (default: results/<name>-<date>-<time>/)")
+    run.add_argument("--start-time", type=float, metavar="SECONDS",
+                     help="simulated start time in s (default: the system's DefaultExperiment startTime, "
+                          "usually 0)")
+    run.add_argument("--stop-time", type=float, metavar="SECONDS",
+                     help="simulated stop time in s (default: the scenario's stop_time, else the system's "
+                          "DefaultExperiment stopTime)")
+    run.add_argument("--base-step", type=float, metavar="SECONDS",
+                     help="master base step in s (default: the system's osp:FixedStepAlgorithm baseStepSize, "
+                          "else its smallest step size hint)")
+    run.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE",
+                     help="set a parameter or input start value in the variable's SI unit, e.g. "
+                          "crane.load.mass=20000 (repeatable; default: the system's and scenario's values)")
+    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default="jacobi",
+                     help="master algorithm of a system run (default: jacobi; a scenario has its algorithm:)")
+    run.add_argument("--extrapolate", action="store_true",
+                     help="linear extrapolation of held inputs (jacobi only; default: off, inputs held)")
+    run.add_argument("--output", action="append", metavar="PATTERN",
+                     help="glob of instance.variable to record, e.g. 'crane.load.*' (repeatable; default: "
+                          "every output)")
+    run.add_argument("--output-interval", type=float, metavar="SECONDS",
+                     help="recording interval in s, a multiple of the base step (default: every base step)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar (default: shown on a terminal)")
     run.add_argument("--isolate", action="store_true",
-                     help="run each FMU in its own process (a crashing unit cannot take the master down)")
+                     help="run each FMU in its own process (a crashing unit cannot take the master down; "
+                          "default: all in this process)")
     run.add_argument("--direct", action="store_true",
-                     help="fast path: step PythonFMU units as Python objects, without FMI marshalling")
-    run.add_argument("--profile", metavar="FILE", help="write a cProfile profile of the run (pstats format)")
+                     help="fast path: step PythonFMU units as Python objects, without FMI marshalling "
+                          "(default: through FMI)")
+    run.add_argument("--profile", metavar="FILE",
+                     help="write a cProfile profile of the run (pstats format; default: none)")
     from orchestrator.realtime import add_realtime_arguments
 
     add_realtime_arguments(run)
     run.set_defaults(func=cmd_run)
 
     build = sub.add_parser("build", help="build the units' FMUs into the cache")
-    build.add_argument("units", nargs="*", help="unit names (default: all)")
+    build.add_argument("units", nargs="*", metavar="UNIT", help="unit names, e.g. CraneMultibody (default: all)")
     build.set_defaults(func=cmd_build)
 
     inspect = sub.add_parser("inspect", help="variables of an FMU, or the units and connections of a system")
-    inspect.add_argument("target")
+    inspect.add_argument("target", metavar="FMU_OR_SYSTEM",
+                         help="an .fmu file, a project unit by name (e.g. ShipMotion), or a system file")
     inspect.set_defaults(func=cmd_inspect)
 
     validate = sub.add_parser("validate", help="check an FMU or a system file")
-    validate.add_argument("target")
-    validate.add_argument("--full", action="store_true", help="FMU: also run it in fmpy and libcosim")
+    validate.add_argument("target", metavar="FMU_OR_SYSTEM",
+                          help="an .fmu file, a project unit by name, or a system file")
+    validate.add_argument("--full", action="store_true",
+                          help="FMU: also run it in fmpy and libcosim (default: the model description only)")
     validate.set_defaults(func=cmd_validate)
 
     export = sub.add_parser("export", help="package the FMUs and shipped systems for other tools (.ssp, OSP)")
-    export.add_argument("--out", default="export")
+    export.add_argument("--out", default="export", metavar="DIR",
+                        help="folder for the FMUs, .ssp packages and OSP configurations (default: export/)")
     export.set_defaults(func=cmd_export)
 
     plot = sub.add_parser("plot", help="redraw the plots of a results folder")
-    plot.add_argument("folder")
+    plot.add_argument("folder", metavar="DIR", help="a run's results folder (with results.csv)")
     plot.set_defaults(func=cmd_plot)
 
     bondgraph = sub.add_parser("bondgraph", help="print a unit's bond graph as Graphviz DOT")
-    bondgraph.add_argument("unit")
+    bondgraph.add_argument("unit", help="a unit with a bond graph, e.g. CraneHydraulics")
     bondgraph.set_defaults(func=cmd_bondgraph)
     from orchestrator.sweep import add_sweep_parser
 

@@ -444,22 +444,26 @@ def add_realtime_arguments(parser: argparse.ArgumentParser) -> None:
     (sub)parser."""
     group = parser.add_argument_group("real time")
     group.add_argument("--realtime", action="store_true",
-                       help="pace the run to the wall clock (implied by --rtf and --device)")
+                       help="pace the run to the wall clock (implied by --rtf and --device; default: as fast as "
+                            "it goes)")
     group.add_argument("--rtf", type=_positive_float, default=None, metavar="FACTOR",
                        help="real-time factor: simulated seconds per wall-clock second (default 1)")
     group.add_argument("--max-lag", type=_positive_float, default=1.0, metavar="SECONDS",
                        help="lag behind the wall clock past which the run gives the lag up instead of "
                             "catching up (default 1 s)")
-    group.add_argument("--device", type=_device_spec, default=None, metavar="{keyboard,joystick,script:FILE}",
-                       help="operator input: keyboard (a pygame window, or the terminal without a display), "
-                            "terminal, joystick[:N] (gamepad or joystick through pygame), or script:FILE "
+    group.add_argument("--device", type=_device_spec, default=None,
+                       metavar="{keyboard,terminal,joystick[:N],script:FILE}",
+                       help="operator input (implies --realtime; default: none, the scenario's timelines only): "
+                            "keyboard (a pygame window, or the terminal without a display), terminal, "
+                            "joystick[:N] (gamepad or joystick N through pygame, default 0), or script:FILE "
                             "(a scripted device timeline, YAML)")
     group.add_argument("--mapping", type=Path, default=None, metavar="FILE",
-                       help="operator mapping file (default: orchestrator/operator_mapping.yaml)")
+                       help="operator mapping file, YAML (default: orchestrator/operator_mapping.yaml)")
     group.add_argument("--record-operator", type=Path, default=None, metavar="FILE",
-                       help="write the operator device's session to FILE (replay: --device script:FILE)")
+                       help="write the operator device's session to FILE, YAML (replay: --device script:FILE; "
+                            "default: not written)")
     group.add_argument("--live", action="store_true",
-                       help="serve a live view (numbers and 3-D crane) on http://127.0.0.1:PORT/")
+                       help="serve a live view (numbers and 3-D crane) on http://127.0.0.1:PORT/ (default: off)")
     group.add_argument("--port", type=_port, default=DEFAULT_PORT,
                        help=f"port of the live view (default {DEFAULT_PORT}; 0: any free port)")
 

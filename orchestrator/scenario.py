@@ -213,7 +213,9 @@ class Scenario:
 
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
-            direct: bool = False, realtime: Any = None):  # noqa: ANN201
+            direct: bool = False, realtime: Any = None, start_time: float | None = None):  # noqa: ANN201
+        """Run the scenario into ``out_dir``; the result has ``arrays``, ``kpis``, ``assertions``,
+        ``summary`` and ``to_pandas()`` (:class:`orchestrator.simulation.RunResult`)."""
         from orchestrator.simulation import write_summary
 
         sim = self.simulation(overrides, isolate, direct)
@@ -233,7 +235,8 @@ class Scenario:
         if self.output_patterns is not None:
             patterns = list(self.output_patterns) + [p for p in signals_needed() if _matches_any(sim.system, p)]
         result = sim.run(stop_time=stop, out_dir=out_dir, outputs=patterns, output_interval=self.output_interval,
-                         manipulators=manipulators, observers=observers, keep_in_memory=False, progress=progress)
+                         manipulators=manipulators, observers=observers, keep_in_memory=False, progress=progress,
+                         start_time=start_time)
         if realtime is not None:
             result.summary.update(realtime.summary())
         from orchestrator.kpis import evaluate_kpis, judge_assertions, load_mass_of
@@ -439,9 +442,18 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
         progress = _Progress(stop)
     from orchestrator.realtime import realtime_from_args
 
+    ignored = [flag for flag, given in (("--base-step", getattr(args, "base_step", None) is not None),
+                                        ("--algorithm", getattr(args, "algorithm", "jacobi") != "jacobi"),
+                                        ("--extrapolate", getattr(args, "extrapolate", False)),
+                                        ("--output", bool(getattr(args, "output", None))),
+                                        ("--output-interval", getattr(args, "output_interval", None) is not None))
+               if given]
+    if ignored:  # the scenario's own base_step:, algorithm: and outputs: sections say these
+        print(f"cranesim: warning: {', '.join(ignored)} do(es) not apply to a scenario run; set them in "
+              f"{path} (base_step:, algorithm:, outputs:)", file=sys.stderr)
     result = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
                           isolate=getattr(args, "isolate", False), direct=getattr(args, "direct", False),
-                          realtime=realtime_from_args(args))
+                          realtime=realtime_from_args(args), start_time=getattr(args, "start_time", None))
     from orchestrator.cli import _report
 
     code = _report(result)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import platform
 import signal
 import time as _time
@@ -174,14 +175,17 @@ class Simulation:
             outputs: list[str] | None = None, output_interval: float | None = None,
             manipulators: Iterable[Manipulator] = (), observers: Iterable[Observer] = (),
             keep_in_memory: bool = True, extra_summary: dict[str, Any] | None = None,
-            progress: Any = None) -> RunResult:
-        """Run to ``stop_time`` (default: the system's DefaultExperiment stopTime)."""
+            progress: Any = None, start_time: float | None = None) -> RunResult:
+        """Run from ``start_time`` to ``stop_time`` (defaults: the system's DefaultExperiment)."""
         stop = stop_time if stop_time is not None else self.system.structure.stop_time
         if stop is None:
             raise InputError("no stop time given and the system has no DefaultExperiment stopTime",
                              file=self.system.file, expected="--stop-time SECONDS")
-        if not stop > self.system.structure.start_time:
-            raise InputError(f"stop time {stop} is not after the start time {self.system.structure.start_time}",
+        start = start_time if start_time is not None else self.system.structure.start_time
+        if not math.isfinite(start):
+            raise InputError(f"start time {start} is not a finite number", expected="--start-time SECONDS")
+        if not stop > start:
+            raise InputError(f"stop time {stop} is not after the start time {start}",
                              expected="a stop time > start time")
         out_path = Path(out_dir) if out_dir is not None else None
         all_observers: list[Observer] = []
@@ -203,7 +207,7 @@ class Simulation:
         if progress is not None:
             all_observers.append(progress)
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
-                              stop_time=stop, isolate=self.isolate, direct=self.direct)
+                              start_time=start, stop_time=stop, isolate=self.isolate, direct=self.direct)
         status, error = "completed", None
         # Signals only set a flag: raising from a handler could land inside a unit's Python code
         # (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
