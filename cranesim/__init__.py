@@ -2,7 +2,7 @@
 
     import cranesim
 
-    result = cranesim.Scenario.load("scenarios/demo.yaml").run("out/demo")
+    result = cranesim.Scenario.load("scenarios/ahc_winch.yaml").run("out/ahc_winch")
     result.passed, result.kpis["heave_compensation_efficiency"], result.arrays["crane.load.z"]
 
     sim = cranesim.Simulation.from_ssd("scenarios/systems/ideal/SystemStructure.ssd",

@@ -1,8 +1,8 @@
 """The Python API: load a system, run it, get results and a summary.
 
     from orchestrator.simulation import Simulation
-    result = Simulation.from_ssd("scenarios/systems/ideal.ssd").run(stop_time=10, out_dir="out")
-    result.arrays["crane.load.z"]
+    result = Simulation.from_ssd("scenarios/systems/ideal/SystemStructure.ssd").run(stop_time=2, out_dir="out")
+    result.arrays["crane.load.z"], result.kpis, result.summary["real_time_factor"]
 
 Whatever ends a run (its stop time, a unit's error, a NaN, Ctrl-C, SIGTERM), the results
 recorded so far stay on disk and ``summary.json`` says why it ended.

@@ -15,8 +15,8 @@ cases not finished (completed with the same parameters, stop time and scenario).
 Python API::
 
     from orchestrator.sweep import run_sweep
-    report = run_sweep("sweeps/window.yaml", out_dir="out", workers=2)
-    report.count("completed"), report.csv, report.table.cell(x=8.0, y=2.5, compare=1).fraction
+    report = run_sweep("scenarios/sweeps/operability.yaml", out_dir="out/operability", workers=2)
+    report.count("completed"), report.csv, report.table.cell(x=8.0, y=2.0, compare=2).fraction
 """
 
 from __future__ import annotations
@@ -125,7 +125,20 @@ def _tables(spec: SweepSpec, report: SweepReport, log: Callable[[str], None]) ->
     table: OperabilityTable = operability_table(rows, spec.criteria, spec.operability)
     report.table = table
     report.files.append(table.write_csv(report.out_dir / "operability.csv"))
-    report.files.append(table.heatmap(report.out_dir / "operability.png", spec.name))
+    report.files.append(table.heatmap(report.out_dir / "operability.png", spec.name, _labels(spec)))
+
+
+def _labels(spec: SweepSpec) -> dict[str, str]:
+    """The heat map's axis names with their units, from the scenario's system."""
+    from orchestrator.scenario import Scenario
+    from orchestrator.sweep_operability import axis_labels
+
+    try:
+        system = Scenario.load(spec.scenario).simulation().system
+    except InputError:  # checked before the cases ran; a label is not worth failing the table for
+        return {}
+    names = [n for n in (spec.operability.x, spec.operability.y) if n]
+    return axis_labels(system, names)
 
 
 # ---------------------------------------------------------------------------- command line

@@ -118,8 +118,12 @@ class OperabilityTable:
                          "others; - none could be judged")
         return "\n".join(lines)
 
-    def heatmap(self, path: Path, title: str = "") -> Path:
-        """One panel per compare value (e.g. without and with heave compensation), side by side."""
+    def heatmap(self, path: Path, title: str = "", labels: dict[str, str] | None = None) -> Path:
+        """One panel per compare value (e.g. without and with heave compensation), side by side.
+
+        ``labels`` names the axes (``{"ship.sea.Hs": "ship.sea.Hs [m]"}``, see :func:`axis_labels`);
+        a parameter without one is labelled by its name."""
+        labels = labels or {}
         import numpy as np
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.colors import ListedColormap
@@ -153,9 +157,9 @@ class OperabilityTable:
                             color="black" if math.isnan(cell.fraction) or 0.25 < cell.fraction < 0.8 else "white")
             ax.set_xticks(range(nx), [_text(x) for x in self.x_values], rotation=45 if nx > 8 else 0)
             ax.set_yticks(range(ny), [_text(y) for y in self.y_values])
-            ax.set_xlabel(self.spec.x)
+            ax.set_xlabel(labels.get(self.spec.x, self.spec.x))
             ax.set_title(self.panel_title(c), fontsize=10)
-        axes[0].set_ylabel(self.spec.y)
+        axes[0].set_ylabel(labels.get(self.spec.y, self.spec.y))
         if image is not None:
             fig.colorbar(image, ax=list(axes), label="fraction of cases meeting the criteria", shrink=0.9)
         heading = (title + ": " if title else "") + " and ".join(self.criteria)
@@ -164,6 +168,18 @@ class OperabilityTable:
         fig.suptitle(heading, fontsize=10)
         fig.savefig(path, dpi=110)
         return path
+
+
+def axis_labels(system: Any, names: list[str]) -> dict[str, str]:
+    """``instance.variable [unit]`` for each swept parameter, the unit from the model description
+    (a parameter without a unit keeps its bare name)."""
+    out = {}
+    for name in names:
+        instance, _, variable = name.partition(".")
+        unit = system.units.get(instance)
+        info = unit.variables.get(variable) if unit is not None else None
+        out[name] = f"{name} [{info.unit}]" if info is not None and info.unit and info.unit != "1" else name
+    return out
 
 
 def _text(value: Any) -> str:

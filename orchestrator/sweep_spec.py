@@ -13,7 +13,7 @@
       latin_hypercube:                                  # several parameters sampled together
         n: 20
         seed: 3
-        parameters: {crane.wire.stiffness: [1.0e6, 5.0e6], ship.mru.delay: [0, 0.2]}
+        parameters: {crane.wire.EA: [1.0e8, 5.0e8], ship.mru.delay: [0, 0.2]}
     combination: grid                    # grid (cartesian, default) or zip (axes side by side)
     seeds: 5                             # or {n: 5, parameter: ship.sea.seed, first: 1}
     criteria: ["residual_heave_m < 0.2", "dynamic_amplification_factor < 1.3"]
@@ -260,9 +260,11 @@ def check_against_system(spec: SweepSpec) -> None:
     system = scenario.simulation().system
     file = str(spec.path)
     if spec.parameters:  # fixed values go to every case: check them once, here
+        origins = {k: (str(scenario.path), scenario.parameter_lines.get(k)) for k in scenario.parameters
+                   if k not in spec.parameters}
         try:
             load_system(scenario.system, {**scenario.parameters, **spec.parameters}, base_step=scenario.base_step,
-                        step_sizes=scenario.step_sizes, override_source=file)
+                        step_sizes=scenario.step_sizes, override_source=file, override_origins=origins)
         except InputError as exc:
             if exc.file != file:
                 raise
@@ -569,8 +571,10 @@ def _operability(r: _Reader, spec: SweepSpec, value: Any, line: int) -> Operabil
             raise r.fail(f"operability.{key} {name} is a {axis.kind.replace('_', ' ')} axis, without cells", kline,
                          "a list or range axis (sampled values would give one case per cell)")
         if name in chosen.values():
+            keys = "x, y and compare" if "compare" in value else "x and y"
             raise r.fail(f"operability.{key} is {name}, already the table's "
-                         f"{next(k for k, v in chosen.items() if v == name)}", kline, "three different parameters")
+                         f"{next(k for k, v in chosen.items() if v == name)}", kline,
+                         f"a different swept parameter for each of {keys}")
         chosen[key] = name
     labels: dict[Any, str] = {}
     if "labels" in value:
