@@ -2,7 +2,22 @@
 
 Signals are found by their variable names (``*.load.z``, ``*.wire.tension``, ...), so the
 KPIs work for any system following the naming contract. A KPI whose signals a system does
-not have (no hydraulics, no pump) is absent from the result, never zero.
+not have (no hydraulics, no pump) is absent from the result, never zero; one whose window the
+run does not reach is "not evaluated" (:func:`evaluate_kpis`), never a failure.
+
+Definitions over the KPI window (docs/physics.md):
+
+* ``heave_compensation_efficiency = 1 - std(payload z) / std(crane base z)``: 1 for a payload
+  that stays still, 0 for one that heaves as much as the deck, negative for one that moves
+  more than the deck (a compensation fighting an irregular sea it is not tuned for, e.g. -1.1:
+  the payload's heave has 2.1 times the deck's standard deviation);
+* ``residual_heave_m``: half the payload's peak-to-peak height;
+* ``peak_sway_deg``, ``rms_sway_deg``: the wire's angle from the vertical;
+  ``sway_settle_time_s``: from the window's start until the sway stays below 1 deg;
+* ``dynamic_amplification_factor``, ``min_tension_ratio``: the largest and smallest wire
+  tension over the static load m g;
+* ``peak_pressure_bar``, ``peak_boom_cyl_force_t``, ``peak_jib_cyl_force_t`` (tonnes-force),
+  ``pump_energy_kJ``; ``worst_bond_energy_residual_J`` over the whole run.
 """
 
 from __future__ import annotations

@@ -13,6 +13,29 @@ def _series(arrays: dict[str, np.ndarray], suffix: str) -> list[str]:
     return sorted(k for k in arrays if k.endswith("." + suffix))
 
 
+# What a signal is, in the words of the plots' legends; the instance follows in brackets when a
+# system has more than one unit giving it (e.g. two pumps).
+_FRIENDLY = {
+    "boom_cyl.force": "boom cylinder", "jib_cyl.force": "jib cylinder", "slew.torque": "slew drive",
+    "motor.torque": "winch motor", "sway.x": "sway in the ship's x-z plane", "sway.y": "sway in the ship's y-z plane",
+    "wire.tension": "wire tension", "boom_cyl.p_a": "boom cylinder, piston side",
+    "boom_cyl.p_b": "boom cylinder, rod side", "jib_cyl.p_a": "jib cylinder, piston side",
+    "jib_cyl.p_b": "jib cylinder, rod side", "slew.p_a": "slew motor, line A",
+    "slew.p_b": "slew motor, line B", "motor.p_a": "winch motor, line A", "motor.p_b": "winch motor, line B",
+    "pump.pressure": "pump",
+}
+
+
+def friendly(key: str, keys: list[str]) -> str:
+    """``hydraulics.boom_cyl.force`` -> ``boom cylinder`` (``boom cylinder (hydraulics)`` when the
+    same signal comes from several instances in ``keys``)."""
+    instance, _, variable = key.partition(".")
+    name = _FRIENDLY.get(variable, variable)
+    if sum(1 for k in keys if k.partition(".")[2] == variable) > 1:
+        name += f" ({instance})"
+    return name
+
+
 def make_plots(arrays: dict[str, np.ndarray], out_dir: Path, title: str = "") -> list[Path]:
     """Write every plot the recorded signals allow; returns the files written."""
     import matplotlib
@@ -56,8 +79,9 @@ def make_plots(arrays: dict[str, np.ndarray], out_dir: Path, title: str = "") ->
     if sway:
         fig, ax = plt.subplots(figsize=(9, 3.5))
         for key in sway:
-            ax.plot(t, np.degrees(arrays[key]), label=key)
-        ax.axhline(1.0, color="grey", lw=0.8, ls="--")
+            ax.plot(t, np.degrees(arrays[key]), label=friendly(key, sway))
+        # the band the sway settle time (KPI sway_settle_time_s) waits for the sway to stay within
+        ax.axhline(1.0, color="grey", lw=0.8, ls="--", label="\u00b11\u00b0: settled (sway_settle_time_s)")
         ax.axhline(-1.0, color="grey", lw=0.8, ls="--")
         ax.set_ylabel("sway [deg]")
         ax.set_xlabel("time [s]")
@@ -69,8 +93,8 @@ def make_plots(arrays: dict[str, np.ndarray], out_dir: Path, title: str = "") ->
     if tension:
         fig, ax = plt.subplots(figsize=(9, 3.5))
         for key in tension:
-            ax.plot(t, arrays[key] / (1000 * G), label=key)
-        ax.set_ylabel("wire tension [t]")
+            ax.plot(t, arrays[key] / 1000, label=friendly(key, tension))
+        ax.set_ylabel("wire tension [kN]")  # kN as on the replay and live pages
         ax.set_xlabel("time [s]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
@@ -80,7 +104,7 @@ def make_plots(arrays: dict[str, np.ndarray], out_dir: Path, title: str = "") ->
     if pressures:
         fig, ax = plt.subplots(figsize=(9, 4))
         for key in pressures:
-            ax.plot(t, arrays[key] / 1e5, label=key)
+            ax.plot(t, arrays[key] / 1e5, label=friendly(key, pressures))
         ax.axhline(350, color="red", lw=0.8, ls="--", label="350 bar limit")
         ax.set_ylabel("pressure [bar]")
         ax.set_xlabel("time [s]")
@@ -93,10 +117,10 @@ def make_plots(arrays: dict[str, np.ndarray], out_dir: Path, title: str = "") ->
     if forces or torques:
         fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
         for key in forces:
-            axes[0].plot(t, arrays[key] / (1000 * G), label=key)
+            axes[0].plot(t, arrays[key] / 1000, label=friendly(key, forces))
         for key in torques:
-            axes[1].plot(t, arrays[key] / 1000, label=key)
-        axes[0].set_ylabel("cylinder force [t]")
+            axes[1].plot(t, arrays[key] / 1000, label=friendly(key, torques))
+        axes[0].set_ylabel("cylinder force [kN]")
         axes[1].set_ylabel("torque [kN m]")
         axes[1].set_xlabel("time [s]")
         for ax in axes:

@@ -415,7 +415,9 @@ def replay_data(run: RunData, fps: float = DEFAULT_FPS) -> dict[str, Any]:
     return {
         "format": 1,
         "meta": {
-            "title": run.run_dir.resolve().name, "system": summary.get("system"), "status": summary.get("status"),
+            # a scenario's name; a plain system run has only its folder's
+            "title": summary.get("scenario_name") or run.run_dir.resolve().name, "system": summary.get("system"),
+            "status": summary.get("status"),
             "error": (summary.get("error") or {}).get("message") if isinstance(summary.get("error"), dict) else None,
             "crane": run.crane, "ship": run.ship, "load_mass": params.load_mass,
             "start": float(frames.t[0]), "end": float(frames.t[-1]), "fps": frames.fps, "frames": len(frames),

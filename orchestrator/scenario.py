@@ -260,6 +260,7 @@ class Scenario:
             from orchestrator.plots import make_plots
 
             summary["plots"] = [p.name for p in make_plots(arrays, Path(out_dir), self.name)]
+            write_summary(Path(out_dir), summary)  # the replay page takes its title from the scenario's name
             replay = write_replay_if_possible(Path(out_dir))
             if replay is not None:
                 summary["replay"] = replay.name

@@ -258,6 +258,12 @@ class Simulation:
             write_summary(out_path, summary)
         return result
 
+    def _column_units(self, csv: CsvRecorder | None) -> dict[str, str | None] | None:
+        """results.csv's columns with their units from the model descriptions (None: the FMU gives none)."""
+        if csv is None:
+            return None
+        return {"time": "s", **{name: _unit_of_column(self.system, name) for name, _, _ in csv.columns}}
+
     def _summary(self, execution: Execution, status: str, error: dict | None, stop: float, wall: float,
                  csv: CsvRecorder | None) -> dict[str, Any]:
         reached = execution.time
@@ -291,6 +297,7 @@ class Simulation:
                                                          "max_change": init.max_change, "worst": init.worst},
             "parameters": {f"{u.name}.{k}": v for u in self.system.units.values() for k, v in u.start_values.items()},
             "results_rows": csv.rows if csv is not None else None,
+            "column_units": self._column_units(csv),
             "last_recorded_time": csv.last_time if csv is not None else None,
             "warnings": list(self.system.warnings) + (
                 [f"initialization did not converge after {init.iterations} iterations (largest change "
@@ -298,6 +305,13 @@ class Simulation:
             "cranesim_version": __version__,
             "python": platform.python_version(),
         }
+
+
+def _unit_of_column(system: LoadedSystem, column: str) -> str | None:
+    instance, _, variable = column.partition(".")
+    unit = system.units.get(instance)
+    info = unit.variables.get(variable) if unit is not None else None
+    return info.unit if info is not None else None
 
 
 def write_summary(out_dir: Path, summary: dict[str, Any]) -> None:
