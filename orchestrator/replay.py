@@ -557,7 +557,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     folder = Path(args.folder)
     out = Path(args.out) if args.out else folder / "replay.mp4"
     report = render_video(folder, out, fps=args.fps, size=args.size, shadows=args.shadows,
-                          progress=sys.stderr.isatty())
+                          progress=sys.stderr.isatty(), jobs=args.jobs, antialias=args.antialias,
+                          overlay=not args.no_overlay)
     print(f"{report.path}: {report.frames} frames, {report.size[0]}x{report.size[1]} at {report.fps:g} fps "
           f"({report.backend}, {report.seconds:.1f} s, {report.frames / max(report.seconds, 1e-9):.1f} frames/s)")
     return 0
@@ -578,4 +579,12 @@ def add_replay_parsers(subparsers: Any) -> None:
     render.add_argument("--fps", type=float, default=DEFAULT_FPS)
     render.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="frame size (default 640x480)")
     render.add_argument("--shadows", action="store_true", help="draw shadows (about 4x slower in software GL)")
+    render.add_argument("--jobs", type=int, default=None, metavar="N",
+                        help="renderers working on parts of the video at once (default: one per CPU, at most 4)")
+    render.add_argument("--antialias", type=int, default=0, choices=(0, 2, 4, 8), metavar="SAMPLES",
+                        help="multisample antialiasing: 0, 2, 4 or 8 samples (default 0; 4 costs about 2.5 times "
+                             "a frame in software GL)")
+    render.add_argument("--no-overlay", action="store_true",
+                        help="leave out the clock and readout (time, payload z, sway, tension) drawn bottom left "
+                             "(default: drawn)")
     render.set_defaults(func=cmd_render)

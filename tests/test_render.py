@@ -76,3 +76,60 @@ def test_no_working_gl_backend_is_a_clear_input_error(run_dir: Path, tmp_path: P
     env = dict(os.environ, MUJOCO_GL="no-such-backend")  # what the user chose is the only one tried
     proc = cranesim("render", str(run_dir), "--out", str(tmp_path / "v.mp4"), env=env)
     assert proc.returncode == 2 and "no offscreen OpenGL backend" in proc.stderr
+
+
+def test_frames_rendered_in_parallel_parts_join_into_the_same_video_as_one_renderer(run_dir: Path,
+                                                                                   tmp_path: Path) -> None:
+    one = render_video(run_dir, tmp_path / "one.mp4", fps=10, size=(320, 240), jobs=1)
+    three = render_video(run_dir, tmp_path / "three.mp4", fps=10, size=(320, 240), jobs=3)
+    assert one.frames == three.frames == 61
+    _, a = _frames(one.path)
+    _, b = _frames(three.path)
+    assert len(a) == len(b) == 61  # the parts' frames, each once, none lost at a join
+    # the same pictures (H.264 encodes a part's first frame afresh: a few levels apart at most)
+    worst = max(float(np.abs(x.astype(int) - y.astype(int)).mean()) for x, y in zip(a, b, strict=True))
+    assert worst < 2.0, worst
+
+
+def test_every_frame_carries_the_clock_and_readout_bottom_left(run_dir: Path, tmp_path: Path) -> None:
+    with_text = render_video(run_dir, tmp_path / "text.mp4", fps=10, size=(320, 240), jobs=1)
+    without = render_video(run_dir, tmp_path / "plain.mp4", fps=10, size=(320, 240), jobs=1, overlay=False)
+    _, a = _frames(with_text.path)
+    _, b = _frames(without.path)
+    corner = (slice(150, 240), slice(0, 190))  # where the readout box sits at 320x240
+    rest = (slice(0, 100), slice(200, 320))
+    diff = [np.abs(x.astype(int) - y.astype(int)) for x, y in zip(a, b, strict=True)]
+    assert all(d[corner].mean() > 10 for d in diff)  # drawn on every frame
+    assert all(d[rest].mean() < 1 for d in diff)  # and nowhere else
+    # the clock moves: the text differs between 0 s and 3 s where the picture without it does not
+    assert np.abs(a[0][corner].astype(int) - a[30][corner].astype(int)).mean() > \
+        np.abs(b[0][corner].astype(int) - b[30][corner].astype(int)).mean()
+
+
+def test_readout_gives_the_replay_pages_values_at_the_frame():
+    from orchestrator.render import readout
+    from orchestrator.replay import Frames
+
+    class _F:  # the fields readout reads, as Frames has them
+        t = np.array([0.0, 12.345])
+        load_pos = np.array([[0.0, 0.0, 7.44], [1.0, 2.0, 7.5]])
+        sway_x = np.radians([0.0, 1.25])
+        sway_y = np.radians([0.0, -0.5])
+        tension = np.array([98100.0, 99050.0])
+
+    assert {"t", "load_pos", "sway_x", "sway_y", "tension"} <= set(Frames.__dataclass_fields__)
+    names, values = readout(_F(), 1)
+    assert names.splitlines() == ["time", "payload z", "sway x / y", "tension"]
+    assert values.splitlines() == ["12.35 s", "7.50 m", "1.2 / -0.5 deg", "99.0 kN"]
+
+
+def test_render_speed_benchmark_reports_the_configurations_side_by_side() -> None:
+    import json
+
+    proc = subprocess.run([sys.executable, "benchmarks/render_speed.py", "--stop-time", "2", "--repeat", "1",
+                           "--size", "160x120"], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    for key in ("fps_before", "fps_one_job", "fps_parallel", "speedup_antialias_off", "speedup_parallel"):
+        assert report[key] > 0.0, key
+    assert report["size"] == "160x120" and report["jobs"] >= 1

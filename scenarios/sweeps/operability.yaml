@@ -19,4 +19,4 @@ operability:
   x: ship.sea.Tp
   y: ship.sea.Hs
   compare: control.mode.ahc
-  labels: {0: without heave compensation, 2: heave compensation by winch}
+  labels: {0: without AHC, 2: AHC by winch}
