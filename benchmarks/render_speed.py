@@ -6,13 +6,17 @@ Makes one run of the ideal system (a swinging payload in the 1 m / 10 s heave), 
 it to video in each configuration, the configurations taking turns ``--repeat`` times (a
 crowded machine slows them alike), and prints frames per second, best of the repeats:
 
-* ``before``: the renderer's old settings: 4x multisampling, one renderer, no overlay;
-* ``one_job``: this renderer with one child: no multisampling, the clock and readout drawn;
+* ``antialias4``: one renderer with 4x multisampling and no overlay (the sampling the renderer
+  used before; its skybox, which cost about as much again in software GL, is gone from the
+  code, so this is not the old renderer's figure, which was 7.2 frames/s on the machine of
+  issue 23);
+* ``one_job``: one child, no multisampling, the clock and readout drawn;
 * ``parallel``: the default: as ``one_job`` with the frames split over ``--jobs`` children.
 
-The last line is a JSON object with ``fps_before``, ``fps_one_job``, ``fps_parallel``, the
-ratios ``speedup_antialias_off`` (one_job / before) and ``speedup_parallel`` (parallel /
-one_job), ``jobs``, ``backend``, ``cpus`` and the machine's load average at the start.
+The last line is a JSON object with ``fps_antialias4``, ``fps_one_job``, ``fps_parallel``, the
+ratios ``speedup_antialias_off`` (one_job / antialias4) and ``speedup_parallel`` (parallel /
+one_job), ``jobs``, ``backend``, ``cpus`` and the machine's load average at the start (on a
+machine busy with other work the parallel parts have no idle core to go to).
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ def main(argv: list[str] | None = None) -> dict:
                                                                "(default: one per CPU, at most 4)")
     args = parser.parse_args(argv)
     jobs = args.jobs or default_jobs()
-    configs = {"before": {"antialias": 4, "jobs": 1, "overlay": False},
+    configs = {"antialias4": {"antialias": 4, "jobs": 1, "overlay": False},
                "one_job": {"antialias": 0, "jobs": 1, "overlay": True},
                "parallel": {"antialias": 0, "jobs": jobs, "overlay": True}}
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
@@ -64,13 +68,13 @@ def main(argv: list[str] | None = None) -> dict:
                 backend = report.backend
                 rate = report.frames / report.seconds
                 best[name] = max(best.get(name, 0.0), rate)
-                print(f"turn {turn + 1}: {name:<9} {report.frames} frames in {report.seconds:6.2f} s = "
+                print(f"turn {turn + 1}: {name:<10} {report.frames} frames in {report.seconds:6.2f} s = "
                       f"{rate:6.1f} frames/s", flush=True)
-    result = {"fps_before": best["before"], "fps_one_job": best["one_job"], "fps_parallel": best["parallel"],
-              "speedup_antialias_off": best["one_job"] / best["before"],
+    result = {"fps_antialias4": best["antialias4"], "fps_one_job": best["one_job"], "fps_parallel": best["parallel"],
+              "speedup_antialias_off": best["one_job"] / best["antialias4"],
               "speedup_parallel": best["parallel"] / best["one_job"], "jobs": jobs, "backend": backend,
               "size": f"{args.size[0]}x{args.size[1]}", "cpus": default_jobs(), "load_average": load}
-    print(f"{args.size[0]}x{args.size[1]} at {args.fps:g} fps: before {best['before']:.1f}, one job "
+    print(f"{args.size[0]}x{args.size[1]} at {args.fps:g} fps: 4x antialiased {best['antialias4']:.1f}, one job "
           f"{best['one_job']:.1f}, {jobs} jobs {best['parallel']:.1f} frames/s")
     print(json.dumps(result))
     return result

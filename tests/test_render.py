@@ -130,6 +130,6 @@ def test_render_speed_benchmark_reports_the_configurations_side_by_side() -> Non
                            "--size", "160x120"], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
-    for key in ("fps_before", "fps_one_job", "fps_parallel", "speedup_antialias_off", "speedup_parallel"):
+    for key in ("fps_antialias4", "fps_one_job", "fps_parallel", "speedup_antialias_off", "speedup_parallel"):
         assert report[key] > 0.0, key
     assert report["size"] == "160x120" and report["jobs"] >= 1
