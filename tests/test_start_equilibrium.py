@@ -109,3 +109,13 @@ def test_a_start_force_the_user_gives_still_wins_over_the_cranes():
     assert sim.system.units["actuators"].start_values["holding.from_crane"] is False
     result = sim.run(stop_time=0.01, outputs=["actuators.boom_cyl.force"])
     assert result.arrays["actuators.boom_cyl.force"][0] == pytest.approx(3.0e6, rel=1e-12)
+
+
+def test_a_locked_crane_asks_its_actuators_for_no_holding_effort():
+    # the structure carries the load (winch_lift's 55 t): the cylinders' oil is not loaded
+    sim = Simulation.from_ssd(HYDRAULIC, parameters={"crane.crane.locked": True, "crane.load.mass": 55000.0, **CALM})
+    result = sim.run(stop_time=0.01, outputs=["crane.*_hold", "hydraulics.boom_cyl.force", "hydraulics.boom_cyl.p_a"])
+    assert result.ok, result.summary["error"]
+    for name in ("crane.slew.torque_hold", "crane.boom_cyl.force_hold", "crane.jib_cyl.force_hold"):
+        assert np.all(result.arrays[name] == 0.0), name
+    assert abs(result.arrays["hydraulics.boom_cyl.force"][0]) < 1.0e4  # 1 t-force of seal friction and rod side

@@ -183,6 +183,9 @@ class CraneMultibody(CranesimSlave):
         return angles[0], angles[1], angles[2]
 
     def _update_holds(self, angles: tuple[float, float, float]) -> None:
+        if bool(self.crane_locked):  # the structure carries the load; the effort inputs are ignored
+            self.slew_torque_hold = self.boom_cyl_force_hold = self.jib_cyl_force_hold = 0.0
+            return
         try:
             params = self._params()
             torque, boom, jib = static_cylinder_forces(params, angles, params.load_mass * params.gravity,
