@@ -36,6 +36,16 @@ class InputError(CranesimError):
     """A file, name, type or value given by the user is wrong."""
 
 
+class InputErrors(InputError):
+    """Several problems found in one pass over a file and the values given to it, one a line."""
+
+    def __init__(self, problems: list[InputError]) -> None:
+        self.problems = list(problems)
+        first = self.problems[0]
+        super().__init__(f"{len(self.problems)} problems:\n" + "\n".join(f"  {p}" for p in self.problems))
+        self.file, self.line = first.file, first.line  # the first one's place, for callers that read it
+
+
 class BuildError(CranesimError):
     """An FMU could not be built."""
 

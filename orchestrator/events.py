@@ -30,6 +30,7 @@ class Timeline:
     times: list[float]
     values: list[float]
     stepwise: bool = False
+    line: int | None = None  # where the scenario file gives it
 
     def steady_until(self, t: float) -> float:
         """A time T such that the value is the same at every time in [t, T) (inf: for ever)."""

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orchestrator.errors import InputError
+from orchestrator.errors import InputError, InputErrors
 from orchestrator.events import (
     ACTIONS,
     Action,
@@ -96,81 +96,80 @@ class Scenario:
                              line=doc.lines["system"], expected="an .ssd/.ssp path relative to the scenario")
         sc = cls(path=path, name=str(doc.get("name", path.stem)), description=str(doc.get("description", "")),
                  system=system, stop_time=v.positive("stop_time"), lines=dict(doc.lines))
-        if "base_step" in doc:
-            sc.base_step = v.positive("base_step")
-        if "step_sizes" in doc:
-            sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
-        if "algorithm" in doc:
-            sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
-        if "ecco" in doc:
-            ecco = v.mapping("ecco")
-            check_keys(ecco, _ECCO_FIELDS, file, "ecco")
-            sc.ecco = {key: v.positive_in(ecco, key, "ecco") for key in ecco}
-        for section in ("parameters", "initial"):
-            if section in doc:
-                params = v.mapping(section)
-                for key, value in params.items():
-                    v.dotted(key, section, params.lines[key])
-                    if isinstance(value, (dict, list)) or value is None:
-                        raise InputError(f"{section}.{key} must be a number, true/false or text", file=file,
-                                         line=params.lines[key], expected="a scalar value")
-                    if isinstance(value, float) and not math.isfinite(value):
-                        raise InputError(f"{section}.{key} is {value}", file=file, line=params.lines[key],
-                                         expected="a finite number")
-                    sc.parameters[key] = value
-                    sc.parameter_lines[key] = params.lines[key]
-        if "operator" in doc:
-            sc.timelines = [_timeline(v, k, doc["operator"]) for k in v.mapping("operator")]
-        if "events" in doc:
-            _events(v, sc)
-        if "outputs" in doc:
-            outputs = v.mapping("outputs")
-            check_keys(outputs, ("interval", "variables"), file, "outputs")
-            if "interval" in outputs:
-                sc.output_interval = v.positive_in(outputs, "interval", "outputs")
-            if "variables" in outputs:
-                patterns = outputs["variables"]
-                if not isinstance(patterns, list) or not all(isinstance(p, str) for p in patterns):
-                    raise InputError("outputs.variables must be a list of patterns", file=file,
-                                     line=outputs.lines["variables"], expected="e.g. ['crane.*', 'control.mode.*']")
-                sc.output_patterns = list(patterns)
-        if "kpis" in doc:
-            kpis = v.mapping("kpis")
-            check_keys(kpis, ("window", "windows", "compute"), file, "kpis")
-            if "window" in kpis:
-                sc.kpi_window = _window(kpis["window"], file, kpis.lines["window"], "kpis.window")
-            if "windows" in kpis:
-                windows = kpis["windows"]
-                if not isinstance(windows, LineDict):
-                    raise InputError("kpis.windows must map KPI names to [start, end]", file=file,
-                                     line=kpis.lines["windows"], expected="e.g. {sway_settle_time_s: [0, 20]}")
-                check_keys(windows, KPI_NAMES, file, "kpis.windows")
-                sc.kpi_windows = {name: _window(w, file, windows.lines[name], f"kpis.windows.{name}")
-                                  for name, w in windows.items()}
-            if "compute" in kpis:
-                names = kpis["compute"]
-                if not isinstance(names, list) or any(n not in KPI_NAMES for n in names):
-                    raise InputError(f"kpis.compute has unknown KPI names: {names}", file=file,
-                                     line=kpis.lines["compute"], expected="names from " + ", ".join(KPI_NAMES))
-                sc.kpi_names = list(names)
-        if "assert" in doc:
-            items = doc["assert"]
-            if not isinstance(items, LineList):
-                raise InputError("assert must be a list of expressions", file=file, line=doc.lines["assert"],
-                                 expected="e.g. ['peak_sway_deg < 5']")
-            for expr, line in zip(items, items.lines, strict=True):
-                if not isinstance(expr, str):
-                    raise InputError(f"assertion {expr!r} is not text", file=file, line=line,
-                                     expected="an expression such as 'peak_sway_deg < 5'")
-                try:
-                    compiled = compile_expression(expr)
-                except ExpressionError as exc:
-                    raise InputError(f"assertion {expr!r}: {exc}", file=file, line=line) from None
-                unknown = [n for n in compiled.names if n not in KPI_NAMES]
-                if unknown:
-                    raise InputError(f"assertion {expr!r} names {', '.join(unknown)}, not KPIs", file=file,
-                                     line=line, expected="KPI names: " + ", ".join(KPI_NAMES))
-                sc.assertions.append(Assertion(expr, line))
+        problems: list[InputError] = []
+        gather = _Gather(problems)  # every section checked: each mistake reported, not only the first
+        with gather:
+            if "base_step" in doc:
+                sc.base_step = v.positive("base_step")
+        with gather:
+            if "step_sizes" in doc:
+                sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
+        with gather:
+            if "algorithm" in doc:
+                sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
+        with gather:
+            if "ecco" in doc:
+                ecco = v.mapping("ecco")
+                check_keys(ecco, _ECCO_FIELDS, file, "ecco")
+                sc.ecco = {key: v.positive_in(ecco, key, "ecco") for key in ecco}
+        with gather:
+            for section in ("parameters", "initial"):
+                if section in doc:
+                    params = v.mapping(section)
+                    for key, value in params.items():
+                        with gather:
+                            _parameter(v, sc, section, key, value, params.lines[key])
+        with gather:
+            if "operator" in doc:
+                for k in v.mapping("operator"):
+                    with gather:
+                        sc.timelines.append(_timeline(v, k, doc["operator"]))
+        with gather:
+            if "events" in doc:
+                _events(v, sc)
+        with gather:
+            if "outputs" in doc:
+                outputs = v.mapping("outputs")
+                check_keys(outputs, ("interval", "variables"), file, "outputs")
+                if "interval" in outputs:
+                    sc.output_interval = v.positive_in(outputs, "interval", "outputs")
+                if "variables" in outputs:
+                    patterns = outputs["variables"]
+                    if not isinstance(patterns, list) or not all(isinstance(p, str) for p in patterns):
+                        raise InputError("outputs.variables must be a list of patterns", file=file,
+                                         line=outputs.lines["variables"], expected="e.g. ['crane.*', 'control.mode.*']")
+                    sc.output_patterns = list(patterns)
+        with gather:
+            if "kpis" in doc:
+                kpis = v.mapping("kpis")
+                check_keys(kpis, ("window", "windows", "compute"), file, "kpis")
+                if "window" in kpis:
+                    sc.kpi_window = _window(kpis["window"], file, kpis.lines["window"], "kpis.window")
+                if "windows" in kpis:
+                    windows = kpis["windows"]
+                    if not isinstance(windows, LineDict):
+                        raise InputError("kpis.windows must map KPI names to [start, end]", file=file,
+                                         line=kpis.lines["windows"], expected="e.g. {sway_settle_time_s: [0, 20]}")
+                    check_keys(windows, KPI_NAMES, file, "kpis.windows")
+                    sc.kpi_windows = {name: _window(w, file, windows.lines[name], f"kpis.windows.{name}")
+                                      for name, w in windows.items()}
+                if "compute" in kpis:
+                    names = kpis["compute"]
+                    if not isinstance(names, list) or any(n not in KPI_NAMES for n in names):
+                        raise InputError(f"kpis.compute has unknown KPI names: {names}", file=file,
+                                         line=kpis.lines["compute"], expected="names from " + ", ".join(KPI_NAMES))
+                    sc.kpi_names = list(names)
+        with gather:
+            if "assert" in doc:
+                items = doc["assert"]
+                if not isinstance(items, LineList):
+                    raise InputError("assert must be a list of expressions", file=file, line=doc.lines["assert"],
+                                     expected="e.g. ['peak_sway_deg < 5']")
+                for expr, line in zip(items, items.lines, strict=True):
+                    with gather:
+                        sc.assertions.append(_assertion(v, expr, line))
+        if problems:
+            raise problems[0] if len(problems) == 1 else InputErrors(problems)
         return sc
 
     # ------------------------------------------------------------------ running
@@ -198,18 +197,27 @@ class Scenario:
                 raise InputError(f"outputs.interval {self.output_interval} is not a multiple of the base step "
                                  f"{system.base_step}", file=file, line=self.lines.get("outputs"),
                                  expected=f"a multiple of {system.base_step} s")
+        problems: list[InputError] = []
+        gather = _Gather(problems)  # each name the system lacks is reported, not only the first
         for tl in self.timelines:
-            _check_input(system, tl.instance, tl.variable, file, self.lines.get("operator"))
+            with gather:
+                line = getattr(tl, "line", None) or self.lines.get("operator")
+                _check_input(system, tl.instance, tl.variable, file, line)
         for ev in self.time_events:
-            _check_input(system, ev.action.instance, ev.action.variable, file, ev.action.line)
+            with gather:
+                _check_input(system, ev.action.instance, ev.action.variable, file, ev.action.line)
         for ev in self.condition_events:
             for a in ev.actions:
-                _check_input(system, a.instance, a.variable, file, a.line)
+                with gather:
+                    _check_input(system, a.instance, a.variable, file, a.line)
             for name in ev.when.names:
                 inst, _, var = name.partition(".")
                 if inst not in system.units or var not in system.units[inst].variables:
-                    raise InputError(f"condition {ev.when.source!r} names {name}, not a variable of the system",
-                                     file=file, line=ev.actions[0].line, expected="instance.variable")
+                    problems.append(InputError(f"condition {ev.when.source!r} names {name}, not a variable of the "
+                                               "system", file=file, line=ev.actions[0].line,
+                                               expected="instance.variable"))
+        if problems:
+            raise problems[0] if len(problems) == 1 else InputErrors(problems)
 
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
@@ -303,6 +311,48 @@ def _check_input(system, instance: str, variable: str, file: str, line: int | No
                          file=file, line=line, expected="an input")
 
 
+class _Gather:
+    """``with gather:`` keeps an :class:`InputError` raised in the block and goes on with the next."""
+
+    def __init__(self, problems: list[InputError]) -> None:
+        self.problems = problems
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, kind: Any, exc: Any, tb: Any) -> bool:
+        if isinstance(exc, InputError):
+            self.problems.append(exc)
+            return True
+        return False
+
+
+def _parameter(v: _Validator, sc: Scenario, section: str, key: Any, value: Any, line: int) -> None:
+    v.dotted(key, section, line)
+    if isinstance(value, (dict, list)) or value is None:
+        raise InputError(f"{section}.{key} must be a number, true/false or text", file=v.file, line=line,
+                         expected="a scalar value")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise InputError(f"{section}.{key} is {value}", file=v.file, line=line, expected="a finite number")
+    sc.parameters[key] = value
+    sc.parameter_lines[key] = line
+
+
+def _assertion(v: _Validator, expr: Any, line: int) -> Assertion:
+    if not isinstance(expr, str):
+        raise InputError(f"assertion {expr!r} is not text", file=v.file, line=line,
+                         expected="an expression such as 'peak_sway_deg < 5'")
+    try:
+        compiled = compile_expression(expr)
+    except ExpressionError as exc:
+        raise InputError(f"assertion {expr!r}: {exc}", file=v.file, line=line) from None
+    unknown = [n for n in compiled.names if n not in KPI_NAMES]
+    if unknown:
+        raise InputError(f"assertion {expr!r} names {', '.join(unknown)}, not KPIs", file=v.file,
+                         line=line, expected="KPI names: " + ", ".join(KPI_NAMES))
+    return Assertion(expr, line)
+
+
 def _window(window: Any, file: str, line: int, name: str) -> tuple[float, float | None]:
     ok = isinstance(window, list) and len(window) == 2 and _is_number(window[0]) and \
         (window[1] is None or _is_number(window[1]))
@@ -366,7 +416,7 @@ def _timeline(v: _Validator, key: str, operator: LineDict) -> Timeline:
     instance, variable = v.dotted(key, "operator", line)
     points = operator[key]
     if _is_number(points) or isinstance(points, bool):
-        return Timeline(instance, variable, [0.0], [float(points)])
+        return Timeline(instance, variable, [0.0], [float(points)], line=line)
     if not isinstance(points, list) or not points:
         raise InputError(f"operator.{key} must be a list of [time, value] points", file=v.file, line=line,
                          expected="e.g. [[0, 0], [5, 0.3], [20, 0.3], [22, 0]]")
@@ -381,7 +431,7 @@ def _timeline(v: _Validator, key: str, operator: LineDict) -> Timeline:
                              line=getattr(point, "line", line), expected="points in increasing time")
         times.append(float(point[0]))
         values.append(float(point[1]))
-    return Timeline(instance, variable, times, values)
+    return Timeline(instance, variable, times, values, line=line)
 
 
 def _events(v: _Validator, sc: Scenario) -> None:

@@ -12,7 +12,7 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 
 from orchestrator.catalog import project_units
-from orchestrator.errors import InputError
+from orchestrator.errors import InputError, InputErrors
 from orchestrator.ssp import Component, Connection, SystemStructure, parse_xml_bytes, read_ssd, safe_extract
 from units.common.si_units import UNIT_EXPONENTS
 
@@ -347,14 +347,6 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     _check_inputs_fed(structure, units, connections, file)
     bonds = _check_power_bonds(structure, units, connections, file)
     return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
-
-
-class InputErrors(InputError):
-    """Several problems found in one pass over a system and the values given to it."""
-
-    def __init__(self, problems: list[InputError]) -> None:
-        self.problems = list(problems)
-        super().__init__(f"{len(self.problems)} problems:\n" + "\n".join(f"  {p}" for p in self.problems))
 
 
 def _collect(problems: list[InputError], check: Any, *args: Any) -> None:

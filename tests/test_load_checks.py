@@ -78,3 +78,41 @@ def test_every_out_of_limit_binding_in_an_ssd_and_its_ssv_is_reported_with_its_f
     ea = next(x for x in lines if "crane.wire.EA" in x)
     assert f"{ssd}:" in mass and "below the minimum 1 kg" in mass
     assert "crane.ssv:" in ea and "below the minimum 1 N" in ea
+
+
+def test_every_mistake_of_a_scenario_file_is_reported_with_its_line(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(textwrap.dedent(f"""\
+        system: {IDEAL}
+        stop_time: 1
+        base_step: -1
+        parameters:
+          crane.load.mass: [1, 2]
+          nodot: 3
+        operator:
+          control.cmd.vz: [[0, 0], [2, 1], [1, 0]]
+        assert:
+          - no_such_kpi > 1
+    """))
+    err = _bad_input(_cli("run", path, "--out", tmp_path / "out"))
+    assert "5 problems" in err
+    for line, text in ((3, "base_step is -1"), (5, "crane.load.mass must be a number"),
+                       (6, "parameters key 'nodot' is not instance.variable"), (8, "time 1 comes before 2"),
+                       (10, "names no_such_kpi, not KPIs")):
+        assert any(f"{path}:{line}:" in x and text in x for x in err.splitlines()), (line, text, err)
+
+
+def test_every_unknown_input_a_scenario_drives_is_reported_against_the_system(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(textwrap.dedent(f"""\
+        system: {IDEAL}
+        stop_time: 1
+        operator:
+          control.cmd.nope: [[0, 0]]
+          control.cmd.vz: [[0, 0]]
+          crane.load.z: [[0, 1]]
+    """))
+    err = _bad_input(_cli("run", path, "--out", tmp_path / "out"))
+    assert "2 problems" in err
+    assert f"{path}:4: control has no variable 'cmd.nope'" in err
+    assert f"{path}:6: crane.load.z is a output" in err

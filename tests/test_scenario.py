@@ -136,8 +136,9 @@ BAD = [
     ("stop_time: 1\nbogus: 3\n", 3, "unknown field 'bogus'"),
     ("stop_time: 1\noperator:\n  g.u: [[0, 0], [2]]\n", 4, "is not [time, value]"),
     ("stop_time: 1\noperator:\n  g.u: [[1, 0], [0, 1]]\n", 4, "comes before"),
-    ("stop_time: 1\noperator:\n  nowhere.u: [[0, 0]]\n", 3, "instance 'nowhere' is not in the system"),
-    ("stop_time: 1\noperator:\n  g.y: [[0, 0]]\n", 3, "is a output; timelines and events act on inputs"),
+    # a timeline's mistake is on its own line, below operator: (issue 23)
+    ("stop_time: 1\noperator:\n  nowhere.u: [[0, 0]]\n", 4, "instance 'nowhere' is not in the system"),
+    ("stop_time: 1\noperator:\n  g.y: [[0, 0]]\n", 4, "is a output; timelines and events act on inputs"),
     ("stop_time: 1\nevents:\n  - {time: 1, model: g, variable: u, action: explode, value: 1}\n", 4,
      "event action 'explode'"),
     ("stop_time: 1\nevents:\n  - {model: g, variable: u, action: override, value: 1}\n", 4,

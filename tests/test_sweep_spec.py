@@ -162,7 +162,7 @@ def test_a_scenario_that_fails_its_own_checks_is_reported_before_any_case_runs(g
                                                    "operator:\n  g.y: [[0, 0]]\n")
     path = _sweep(gain_folder, "axes:\n  g.gain: [1, 2]\n")
     assert main(["sweep", str(path), "--out", str(gain_folder / "out")]) == 2
-    assert f"{scenario}:3: g.y is a output" in capsys.readouterr().err
+    assert f"{scenario}:4: g.y is a output" in capsys.readouterr().err  # the timeline's own line
     assert not (gain_folder / "out").exists()
 
 
