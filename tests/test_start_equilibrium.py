@@ -119,3 +119,12 @@ def test_a_locked_crane_asks_its_actuators_for_no_holding_effort():
     for name in ("crane.slew.torque_hold", "crane.boom_cyl.force_hold", "crane.jib_cyl.force_hold"):
         assert np.all(result.arrays[name] == 0.0), name
     assert abs(result.arrays["hydraulics.boom_cyl.force"][0]) < 1.0e4  # 1 t-force of seal friction and rod side
+
+
+@pytest.mark.parametrize("mode", ["direct", "isolate"])
+def test_a_20_t_payload_starts_at_its_static_tension_with_units_stepped_directly_or_isolated(mode):
+    # --direct reads the crane's outputs as attributes, --isolate runs each unit in its own process
+    sim = Simulation.from_ssd(IDEAL, parameters={"crane.load.mass": 20000.0, **CALM}, **{mode: True})
+    result = sim.run(stop_time=0.3, outputs=["crane.wire.tension"])
+    assert result.ok, result.summary["error"]
+    assert _worst_deviation(result.arrays["crane.wire.tension"], 20000.0) < 0.01

@@ -165,9 +165,12 @@ class CraneMultibody(CranesimSlave):
 
     def enter_initialization_mode(self) -> None:
         super().enter_initialization_mode()
+        # From the values set before initialization (cranesim's master sets them all then; its
+        # direct mode reads the attributes without a get call)
+        self._update_holds(self._start_angles())
         # While initializing, every get refreshes the holding efforts from the parameters set so
-        # far (a master may set them before or during initialization). An instance attribute, so
-        # the class's fast get path stays as it is for stepping.
+        # far (libcosim sets them during initialization). An instance attribute, so the class's
+        # fast get path stays as it is for stepping.
         self.get_real = self._get_real_initializing
 
     def _get_real_initializing(self, vrs: list[int]) -> list[float]:
