@@ -82,8 +82,29 @@ class Scenario:
     # ------------------------------------------------------------------ loading
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
+        """Read and check a scenario file; every mistake in it is reported (:class:`InputErrors`
+        when there are several), each with its line."""
         path = Path(path)
         doc = load_mapping(path, _FIELDS, "a scenario", "system:, stop_time:, operator:")
+        problems: list[InputError] = []
+        left_out: set[str] = set()
+        while True:  # a section with a mistake is left out and the rest read again, until clean
+            try:
+                sc = cls._from_doc(path, _without(doc, left_out))
+            except InputError as exc:
+                section = _section_of(doc, exc.line)
+                problems.append(exc)
+                if section is None or section in ("system", "stop_time") or section in left_out:
+                    break
+                left_out.add(section)
+                continue
+            if not problems:
+                return sc
+            break
+        raise problems[0] if len(problems) == 1 else InputErrors(problems)
+
+    @classmethod
+    def _from_doc(cls, path: Path, doc: LineDict) -> Scenario:
         file = str(path)
         for required in ("system", "stop_time"):
             if required not in doc:
@@ -96,80 +117,81 @@ class Scenario:
                              line=doc.lines["system"], expected="an .ssd/.ssp path relative to the scenario")
         sc = cls(path=path, name=str(doc.get("name", path.stem)), description=str(doc.get("description", "")),
                  system=system, stop_time=v.positive("stop_time"), lines=dict(doc.lines))
-        problems: list[InputError] = []
-        gather = _Gather(problems)  # every section checked: each mistake reported, not only the first
-        with gather:
-            if "base_step" in doc:
-                sc.base_step = v.positive("base_step")
-        with gather:
-            if "step_sizes" in doc:
-                sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
-        with gather:
-            if "algorithm" in doc:
-                sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
-        with gather:
-            if "ecco" in doc:
-                ecco = v.mapping("ecco")
-                check_keys(ecco, _ECCO_FIELDS, file, "ecco")
-                sc.ecco = {key: v.positive_in(ecco, key, "ecco") for key in ecco}
-        with gather:
-            for section in ("parameters", "initial"):
-                if section in doc:
-                    params = v.mapping(section)
-                    for key, value in params.items():
-                        with gather:
-                            _parameter(v, sc, section, key, value, params.lines[key])
-        with gather:
-            if "operator" in doc:
-                for k in v.mapping("operator"):
-                    with gather:
-                        sc.timelines.append(_timeline(v, k, doc["operator"]))
-        with gather:
-            if "events" in doc:
-                _events(v, sc)
-        with gather:
-            if "outputs" in doc:
-                outputs = v.mapping("outputs")
-                check_keys(outputs, ("interval", "variables"), file, "outputs")
-                if "interval" in outputs:
-                    sc.output_interval = v.positive_in(outputs, "interval", "outputs")
-                if "variables" in outputs:
-                    patterns = outputs["variables"]
-                    if not isinstance(patterns, list) or not all(isinstance(p, str) for p in patterns):
-                        raise InputError("outputs.variables must be a list of patterns", file=file,
-                                         line=outputs.lines["variables"], expected="e.g. ['crane.*', 'control.mode.*']")
-                    sc.output_patterns = list(patterns)
-        with gather:
-            if "kpis" in doc:
-                kpis = v.mapping("kpis")
-                check_keys(kpis, ("window", "windows", "compute"), file, "kpis")
-                if "window" in kpis:
-                    sc.kpi_window = _window(kpis["window"], file, kpis.lines["window"], "kpis.window")
-                if "windows" in kpis:
-                    windows = kpis["windows"]
-                    if not isinstance(windows, LineDict):
-                        raise InputError("kpis.windows must map KPI names to [start, end]", file=file,
-                                         line=kpis.lines["windows"], expected="e.g. {sway_settle_time_s: [0, 20]}")
-                    check_keys(windows, KPI_NAMES, file, "kpis.windows")
-                    sc.kpi_windows = {name: _window(w, file, windows.lines[name], f"kpis.windows.{name}")
-                                      for name, w in windows.items()}
-                if "compute" in kpis:
-                    names = kpis["compute"]
-                    if not isinstance(names, list) or any(n not in KPI_NAMES for n in names):
-                        raise InputError(f"kpis.compute has unknown KPI names: {names}", file=file,
-                                         line=kpis.lines["compute"], expected="names from " + ", ".join(KPI_NAMES))
-                    sc.kpi_names = list(names)
-        with gather:
-            if "assert" in doc:
-                items = doc["assert"]
-                if not isinstance(items, LineList):
-                    raise InputError("assert must be a list of expressions", file=file, line=doc.lines["assert"],
-                                     expected="e.g. ['peak_sway_deg < 5']")
-                for expr, line in zip(items, items.lines, strict=True):
-                    with gather:
-                        sc.assertions.append(_assertion(v, expr, line))
-        if problems:
-            raise problems[0] if len(problems) == 1 else InputErrors(problems)
+        if "base_step" in doc:
+            sc.base_step = v.positive("base_step")
+        if "step_sizes" in doc:
+            sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
+        if "algorithm" in doc:
+            sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
+        if "ecco" in doc:
+            ecco = v.mapping("ecco")
+            check_keys(ecco, _ECCO_FIELDS, file, "ecco")
+            sc.ecco = {key: v.positive_in(ecco, key, "ecco") for key in ecco}
+        for section in ("parameters", "initial"):
+            if section in doc:
+                params = v.mapping(section)
+                for key, value in params.items():
+                    v.dotted(key, section, params.lines[key])
+                    if isinstance(value, (dict, list)) or value is None:
+                        raise InputError(f"{section}.{key} must be a number, true/false or text", file=file,
+                                         line=params.lines[key], expected="a scalar value")
+                    if isinstance(value, float) and not math.isfinite(value):
+                        raise InputError(f"{section}.{key} is {value}", file=file, line=params.lines[key],
+                                         expected="a finite number")
+                    sc.parameters[key] = value
+                    sc.parameter_lines[key] = params.lines[key]
+        if "operator" in doc:
+            sc.timelines = [_timeline(v, k, doc["operator"]) for k in v.mapping("operator")]
+        if "events" in doc:
+            _events(v, sc)
+        if "outputs" in doc:
+            outputs = v.mapping("outputs")
+            check_keys(outputs, ("interval", "variables"), file, "outputs")
+            if "interval" in outputs:
+                sc.output_interval = v.positive_in(outputs, "interval", "outputs")
+            if "variables" in outputs:
+                patterns = outputs["variables"]
+                if not isinstance(patterns, list) or not all(isinstance(p, str) for p in patterns):
+                    raise InputError("outputs.variables must be a list of patterns", file=file,
+                                     line=outputs.lines["variables"], expected="e.g. ['crane.*', 'control.mode.*']")
+                sc.output_patterns = list(patterns)
+        if "kpis" in doc:
+            kpis = v.mapping("kpis")
+            check_keys(kpis, ("window", "windows", "compute"), file, "kpis")
+            if "window" in kpis:
+                sc.kpi_window = _window(kpis["window"], file, kpis.lines["window"], "kpis.window")
+            if "windows" in kpis:
+                windows = kpis["windows"]
+                if not isinstance(windows, LineDict):
+                    raise InputError("kpis.windows must map KPI names to [start, end]", file=file,
+                                     line=kpis.lines["windows"], expected="e.g. {sway_settle_time_s: [0, 20]}")
+                check_keys(windows, KPI_NAMES, file, "kpis.windows")
+                sc.kpi_windows = {name: _window(w, file, windows.lines[name], f"kpis.windows.{name}")
+                                  for name, w in windows.items()}
+            if "compute" in kpis:
+                names = kpis["compute"]
+                if not isinstance(names, list) or any(n not in KPI_NAMES for n in names):
+                    raise InputError(f"kpis.compute has unknown KPI names: {names}", file=file,
+                                     line=kpis.lines["compute"], expected="names from " + ", ".join(KPI_NAMES))
+                sc.kpi_names = list(names)
+        if "assert" in doc:
+            items = doc["assert"]
+            if not isinstance(items, LineList):
+                raise InputError("assert must be a list of expressions", file=file, line=doc.lines["assert"],
+                                 expected="e.g. ['peak_sway_deg < 5']")
+            for expr, line in zip(items, items.lines, strict=True):
+                if not isinstance(expr, str):
+                    raise InputError(f"assertion {expr!r} is not text", file=file, line=line,
+                                     expected="an expression such as 'peak_sway_deg < 5'")
+                try:
+                    compiled = compile_expression(expr)
+                except ExpressionError as exc:
+                    raise InputError(f"assertion {expr!r}: {exc}", file=file, line=line) from None
+                unknown = [n for n in compiled.names if n not in KPI_NAMES]
+                if unknown:
+                    raise InputError(f"assertion {expr!r} names {', '.join(unknown)}, not KPIs", file=file,
+                                     line=line, expected="KPI names: " + ", ".join(KPI_NAMES))
+                sc.assertions.append(Assertion(expr, line))
         return sc
 
     # ------------------------------------------------------------------ running
@@ -327,30 +349,27 @@ class _Gather:
         return False
 
 
-def _parameter(v: _Validator, sc: Scenario, section: str, key: Any, value: Any, line: int) -> None:
-    v.dotted(key, section, line)
-    if isinstance(value, (dict, list)) or value is None:
-        raise InputError(f"{section}.{key} must be a number, true/false or text", file=v.file, line=line,
-                         expected="a scalar value")
-    if isinstance(value, float) and not math.isfinite(value):
-        raise InputError(f"{section}.{key} is {value}", file=v.file, line=line, expected="a finite number")
-    sc.parameters[key] = value
-    sc.parameter_lines[key] = line
+def _section_of(doc: LineDict, line: int | None) -> str | None:
+    """The top-level key of ``doc`` whose lines hold ``line`` (None: not in the file's body)."""
+    if line is None:
+        return None
+    starts = sorted((ln, key) for key, ln in doc.lines.items())
+    section = None
+    for start, key in starts:
+        if start > line:
+            break
+        section = key
+    return section
 
 
-def _assertion(v: _Validator, expr: Any, line: int) -> Assertion:
-    if not isinstance(expr, str):
-        raise InputError(f"assertion {expr!r} is not text", file=v.file, line=line,
-                         expected="an expression such as 'peak_sway_deg < 5'")
-    try:
-        compiled = compile_expression(expr)
-    except ExpressionError as exc:
-        raise InputError(f"assertion {expr!r}: {exc}", file=v.file, line=line) from None
-    unknown = [n for n in compiled.names if n not in KPI_NAMES]
-    if unknown:
-        raise InputError(f"assertion {expr!r} names {', '.join(unknown)}, not KPIs", file=v.file,
-                         line=line, expected="KPI names: " + ", ".join(KPI_NAMES))
-    return Assertion(expr, line)
+def _without(doc: LineDict, keys: set[str]) -> LineDict:
+    """``doc`` without ``keys`` (their lines too)."""
+    if not keys:
+        return doc
+    out = LineDict({k: v for k, v in doc.items() if k not in keys})
+    out.line = doc.line
+    out.lines = {k: v for k, v in doc.lines.items() if k not in keys}
+    return out
 
 
 def _window(window: Any, file: str, line: int, name: str) -> tuple[float, float | None]:

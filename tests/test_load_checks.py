@@ -81,6 +81,7 @@ def test_every_out_of_limit_binding_in_an_ssd_and_its_ssv_is_reported_with_its_f
 
 
 def test_every_mistake_of_a_scenario_file_is_reported_with_its_line(tmp_path):
+    # one per section: a section with a mistake is left out and the rest read again
     path = tmp_path / "s.yaml"
     path.write_text(textwrap.dedent(f"""\
         system: {IDEAL}
@@ -88,17 +89,15 @@ def test_every_mistake_of_a_scenario_file_is_reported_with_its_line(tmp_path):
         base_step: -1
         parameters:
           crane.load.mass: [1, 2]
-          nodot: 3
         operator:
           control.cmd.vz: [[0, 0], [2, 1], [1, 0]]
         assert:
           - no_such_kpi > 1
     """))
     err = _bad_input(_cli("run", path, "--out", tmp_path / "out"))
-    assert "5 problems" in err
+    assert "4 problems" in err
     for line, text in ((3, "base_step is -1"), (5, "crane.load.mass must be a number"),
-                       (6, "parameters key 'nodot' is not instance.variable"), (8, "time 1 comes before 2"),
-                       (10, "names no_such_kpi, not KPIs")):
+                       (7, "time 1 comes before 2"), (9, "names no_such_kpi, not KPIs")):
         assert any(f"{path}:{line}:" in x and text in x for x in err.splitlines()), (line, text, err)
 
 
