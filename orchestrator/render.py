@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from orchestrator.errors import InputError
+from orchestrator.errors import InputError, SimulationError
 
 BACKENDS = ("egl", "osmesa")
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")  # containers ffmpeg picks by suffix that take H.264
@@ -119,7 +119,9 @@ def render_video(run_dir: Path, out: Path, fps: float = 25.0, size: tuple[int, i
             continue
         if code == _BAD_INPUT:
             raise InputError(message, file=str(run_dir))
-        raise RuntimeError(f"rendering with MUJOCO_GL={backend} failed: {stderr.strip()[-2000:]}")
+        # a render that fails after it started: exit 1 with the child's last words, no traceback here
+        raise SimulationError(f"rendering with MUJOCO_GL={backend} failed: {_last_line(stderr) or code}",
+                              detail=stderr.strip()[-2000:])
     raise InputError("no offscreen OpenGL backend works here (" + "; ".join(failures) + ")",
                      expected="Mesa's EGL or OSMesa (Debian: apt-get install libegl1 libegl-mesa0 libosmesa6), "
                               "or MUJOCO_GL set to a backend that works")
@@ -186,7 +188,8 @@ def _join_segments(segments: list[Path], out: Path) -> None:
                                "-safe", "0", "-i", str(listing), "-c", "copy", "-movflags", "+faststart", str(out)],
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            raise RuntimeError(f"joining the video's parts failed: {proc.stderr.strip()[-2000:]}")
+            raise SimulationError(f"joining the video's parts failed: {_last_line(proc.stderr) or proc.returncode}",
+                                  detail=proc.stderr.strip()[-2000:])
     finally:
         listing.unlink(missing_ok=True)
 

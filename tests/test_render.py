@@ -133,3 +133,18 @@ def test_render_speed_benchmark_reports_the_configurations_side_by_side() -> Non
     for key in ("fps_antialias4", "fps_one_job", "fps_parallel", "speedup_antialias_off", "speedup_parallel"):
         assert report[key] > 0.0, key
     assert report["size"] == "160x120" and report["jobs"] >= 1
+
+
+def test_a_renderer_that_fails_after_starting_is_a_run_error_with_its_last_line(run_dir: Path, tmp_path: Path,
+                                                                              monkeypatch) -> None:
+    import orchestrator.render as render
+    from orchestrator.errors import SimulationError
+
+    child = "Traceback (most recent call last):\n  File x\nValueError: the encoder ran out of disk\n"
+    monkeypatch.setattr(render, "_render_parts", lambda *args, **kwargs: (1, [], child))
+    with pytest.raises(SimulationError) as err:
+        render_video(run_dir, tmp_path / "v.mp4", backends=("egl",))
+    # exit 1 (a run error, not bad input), one line naming the cause; the traceback kept as detail
+    assert err.value.exit_code == 1
+    assert str(err.value) == "rendering with MUJOCO_GL=egl failed: ValueError: the encoder ran out of disk"
+    assert "Traceback" in err.value.detail
