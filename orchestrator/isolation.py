@@ -94,6 +94,7 @@ class RemoteSlave:
         self.md = model_description
         self.name = instance_name
         self.log: list[LogRecord] = []
+        self._log_sink = log_sink
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self._process = ctx.Process(target=_serve, args=(child, str(Path(unzip_dir) / "modelDescription.xml"),
@@ -115,7 +116,10 @@ class RemoteSlave:
             self._process.join(timeout=5)
             raise UnitProcessDied(self.name, self._process.exitcode) from None
         for status, category, text in logs:
-            self.log.append(LogRecord(self.name, status, category, text))
+            record = LogRecord(self.name, status, category, text)
+            self.log.append(record)
+            if self._log_sink is not None:
+                self._log_sink(record)
         if kind == "fmi":
             raise FmiCallError(*payload)
         if kind == "error":

@@ -7,17 +7,19 @@ import json
 import subprocess
 import sys
 
+import pytest
 from conftest import REPO
 
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
 
 
-def test_a_start_angle_clipped_at_its_end_stop_is_a_warning_on_stderr_and_in_the_summary(tmp_path):
+@pytest.mark.parametrize("mode", [[], ["--isolate"], ["--direct"]], ids=["fmu", "isolate", "direct"])
+def test_a_start_angle_clipped_at_its_end_stop_is_a_warning_on_stderr_and_in_the_summary(tmp_path, mode):
     # 45 given in degrees where radians are expected: the crane clips it to the boom's end stop
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(IDEAL), "--stop-time", "0.05",
-                           "--set", "crane.boom.angle0=45", "--out", str(out), "--quiet"], capture_output=True,
-                          text=True, cwd=REPO, timeout=600)
+                           "--set", "crane.boom.angle0=45", "--out", str(out), "--quiet", *mode],
+                          capture_output=True, text=True, cwd=REPO, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "crane warning at t=0 s: boom angle 45 rad is outside its end stops" in proc.stderr
     summary = json.loads((out / "summary.json").read_text())
