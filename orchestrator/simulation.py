@@ -1,8 +1,8 @@
 """The Python API: load a system, run it, get results and a summary.
 
     from orchestrator.simulation import Simulation
-    result = Simulation.from_ssd("scenarios/systems/ideal.ssd").run(stop_time=10, out_dir="out")
-    result.arrays["crane.load.z"]
+    result = Simulation.from_ssd("scenarios/systems/ideal/SystemStructure.ssd").run(stop_time=2, out_dir="out")
+    result.arrays["crane.load.z"], result.kpis, result.summary["real_time_factor"]
 
 Whatever ends a run (its stop time, a unit's error, a NaN, Ctrl-C, SIGTERM), the results
 recorded so far stay on disk and ``summary.json`` says why it ended.
@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import platform
 import signal
 import time as _time
 import traceback
 from collections.abc import Iterable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,16 +32,85 @@ from orchestrator.system import LoadedSystem, load_system
 ALGORITHMS = ("jacobi", "gauss-seidel", "ecco")
 
 
-@dataclass
 class RunResult:
-    status: str
-    summary: dict[str, Any]
-    out_dir: Path | None
-    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    """What a run gives back, from :meth:`Simulation.run` and from ``Scenario.run``
+    (docs/architecture.md, "Python API").
+
+    ``arrays`` maps ``time`` and each recorded ``instance.variable`` to a numpy array (read from
+    the results folder's ``results.csv`` on first use when the run kept nothing in memory);
+    ``kpis`` the key performance indicators (over the scenario's windows, or over the whole run
+    for a plain system run); ``assertions`` the scenario's assertions judged; ``summary`` what
+    ``summary.json`` holds. ``to_pandas()`` gives the arrays as a DataFrame indexed by time.
+
+    A scenario run's result still unpacks as the older ``(result, kpis, assertions)`` tuple.
+    """
+
+    def __init__(self, status: str, summary: dict[str, Any], out_dir: Path | None,
+                 arrays: dict[str, np.ndarray] | None = None, kpis: dict[str, float] | None = None,
+                 assertions: list[dict[str, Any]] | None = None, load_mass: float | None = None) -> None:
+        self.status = status
+        self.summary = summary
+        self.out_dir = out_dir
+        self._arrays = arrays if arrays else None
+        self._kpis = kpis
+        self.assertions: list[dict[str, Any]] = list(assertions or [])
+        self._load_mass = load_mass
 
     @property
     def ok(self) -> bool:
         return self.status == "completed"
+
+    @property
+    def passed(self) -> bool:
+        """The run completed and no assertion that was evaluated failed (skipped ones do not count)."""
+        return self.ok and not any(a.get("passed") is False for a in self.assertions)
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        if self._arrays is None:
+            csv = self.out_dir / "results.csv" if self.out_dir is not None else None
+            if csv is not None and csv.is_file():
+                from orchestrator.recording import read_csv
+
+                self._arrays = read_csv(csv)
+            else:
+                self._arrays = {}
+        return self._arrays
+
+    @arrays.setter
+    def arrays(self, value: dict[str, np.ndarray]) -> None:
+        self._arrays = value
+
+    @property
+    def kpis(self) -> dict[str, float]:
+        if self._kpis is None:
+            from orchestrator.kpis import compute_kpis
+
+            self._kpis = compute_kpis(self.arrays, (self.summary.get("start_time") or 0.0, None), self._load_mass)
+            residual = self.summary.get("worst_bond_energy_residual_J")
+            if residual is not None:
+                self._kpis["worst_bond_energy_residual_J"] = residual
+        return self._kpis
+
+    def to_pandas(self):  # noqa: ANN201 - pandas is an optional extra
+        """The recorded arrays as a ``pandas.DataFrame`` indexed by ``time`` (``pip install cranesim[pandas]``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise InputError("to_pandas() needs pandas, which is not installed",
+                             expected="pip install 'cranesim[pandas]' (or pip install pandas)") from None
+        arrays = dict(self.arrays)
+        time = arrays.pop("time", None)
+        return pd.DataFrame(arrays, index=pd.Index(time, name="time") if time is not None else None)
+
+    def __iter__(self):  # noqa: ANN204 - the (result, kpis, assertions) tuple scenario runs returned
+        return iter((self, self.kpis, self.assertions))
+
+    def __getitem__(self, index: int) -> Any:
+        return (self, self.kpis, self.assertions)[index]
+
+    def __repr__(self) -> str:
+        return f"RunResult(status={self.status!r}, out_dir={self.out_dir!r}, kpis={len(self.kpis)})"
 
 
 def _sha256(path: Path) -> str:
@@ -73,9 +142,16 @@ class Simulation:
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
                  step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
-                 direct: bool = False, ecco: dict[str, float] | None = None) -> Simulation:
+                 direct: bool = False, ecco: dict[str, float] | None = None,
+                 parameter_origins: dict[str, tuple[str | None, int | None]] | None = None) -> Simulation:
+        """Load and check the system at ``path`` with ``parameters`` (``{"crane.load.mass": 20000.0}``)
+        on top of its own values; a wrong parameter is blamed on ``parameter_origins[name]``
+        (file, line) when given, else on ``parameter_source``."""
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
-                             override_source=parameter_source)
+                             override_source=parameter_source, override_origins=parameter_origins)
+        from orchestrator.holding import apply_holding_efforts
+
+        apply_holding_efforts(system, set(parameters or {}))  # the same start equilibrium on every route
         return cls(system, algorithm, extrapolate, isolate, direct, ecco)
 
     def _make_algorithm(self):  # noqa: ANN202
@@ -99,14 +175,17 @@ class Simulation:
             outputs: list[str] | None = None, output_interval: float | None = None,
             manipulators: Iterable[Manipulator] = (), observers: Iterable[Observer] = (),
             keep_in_memory: bool = True, extra_summary: dict[str, Any] | None = None,
-            progress: Any = None) -> RunResult:
-        """Run to ``stop_time`` (default: the system's DefaultExperiment stopTime)."""
+            progress: Any = None, start_time: float | None = None) -> RunResult:
+        """Run from ``start_time`` to ``stop_time`` (defaults: the system's DefaultExperiment)."""
         stop = stop_time if stop_time is not None else self.system.structure.stop_time
         if stop is None:
             raise InputError("no stop time given and the system has no DefaultExperiment stopTime",
                              file=self.system.file, expected="--stop-time SECONDS")
-        if not stop > self.system.structure.start_time:
-            raise InputError(f"stop time {stop} is not after the start time {self.system.structure.start_time}",
+        start = start_time if start_time is not None else self.system.structure.start_time
+        if not math.isfinite(start):
+            raise InputError(f"start time {start} is not a finite number", expected="--start-time SECONDS")
+        if not stop > start:
+            raise InputError(f"stop time {stop} is not after the start time {start}",
                              expected="a stop time > start time")
         out_path = Path(out_dir) if out_dir is not None else None
         all_observers: list[Observer] = []
@@ -128,7 +207,7 @@ class Simulation:
         if progress is not None:
             all_observers.append(progress)
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
-                              stop_time=stop, isolate=self.isolate, direct=self.direct)
+                              start_time=start, stop_time=stop, isolate=self.isolate, direct=self.direct)
         status, error = "completed", None
         # Signals only set a flag: raising from a handler could land inside a unit's Python code
         # (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
@@ -157,6 +236,7 @@ class Simulation:
             execution.terminate()
             _restore_handlers(previous_handlers)
         summary = self._summary(execution, status, error, stop, wall, csv)
+        summary.update(execution.unit_log.summary())
         if energy is not None:
             summary.update(energy.summary())
         algorithm = execution.algorithm
@@ -170,11 +250,19 @@ class Simulation:
                                       "rejected": algorithm.rejected}
         if extra_summary:
             summary.update(extra_summary)
-        arrays = memory.arrays() if memory is not None else {}
-        result = RunResult(status, summary, out_path, arrays)
+        arrays = memory.arrays() if memory is not None else None
+        from orchestrator.kpis import load_mass_of
+
+        result = RunResult(status, summary, out_path, arrays, load_mass=load_mass_of(self.system))
         if out_path is not None:
             write_summary(out_path, summary)
         return result
+
+    def _column_units(self, csv: CsvRecorder | None) -> dict[str, str | None] | None:
+        """results.csv's columns with their units from the model descriptions (None: the FMU gives none)."""
+        if csv is None:
+            return None
+        return {"time": "s", **{name: _unit_of_column(self.system, name) for name, _, _ in csv.columns}}
 
     def _summary(self, execution: Execution, status: str, error: dict | None, stop: float, wall: float,
                  csv: CsvRecorder | None) -> dict[str, Any]:
@@ -209,6 +297,7 @@ class Simulation:
                                                          "max_change": init.max_change, "worst": init.worst},
             "parameters": {f"{u.name}.{k}": v for u in self.system.units.values() for k, v in u.start_values.items()},
             "results_rows": csv.rows if csv is not None else None,
+            "column_units": self._column_units(csv),
             "last_recorded_time": csv.last_time if csv is not None else None,
             "warnings": list(self.system.warnings) + (
                 [f"initialization did not converge after {init.iterations} iterations (largest change "
@@ -216,6 +305,13 @@ class Simulation:
             "cranesim_version": __version__,
             "python": platform.python_version(),
         }
+
+
+def _unit_of_column(system: LoadedSystem, column: str) -> str | None:
+    instance, _, variable = column.partition(".")
+    unit = system.units.get(instance)
+    info = unit.variables.get(variable) if unit is not None else None
+    return info.unit if info is not None else None
 
 
 def write_summary(out_dir: Path, summary: dict[str, Any]) -> None:
