@@ -102,14 +102,28 @@ def make_plots(arrays: dict[str, np.ndarray], out_dir: Path, title: str = "") ->
 
     pressures = sorted(k for k in arrays if k.endswith((".p_a", ".p_b", ".pump.pressure")))
     if pressures:
-        fig, ax = plt.subplots(figsize=(9, 4))
+        # A motor's torque follows its pressure difference, which the paper's Fig. 11(b) plots
+        # for the winch: one panel of those below the absolute line pressures.
+        motors = [k[:-len(".p_a")] for k in pressures
+                  if k.endswith(".motor.p_a") or k.endswith(".slew.p_a") if f"{k[:-len('.p_a')]}.p_b" in arrays]
+        fig, axes = plt.subplots(2 if motors else 1, 1, figsize=(9, 6.5 if motors else 4), sharex=True,
+                                 squeeze=False)
+        ax = axes[0][0]
         for key in pressures:
             ax.plot(t, arrays[key] / 1e5, label=friendly(key, pressures))
         ax.axhline(350, color="red", lw=0.8, ls="--", label="350 bar limit")
         ax.set_ylabel("pressure [bar]")
-        ax.set_xlabel("time [s]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
+        if motors:
+            below = axes[1][0]
+            for motor in motors:
+                name = friendly(f"{motor}.p_a", pressures).replace(", line A", "")
+                below.plot(t, (arrays[f"{motor}.p_a"] - arrays[f"{motor}.p_b"]) / 1e5, label=f"{name}: p_a - p_b")
+            below.set_ylabel("pressure difference [bar]")
+            below.grid(True, alpha=0.3)
+            below.legend(fontsize=7)
+        axes[-1][0].set_xlabel("time [s]")
         save(fig, "pressures.png", "Hydraulic pressures (cf. paper Fig. 11)")
 
     forces = _series(arrays, "boom_cyl.force") + _series(arrays, "jib_cyl.force")

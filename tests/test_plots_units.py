@@ -50,6 +50,28 @@ def test_plots_give_forces_and_tension_in_kn_with_friendly_legends(tmp_path, mon
     assert "\u00b11\u00b0: settled (sway_settle_time_s)" in sway and "sway in the ship's x-z plane" in sway
 
 
+def test_the_pressures_plot_shows_each_motor_s_pressure_difference_as_the_paper_s_fig_11b(tmp_path, monkeypatch):
+    drawn = _figures(monkeypatch)
+    t = np.linspace(0, 1, 11)
+    arrays = {"time": t, "winch.motor.p_a": 1.5e7 + 1e6 * t, "winch.motor.p_b": 2e6 + 0 * t,
+              "winch.pump.pressure": 1.6e7 + 0 * t, "hydraulics.boom_cyl.p_a": 1e7 + 0 * t}
+    make_plots(arrays, tmp_path, "case")
+    absolute, difference = drawn["pressures.png"].axes
+    assert len(absolute.lines) == 5  # four line pressures and the 350 bar limit
+    assert difference.get_ylabel() == "pressure difference [bar]"
+    (line,) = difference.lines
+    assert np.allclose(line.get_ydata(), 130.0 + 10.0 * t)  # (p_a - p_b) / 1e5
+    assert difference.get_legend().get_texts()[0].get_text() == "winch motor: p_a - p_b"
+
+
+def test_without_a_motor_the_pressures_plot_has_the_line_pressures_alone(tmp_path, monkeypatch):
+    drawn = _figures(monkeypatch)
+    t = np.linspace(0, 1, 11)
+    make_plots({"time": t, "hydraulics.boom_cyl.p_a": 1e7 + 0 * t, "hydraulics.boom_cyl.p_b": 5e6 + 0 * t},
+               tmp_path, "case")
+    assert len(drawn["pressures.png"].axes) == 1
+
+
 def test_a_scenario_runs_folder_records_each_columns_unit_and_titles_its_replay_after_the_scenario(tmp_path):
     out = tmp_path / "some-folder"
     proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(REPO / "scenarios" / "ahc_winch.yaml"),
