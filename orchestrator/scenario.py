@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orchestrator.errors import InputError
+from orchestrator.errors import InputError, InputErrors
 from orchestrator.events import (
     ACTIONS,
     Action,
@@ -39,7 +39,8 @@ from orchestrator.events import (
     TimelineManipulator,
 )
 from orchestrator.expressions import ExpressionError, compile_expression
-from orchestrator.kpis import KPI_NAMES, compute_kpis, signals_needed
+from orchestrator.holding import HOLDING_EFFORTS, apply_holding_efforts  # noqa: F401 - their old home
+from orchestrator.kpis import KPI_NAMES, signals_needed
 from orchestrator.yaml_lines import LineDict, LineList, check_keys, load_mapping
 
 _FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "ecco",
@@ -76,12 +77,34 @@ class Scenario:
     kpi_names: list[str] | None = None
     assertions: list[Assertion] = field(default_factory=list)
     lines: dict[str, int] = field(default_factory=dict)
+    parameter_lines: dict[str, int] = field(default_factory=dict)  # parameters:/initial: key -> its line
 
     # ------------------------------------------------------------------ loading
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
+        """Read and check a scenario file; every mistake in it is reported (:class:`InputErrors`
+        when there are several), each with its line."""
         path = Path(path)
         doc = load_mapping(path, _FIELDS, "a scenario", "system:, stop_time:, operator:")
+        problems: list[InputError] = []
+        left_out: set[str] = set()
+        while True:  # a section with a mistake is left out and the rest read again, until clean
+            try:
+                sc = cls._from_doc(path, _without(doc, left_out))
+            except InputError as exc:
+                section = _section_of(doc, exc.line)
+                problems.append(exc)
+                if section is None or section in ("system", "stop_time") or section in left_out:
+                    break
+                left_out.add(section)
+                continue
+            if not problems:
+                return sc
+            break
+        raise problems[0] if len(problems) == 1 else InputErrors(problems)
+
+    @classmethod
+    def _from_doc(cls, path: Path, doc: LineDict) -> Scenario:
         file = str(path)
         for required in ("system", "stop_time"):
             if required not in doc:
@@ -119,6 +142,7 @@ class Scenario:
                         raise InputError(f"{section}.{key} is {value}", file=file, line=params.lines[key],
                                          expected="a finite number")
                     sc.parameters[key] = value
+                    sc.parameter_lines[key] = params.lines[key]
         if "operator" in doc:
             sc.timelines = [_timeline(v, k, doc["operator"]) for k in v.mapping("operator")]
         if "events" in doc:
@@ -180,11 +204,15 @@ class Scenario:
 
         params = dict(self.parameters)
         params.update(overrides or {})
+        # a wrong value is blamed where it was written: its line here, or the command line (--set)
+        origins: dict[str, tuple[str | None, int | None]] = {
+            k: (str(self.path), self.parameter_lines.get(k)) for k in self.parameters}
+        origins.update({k: (None, None) for k in overrides or {}})
         sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
                                   algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
-                                  direct=direct, ecco=self.ecco, step_timeout=step_timeout)
+                                  direct=direct, ecco=self.ecco, parameter_origins=origins,
+                                  step_timeout=step_timeout)
         self._check_against(sim.system)
-        apply_holding_efforts(sim.system, set(params))
         return sim
 
     def _check_against(self, system) -> None:  # noqa: ANN001
@@ -195,26 +223,39 @@ class Scenario:
                 raise InputError(f"outputs.interval {self.output_interval} is not a multiple of the base step "
                                  f"{system.base_step}", file=file, line=self.lines.get("outputs"),
                                  expected=f"a multiple of {system.base_step} s")
+        problems: list[InputError] = []
+        gather = _Gather(problems)  # each name the system lacks is reported, not only the first
         for tl in self.timelines:
-            _check_input(system, tl.instance, tl.variable, file, self.lines.get("operator"))
-            for value in tl.values:
-                _check_value(system, tl.instance, tl.variable, value, file, self.lines.get("operator"))
+            with gather:
+                line = getattr(tl, "line", None) or self.lines.get("operator")
+                _check_input(system, tl.instance, tl.variable, file, line)
+                for value in tl.values:
+                    _check_value(system, tl.instance, tl.variable, value, file, line)
         for ev in self.time_events:
-            _check_input(system, ev.action.instance, ev.action.variable, file, ev.action.line)
-            _check_value(system, ev.action.instance, ev.action.variable, ev.action.value, file, ev.action.line)
+            with gather:
+                _check_input(system, ev.action.instance, ev.action.variable, file, ev.action.line)
+                _check_value(system, ev.action.instance, ev.action.variable, ev.action.value, file,
+                             ev.action.line)
         for ev in self.condition_events:
             for a in ev.actions:
-                _check_input(system, a.instance, a.variable, file, a.line)
-                _check_value(system, a.instance, a.variable, a.value, file, a.line)
+                with gather:
+                    _check_input(system, a.instance, a.variable, file, a.line)
+                    _check_value(system, a.instance, a.variable, a.value, file, a.line)
             for name in ev.when.names:
                 inst, _, var = name.partition(".")
                 if inst not in system.units or var not in system.units[inst].variables:
-                    raise InputError(f"condition {ev.when.source!r} names {name}, not a variable of the system",
-                                     file=file, line=ev.actions[0].line, expected="instance.variable")
+                    problems.append(InputError(f"condition {ev.when.source!r} names {name}, not a variable of the "
+                                               "system", file=file, line=ev.actions[0].line,
+                                               expected="instance.variable"))
+        if problems:
+            raise problems[0] if len(problems) == 1 else InputErrors(problems)
 
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
-            direct: bool = False, realtime: Any = None, step_timeout: float | None = None):  # noqa: ANN201
+            direct: bool = False, realtime: Any = None, start_time: float | None = None,
+            step_timeout: float | None = None):  # noqa: ANN201
+        """Run the scenario into ``out_dir``; the result has ``arrays``, ``kpis``, ``assertions``,
+        ``summary`` and ``to_pandas()`` (:class:`orchestrator.simulation.RunResult`)."""
         from orchestrator import outdir
 
         outdir.check_out_dir(out_dir, make=False)
@@ -222,13 +263,13 @@ class Scenario:
         # the folder stays this run's until its summary, KPIs and plots are written
         outdir.claim(out_dir)
         try:
-            return self._run(sim, out_dir, stop_time, progress, plots, realtime)
+            return self._run(sim, out_dir, stop_time, progress, plots, realtime, start_time)
         finally:
             outdir.release(out_dir)
 
     def _run(self, sim: Any, out_dir: Path, stop_time: float | None, progress: Any, plots: bool,
-             realtime: Any):  # noqa: ANN202
-        from orchestrator.simulation import write_summary_or_report
+             realtime: Any, start_time: float | None):  # noqa: ANN202
+        from orchestrator.simulation import write_summary, write_summary_or_report
 
         stop = stop_time if stop_time is not None else self.stop_time
         for tl in self.timelines:
@@ -246,37 +287,24 @@ class Scenario:
         if self.output_patterns is not None:
             patterns = list(self.output_patterns) + [p for p in signals_needed() if _matches_any(sim.system, p)]
         result = sim.run(stop_time=stop, out_dir=out_dir, outputs=patterns, output_interval=self.output_interval,
-                         manipulators=manipulators, observers=observers, keep_in_memory=False, progress=progress)
+                         manipulators=manipulators, observers=observers, keep_in_memory=False, progress=progress,
+                         start_time=start_time)
         if realtime is not None:
             result.summary.update(realtime.summary())
-        from orchestrator.recording import read_csv
+        from orchestrator.kpis import evaluate_kpis, judge_assertions, load_mass_of
 
-        arrays = read_csv(Path(out_dir) / "results.csv")
-        load_mass = _load_mass(sim.system)
-        kpis = compute_kpis(arrays, self.kpi_window, load_mass)
-        for name, window in self.kpi_windows.items():  # a KPI measured over its own window
-            own = compute_kpis(arrays, window, load_mass)
-            if name in own:
-                kpis[name] = own[name]
-            else:
-                kpis.pop(name, None)
-        if result.summary.get("worst_bond_energy_residual_J") is not None:
-            kpis["worst_bond_energy_residual_J"] = result.summary["worst_bond_energy_residual_J"]
-        if self.kpi_names is not None:
-            kpis = {k: v for k, v in kpis.items() if k in self.kpi_names}
-        assertions = []
-        for a in self.assertions:
-            expr = compile_expression(a.source)
-            missing = [n for n in expr.names if n not in kpis]
-            if missing:
-                assertions.append({"assert": a.source, "passed": False,
-                                   "reason": f"KPI {', '.join(missing)} not available for this system"})
-                continue
-            passed = bool(expr(kpis))
-            assertions.append({"assert": a.source, "passed": passed,
-                               "values": {n: kpis[n] for n in expr.names}})
+        arrays = result.arrays  # read back from results.csv: the run kept nothing in memory
+        summary = result.summary
+        kpis, not_evaluated = evaluate_kpis(arrays, self.kpi_window, self.kpi_windows, load_mass_of(sim.system),
+                                            summary["start_time"], summary["end_time"], stop, self.kpi_names)
+        if summary.get("worst_bond_energy_residual_J") is not None and \
+                (self.kpi_names is None or "worst_bond_energy_residual_J" in self.kpi_names):
+            kpis["worst_bond_energy_residual_J"] = summary["worst_bond_energy_residual_J"]
+        assertions = judge_assertions([(a.source, compile_expression(a.source)) for a in self.assertions],
+                                      kpis, not_evaluated)
         summary = result.summary
         summary.update({"scenario": str(self.path), "scenario_name": self.name, "kpis": kpis,
+                        "kpis_not_evaluated": not_evaluated,
                         "kpi_window": list(self.kpi_window),
                         "kpi_windows": {k: list(w) for k, w in self.kpi_windows.items()},
                         "assertions": assertions, "events": log.fired})
@@ -285,44 +313,16 @@ class Scenario:
 
             try:
                 summary["plots"] = [p.name for p in make_plots(arrays, Path(out_dir), self.name)]
+                write_summary(Path(out_dir), summary)  # the replay page takes its title from the scenario's name
                 replay = write_replay_if_possible(Path(out_dir))
                 if replay is not None:
                     summary["replay"] = replay.name
             except OSError as exc:  # a full disk: the summary says so, where it still fits
                 summary.setdefault("warnings", []).append(f"plots not written: {exc.strerror or exc}")
         result.summary_written = write_summary_or_report(Path(out_dir), summary)
-        return result, kpis, assertions
+        from orchestrator.simulation import RunResult
 
-
-HOLDING_EFFORTS = ("slew.torque0", "boom_cyl.force0", "jib_cyl.force0")
-
-
-def apply_holding_efforts(system, given: set[str]) -> None:  # noqa: ANN001
-    """Start efforts of the actuator units that hold the crane and its payload still at the
-    start attitude, unless the scenario gives them: a run at another attitude or payload then
-    starts without a sag (the shipped systems bind the values of the default attitude)."""
-    crane = next((u for u in system.units.values() if u.model_name == "CraneMultibody"), None)
-    if crane is None:
-        return
-
-    def value(name: str) -> float:
-        return float(crane.start_values.get(name, crane.variables[name].start))
-
-    locked = crane.variables.get("crane.locked")
-    if locked is not None and crane.start_values.get("crane.locked", locked.start) in (True, 1, "true", "1"):
-        return  # a locked crane carries the load in its structure, not in the actuators
-    angles = (value("slew.angle0"), value("boom.angle0"), value("jib.angle0"))
-    efforts = None
-    for unit in system.units.values():
-        names = [n for n in HOLDING_EFFORTS if n in unit.variables and f"{unit.name}.{n}" not in given]
-        if not names:
-            continue
-        if efforts is None:
-            from orchestrator.shipped import holding_efforts
-
-            efforts = holding_efforts(angles, value("load.mass"))
-        for name in names:
-            unit.start_values[name] = efforts[name]
+        return RunResult(result.status, summary, Path(out_dir), arrays, kpis, assertions)
 
 
 def write_replay_if_possible(out_dir: Path) -> Path | None:
@@ -345,14 +345,6 @@ def _matches_any(system, pattern: str) -> bool:  # noqa: ANN001
                for v, info in unit.variables.items() if info.causality == "output")
 
 
-def _load_mass(system) -> float | None:  # noqa: ANN001
-    for unit in system.units.values():
-        if "load.mass" in unit.variables:
-            value = unit.start_values.get("load.mass", unit.variables["load.mass"].start)
-            return float(value) if value is not None else None
-    return None
-
-
 def _check_input(system, instance: str, variable: str, file: str, line: int | None) -> None:  # noqa: ANN001
     if instance not in system.units:
         raise InputError(f"instance {instance!r} is not in the system", file=file, line=line,
@@ -364,6 +356,45 @@ def _check_input(system, instance: str, variable: str, file: str, line: int | No
     if var.causality != "input":
         raise InputError(f"{instance}.{variable} is a {var.causality}; timelines and events act on inputs",
                          file=file, line=line, expected="an input")
+
+
+class _Gather:
+    """``with gather:`` keeps an :class:`InputError` raised in the block and goes on with the next."""
+
+    def __init__(self, problems: list[InputError]) -> None:
+        self.problems = problems
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, kind: Any, exc: Any, tb: Any) -> bool:
+        if isinstance(exc, InputError):
+            self.problems.append(exc)
+            return True
+        return False
+
+
+def _section_of(doc: LineDict, line: int | None) -> str | None:
+    """The top-level key of ``doc`` whose lines hold ``line`` (None: not in the file's body)."""
+    if line is None:
+        return None
+    starts = sorted((ln, key) for key, ln in doc.lines.items())
+    section = None
+    for start, key in starts:
+        if start > line:
+            break
+        section = key
+    return section
+
+
+def _without(doc: LineDict, keys: set[str]) -> LineDict:
+    """``doc`` without ``keys`` (their lines too)."""
+    if not keys:
+        return doc
+    out = LineDict({k: v for k, v in doc.items() if k not in keys})
+    out.line = doc.line
+    out.lines = {k: v for k, v in doc.lines.items() if k not in keys}
+    return out
 
 
 def _check_value(system, instance: str, variable: str, value: Any, file: str,  # noqa: ANN001
@@ -442,7 +473,7 @@ def _timeline(v: _Validator, key: str, operator: LineDict) -> Timeline:
     instance, variable = v.dotted(key, "operator", line)
     points = operator[key]
     if _is_number(points) or isinstance(points, bool):
-        return Timeline(instance, variable, [0.0], [float(points)])
+        return Timeline(instance, variable, [0.0], [float(points)], line=line)
     if not isinstance(points, list) or not points:
         raise InputError(f"operator.{key} must be a list of [time, value] points", file=v.file, line=line,
                          expected="e.g. [[0, 0], [5, 0.3], [20, 0.3], [22, 0]]")
@@ -457,7 +488,7 @@ def _timeline(v: _Validator, key: str, operator: LineDict) -> Timeline:
                              line=getattr(point, "line", line), expected="points in increasing time")
         times.append(float(point[0]))
         values.append(float(point[1]))
-    return Timeline(instance, variable, times, values)
+    return Timeline(instance, variable, times, values, line=line)
 
 
 def _events(v: _Validator, sc: Scenario) -> None:
@@ -519,21 +550,35 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
         progress = _Progress(stop)
     from orchestrator.realtime import realtime_from_args
 
-    result, kpis, assertions = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
-                                            isolate=getattr(args, "isolate", False),
-                                            direct=getattr(args, "direct", False),
-                                            realtime=realtime_from_args(args),
-                                            step_timeout=getattr(args, "step_timeout", None))
+    ignored = [flag for flag, given in (("--base-step", getattr(args, "base_step", None) is not None),
+                                        ("--algorithm", getattr(args, "algorithm", "jacobi") != "jacobi"),
+                                        ("--extrapolate", getattr(args, "extrapolate", False)),
+                                        ("--output", bool(getattr(args, "output", None))),
+                                        ("--output-interval", getattr(args, "output_interval", None) is not None))
+               if given]
+    if ignored:  # the scenario's own base_step:, algorithm: and outputs: sections say these
+        print(f"cranesim: warning: {', '.join(ignored)} do(es) not apply to a scenario run; set them in "
+              f"{path} (base_step:, algorithm:, outputs:)", file=sys.stderr)
+    result = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
+                          isolate=getattr(args, "isolate", False), direct=getattr(args, "direct", False),
+                          realtime=realtime_from_args(args), start_time=getattr(args, "start_time", None),
+                          step_timeout=getattr(args, "step_timeout", None))
     from orchestrator.cli import _report
 
     code = _report(result)
-    for name, value in kpis.items():
+    for name, value in result.kpis.items():
         print(f"  {name:<32} {value:10.4g}")
-    failed = [a for a in assertions if not a["passed"]]
-    for a in assertions:
-        mark = "ok  " if a["passed"] else "FAIL"
+    for name, reason in result.summary.get("kpis_not_evaluated", {}).items():
+        print(f"  {name:<32} not evaluated ({reason})")
+    failed = [a for a in result.assertions if a["passed"] is False]
+    skipped = [a for a in result.assertions if a["passed"] is None]
+    for a in result.assertions:
+        mark = {True: "ok  ", False: "FAIL", None: "skip"}[a["passed"]]
         detail = a.get("reason") or ", ".join(f"{k}={v:.4g}" for k, v in a.get("values", {}).items())
         print(f"  [{mark}] {a['assert']}  ({detail})")
+    if skipped:
+        print(f"cranesim: {len(skipped)} assertion(s) skipped: the run does not reach their KPI window; "
+              f"the exit code judges the {len(result.assertions) - len(skipped)} evaluated", file=sys.stderr)
     if code == 0 and failed:
         print(f"cranesim: {len(failed)} assertion(s) failed", file=sys.stderr)
         return 1
