@@ -405,7 +405,7 @@ def test_a_scenario_base_step_of_1e_300_is_refused_at_once(gain_system):
 
 @pytest.mark.parametrize("body, line", [
     ("events:\n  - {time: 1, model: control, variable: mode.ahc, action: override, value: 4294967298}\n", 4),
-    ("operator:\n  control.mode.ahc: [[0, 1], [1, 4294967298]]\n", 3),
+    ("operator:\n  control.mode.ahc: [[0, 1], [1, 4294967298]]\n", 4),
 ], ids=["event", "timeline"])
 def test_an_integer_input_beyond_32_bits_in_a_scenario_is_refused(tmp_path, body, line):
     ideal = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
