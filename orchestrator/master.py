@@ -565,7 +565,7 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str
         (rt._get_slices_frequent, rt._get_calls_frequent)
     if not rt._get_calls_in_step:
         get_slices, get_calls = [], []
-        if rt.real_out is not None:
+        if getattr(slave, "combined_step", False) and rt.real_out is not None:
             # an isolated unit's outputs came back with its step call: checked all the same
             fetched = bind(rt.real_out.view, "v")
             after += [f"    total = sum({fetched})", f"    if total - total != 0.0: {fail(i, 'None')}"]

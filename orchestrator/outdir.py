@@ -103,16 +103,20 @@ def holds(path: str | Path) -> bool:
 
 def mark_running(path: str | Path) -> None:
     """Replace whatever summary the folder holds by one saying a run is under way."""
-    from orchestrator.simulation import write_summary
+    import json
 
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     summary = {"status": "running", "error": None, "pid": os.getpid(), "started": started,
                "note": "a run is writing this folder; if no process has this pid, the run was killed",
                # room for the short summary that a full disk leaves space for (written over this one)
                "reserved": " " * 1024}
+    target = Path(path) / "summary.json"
+    partial = target.with_suffix(".json.partial")
     try:
-        write_summary(Path(path), summary)
+        partial.write_text(json.dumps(summary, indent=2), encoding="utf-8")
+        partial.replace(target)  # whole or not at all, as every summary
     except OSError as exc:
+        partial.unlink(missing_ok=True)
         raise InputError(f"cannot write in the results folder: {exc.strerror}", file=str(path), place="--out",
                          expected="a folder you can write in") from None
 

@@ -468,7 +468,7 @@ def add_realtime_arguments(parser: argparse.ArgumentParser) -> None:
                        help=f"port of the live view (default {DEFAULT_PORT}; 0: any free port)")
     group.add_argument("--live-token", nargs="?", const="auto", default=None, metavar="TOKEN",
                        help="the live view also needs ?token=TOKEN in its URL (no TOKEN: a random one, "
-                            "printed with the URL)")
+                            "printed with the URL; default: no token, loopback pages only)")
 
 
 def realtime_requested(args: argparse.Namespace) -> bool:

@@ -48,7 +48,7 @@ DEFAULT_SEED_PARAMETER = "ship.sea.seed"
 MAX_AXIS_POINTS = 100_000
 # Every case has a folder, a row in sweep.csv and a future in the pool: 10^5 cases take about
 # 10 s and 250 MB before the first one starts; 10^6 would take minutes and gigabytes.
-MAX_CASES = 100_000
+MAX_CASES = 200_000
 
 
 def max_cases() -> int:

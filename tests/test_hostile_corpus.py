@@ -391,7 +391,7 @@ def test_a_sweep_of_a_million_cases_is_refused_at_once(gain_system):
     started = time.perf_counter()
     proc = cranesim("sweep", path, "--out", gain_system / "sw")
     assert time.perf_counter() - started < 30
-    assert_refused(proc, f"{path}:2:", "the axes make 1000000 cases", "at most 100000 cases")
+    assert_refused(proc, f"{path}:2:", "the axes make 1000000 cases", "at most 200000 cases")
     assert not (gain_system / "sw").exists()
 
 
