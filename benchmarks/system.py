@@ -5,9 +5,15 @@
 - libcosim (libcosimpy) on the same ``.ssp`` with the same step sizes,
 - the unit models called directly in one plain Python loop, no FMI, no master (the floor),
 - the system's shipped scenario (``recovery.yaml``, ``demo.yaml``) over the same time in FMU
-  mode: operator timelines, events, results.csv and energy bookkeeping included.
+  mode: operator timelines, events, results.csv and energy bookkeeping included;
+- the full-hydraulics scenario rows: ``recovery.yaml`` and ``hydraulic_lift.yaml`` over their
+  first ``--scenario-time`` seconds (30), each in FMU mode and with ``--direct``, each run in a
+  child process (``benchmarks/scenario_rtf.py``); with ``--baseline REV`` the same rows also run
+  with commit REV's code, checked out into a git worktree under a temporary folder (removed
+  after), alternating with the working tree's runs, and each row prints its speedup.
 
     python benchmarks/system.py [--stop-time 20] [--systems hydraulic ideal] [--repeat 1]
+                                [--scenario-time 30] [--baseline REV]
 
 With ``--repeat N`` every mode runs N times, interleaved, and the fastest run of each counts
 (the machines here are shared: the minimum is the least disturbed measurement).
@@ -16,7 +22,13 @@ Prints a table and, as its last line, one JSON object with ``rtf_full``, ``rtf_i
 ``ratio_vs_libcosim`` (our wall time over libcosim's, full system), ``overhead_share``
 (time outside unit calls over total, full system), ``peak_rss_mb``, per-unit shares and, per
 system, ``direct_master_us_per_unit_step`` (the fast path's time outside unit calls per unit-step),
-``rtf_scenario`` and ``scenario_overhead_share``.
+``rtf_scenario`` and ``scenario_overhead_share``; from the scenario rows ``rtf_recovery``,
+``rtf_recovery_direct``, ``speedup_recovery_vs_baseline`` and
+``speedup_recovery_direct_vs_baseline`` (both against the baseline's FMU mode; null without
+``--baseline``), per row ``scenarios`` and, per hydraulic unit in ``recovery.yaml``,
+``compute_off_critical_path``: its FMU-mode time per step over its PythonFMU floor (a trivial
+unit with the same connected inputs and outputs, ``benchmarks/pythonfmu_floor.py``) plus its
+kernel time (the unit's step in ``--direct``, no FMI), measured in the same run.
 """
 
 from __future__ import annotations
@@ -24,6 +36,8 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -127,11 +141,133 @@ def _faster(best: dict | None, summary: dict) -> dict:
     return summary if best is None or summary["loop_wall_time_s"] < best["loop_wall_time_s"] else best
 
 
+# The full-hydraulics rows: each scenario in both modes, with the working tree and the baseline.
+SCENARIO_ROWS = ("recovery.yaml", "hydraulic_lift.yaml")
+HYDRAULIC_UNITS = ("hydraulics", "winch")
+
+
+def scenario_child(repo: Path, scenario: str, stop: float, direct: bool) -> dict:
+    """One scenario row run by ``benchmarks/scenario_rtf.py`` with ``repo``'s code."""
+    command = [sys.executable, str(REPO / "benchmarks" / "scenario_rtf.py"), "--repo", str(repo), scenario,
+               "--stop-time", repr(stop)] + (["--direct"] if direct else [])
+    proc = subprocess.run(command, capture_output=True, text=True, cwd=repo)
+    if proc.returncode != 0:
+        raise SystemExit(f"{scenario} ({'direct' if direct else 'fmu'}) with {repo} failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+class BaselineCheckout:
+    """Commit ``rev`` checked out (detached) into a git worktree under a temporary folder."""
+
+    def __init__(self, rev: str) -> None:
+        self.rev = rev
+        self._tmp = Path(tempfile.mkdtemp(prefix="cranesim_baseline_"))
+        self.path = self._tmp / "checkout"
+
+    def __enter__(self) -> BaselineCheckout:
+        try:
+            self.commit = _git("rev-parse", "--verify", f"{self.rev}^{{commit}}")
+            _git("worktree", "add", "--detach", str(self.path), self.commit)
+        except BaseException:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            _git("worktree", "remove", "--force", str(self.path))
+        except SystemExit:
+            pass  # the folder goes below either way; prune forgets the worktree then
+        shutil.rmtree(self._tmp, ignore_errors=True)
+        try:
+            _git("worktree", "prune")
+        except SystemExit:
+            pass
+
+
+def _git(*args: str) -> str:
+    proc = subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"git {' '.join(args)}: {proc.stderr.strip()}")
+    return proc.stdout.strip()
+
+
+def _us_per_step(row: dict, unit: str) -> float:
+    u = row["units"][unit]
+    return 1e6 * u["seconds"] / u["steps"]
+
+
+def scenario_rows(stop: float, repeat: int, baseline: str | None) -> dict:
+    """The full-hydraulics rows, interleaved (working tree, baseline, next mode ...); the fastest
+    of ``repeat`` runs of each counts."""
+    best: dict[tuple[str, str, str], dict] = {}
+
+    def run_all(checkouts: dict[str, Path]) -> None:
+        for _ in range(repeat):
+            for scenario in SCENARIO_ROWS:
+                for mode in ("fmu", "direct"):
+                    for side, repo in checkouts.items():
+                        row = scenario_child(repo, scenario, stop, mode == "direct")
+                        key = (scenario, mode, side)
+                        if key not in best or row["loop_wall_time_s"] < best[key]["loop_wall_time_s"]:
+                            best[key] = row
+
+    commit = None
+    if baseline is None:
+        run_all({"ours": REPO})
+    else:
+        with BaselineCheckout(baseline) as checkout:
+            commit = checkout.commit
+            run_all({"ours": REPO, "baseline": checkout.path})
+    rows: dict = {"baseline": commit, "stop_time_s": stop}
+    print(f"\nfull-hydraulics scenarios, first {stop:g} s"
+          + (f", against {baseline} ({commit[:10]})" if commit else ""))
+    print(f"{'scenario':<20} {'mode':<7} {'RTF':>7} {'baseline':>9} {'speedup':>8} {'vs base fmu':>12}")
+    for scenario in SCENARIO_ROWS:
+        base_fmu = best.get((scenario, "fmu", "baseline"))
+        for mode in ("fmu", "direct"):
+            ours, base = best[(scenario, mode, "ours")], best.get((scenario, mode, "baseline"))
+            entry = {"rtf": stop / ours["loop_wall_time_s"]}
+            if base is not None:
+                entry["rtf_baseline"] = stop / base["loop_wall_time_s"]
+                entry["speedup"] = base["loop_wall_time_s"] / ours["loop_wall_time_s"]
+                entry["speedup_vs_baseline_fmu"] = base_fmu["loop_wall_time_s"] / ours["loop_wall_time_s"]
+            rows[f"{Path(scenario).stem}_{mode}"] = entry
+            against = (f"{entry['rtf_baseline']:>9.2f} {entry['speedup']:>7.2f}x "
+                       f"{entry['speedup_vs_baseline_fmu']:>11.2f}x") if base is not None else \
+                f"{'-':>9} {'-':>8} {'-':>12}"
+            print(f"{scenario:<20} {mode:<7} {entry['rtf']:>7.2f} {against}")
+    rows["compute_off_critical_path"] = critical_path(best[("recovery.yaml", "fmu", "ours")],
+                                                      best[("recovery.yaml", "direct", "ours")])
+    return rows
+
+
+def critical_path(fmu: dict, direct: dict) -> dict:
+    """Per hydraulic unit: FMU-mode time per step over (its PythonFMU floor + its kernel time)."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from pythonfmu_floor import connected_counts, floor_costs
+
+    counts = connected_counts(Simulation.from_ssd(SYSTEMS_DIR / "hydraulic" / "SystemStructure.ssd").system)
+    out = {}
+    print(f"{'unit (recovery)':<20} {'fmu us':>8} {'floor us':>9} {'kernel us':>10} {'fmu/(floor+kernel)':>19}")
+    for unit in HYDRAULIC_UNITS:
+        floor = floor_costs(*counts[unit])["total_us"]
+        fmu_us, kernel_us = _us_per_step(fmu, unit), _us_per_step(direct, unit)
+        ratio = fmu_us / (floor + kernel_us)
+        out[unit] = {"fmu_us": fmu_us, "floor_us": floor, "kernel_us": kernel_us, "ratio": ratio,
+                     "inputs": counts[unit][0], "outputs": counts[unit][1]}
+        print(f"{unit:<20} {fmu_us:>8.2f} {floor:>9.2f} {kernel_us:>10.2f} {ratio:>19.2f}")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--stop-time", type=float, default=20.0)
     parser.add_argument("--systems", nargs="+", default=["hydraulic", "ideal"])
     parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--scenario-time", type=float, default=30.0,
+                        help="seconds of recovery.yaml and hydraulic_lift.yaml in the scenario rows")
+    parser.add_argument("--baseline", metavar="REV", help="also run the scenario rows with this commit's code")
     args = parser.parse_args()
     stop = args.stop_time
     shipped = available()
@@ -171,6 +307,14 @@ def main() -> None:
                         "direct_master_us_per_unit_step": _master_us_per_unit_step(direct),
                         "scenario": SCENARIOS[name].name, "rtf_scenario": stop / scenario["loop_wall_time_s"],
                         "scenario_overhead_share": scenario["master_overhead_share"]}
+    if "hydraulic" in shipped and "hydraulic" in args.systems:
+        rows = report["scenario_rows"] = scenario_rows(args.scenario_time, args.repeat, args.baseline)
+        report.update({"rtf_recovery": rows["recovery_fmu"]["rtf"],
+                       "rtf_recovery_direct": rows["recovery_direct"]["rtf"],
+                       "speedup_recovery_vs_baseline": rows["recovery_fmu"].get("speedup_vs_baseline_fmu"),
+                       "speedup_recovery_direct_vs_baseline": rows["recovery_direct"].get("speedup_vs_baseline_fmu"),
+                       "compute_off_critical_path": {u: v["ratio"] for u, v in
+                                                     rows["compute_off_critical_path"].items()}})
     full = report.get("hydraulic", {})
     ideal = report.get("ideal", {})
     report.update({"rtf_full": full.get("rtf"), "rtf_ideal": ideal.get("rtf"),

@@ -26,8 +26,9 @@ def _last_json_line(args: list[str]) -> dict:
 def test_system_benchmark_reports_the_issue_figures_for_both_shipped_systems():
     if not {"ideal", "hydraulic"} <= set(available()):
         pytest.skip("a shipped system's units are not in this checkout")
-    report = _last_json_line(["benchmarks/system.py", "--stop-time", "0.05"])
-    for key in ("rtf_full", "rtf_ideal", "ratio_vs_libcosim", "overhead_share", "peak_rss_mb"):
+    report = _last_json_line(["benchmarks/system.py", "--stop-time", "0.05", "--scenario-time", "0.05"])
+    for key in ("rtf_full", "rtf_ideal", "ratio_vs_libcosim", "overhead_share", "peak_rss_mb",
+                "rtf_recovery", "rtf_recovery_direct"):
         assert isinstance(report[key], float) and math.isfinite(report[key]) and report[key] > 0.0, key
     for system in ("hydraulic", "ideal"):
         entry = report[system]
@@ -36,6 +37,62 @@ def test_system_benchmark_reports_the_issue_figures_for_both_shipped_systems():
         assert entry["direct_master_us_per_unit_step"] > 0.0
         assert entry["rtf_scenario"] > 0.0 and 0.0 < entry["scenario_overhead_share"] < 1.0
         assert abs(sum(entry["unit_shares"].values()) + entry["overhead_share"] - 1.0) < 0.01
+    # without --baseline there is nothing to be faster than
+    assert report["speedup_recovery_vs_baseline"] is None and report["speedup_recovery_direct_vs_baseline"] is None
+
+
+def _git_head() -> str | None:
+    proc = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True)
+    return proc.stdout.strip() if proc.returncode == 0 else None
+
+
+def _worktrees() -> set[str]:
+    proc = subprocess.run(["git", "-C", str(REPO), "worktree", "list", "--porcelain"], capture_output=True,
+                          text=True, check=True)
+    return {line.split(" ", 1)[1] for line in proc.stdout.splitlines() if line.startswith("worktree ")}
+
+
+def test_system_benchmark_against_a_baseline_commit_reports_each_scenario_speedup_and_removes_its_worktree():
+    if "hydraulic" not in available():
+        pytest.skip("the hydraulic system's units are not in this checkout")
+    head = _git_head()
+    if head is None:
+        pytest.skip("not a git checkout")
+    before = _worktrees()
+    report = _last_json_line(["benchmarks/system.py", "--systems", "hydraulic", "--stop-time", "0.02",
+                              "--scenario-time", "0.05", "--baseline", "HEAD"])
+    rows = report["scenario_rows"]
+    assert rows["baseline"] == head
+    for scenario in ("recovery", "hydraulic_lift"):
+        for mode in ("fmu", "direct"):
+            row = rows[f"{scenario}_{mode}"]
+            assert row["rtf"] > 0.0 and row["rtf_baseline"] > 0.0
+            # a ratio of two measured wall times: the same code on both sides, so it is finite and
+            # positive, but its value is noise on a 50 ms run
+            assert 0.0 < row["speedup"] < math.inf and 0.0 < row["speedup_vs_baseline_fmu"] < math.inf
+    assert report["speedup_recovery_vs_baseline"] == rows["recovery_fmu"]["speedup_vs_baseline_fmu"]
+    assert report["speedup_recovery_direct_vs_baseline"] == rows["recovery_direct"]["speedup_vs_baseline_fmu"]
+    assert report["rtf_recovery"] == rows["recovery_fmu"]["rtf"]
+    for unit in ("hydraulics", "winch"):
+        figure = rows["compute_off_critical_path"][unit]
+        assert figure["floor_us"] > 0.0 and figure["kernel_us"] > 0.0 and figure["ratio"] > 0.0
+        assert report["compute_off_critical_path"][unit] == figure["ratio"]
+    assert _worktrees() == before
+
+
+def test_unit_calls_benchmark_reports_each_units_fmi_cost_beside_the_pythonfmu_floor():
+    if "ideal" not in available():
+        pytest.skip("the ideal system's units are not in this checkout")
+    report = _last_json_line(["benchmarks/unit_calls.py", "--systems", "ideal", "--stop-time", "0.05",
+                              "--repeat", "1", "--steps", "200"])
+    units = report["ideal"]
+    assert set(units) == {"ship", "crane", "actuators", "control"}
+    for entry in units.values():
+        assert entry["fmu_us"] > 0.0 and entry["direct_us"] > 0.0
+        assert entry["floor_us"] > 0.0 and entry["pythonfmu_floor_us"] > 0.0
+        assert len(entry["floor_split_us"]) == 3 and len(entry["pythonfmu_floor_split_us"]) == 3
+    # the counts the floor is built with are the system's connections (the crane moves 15 inputs)
+    assert units["crane"]["inputs"] == 15
 
 
 def test_master_overhead_benchmark_reports_cost_per_unit_step_beside_libcosim():
