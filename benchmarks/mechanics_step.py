@@ -1,6 +1,7 @@
-"""Cost of one 1 ms CraneMultibody step (issue 5: at most 50 us per FMU step).
+"""Cost of one 1 ms CraneMultibody step (issue 5: at most 50 us per FMU step; issue 20: the
+model's step at most 1.5x a bare ``mj_step`` of the same model).
 
-Run: ``python benchmarks/mechanics_step.py [--steps 5000] [--repeats 5] [--no-fmu]``
+Run: ``python benchmarks/mechanics_step.py [--steps 5000] [--repeats 5] [--no-fmu] [--bare-only]``
 
 Three scenarios, each held by closed-valve actuators (their Python, like the master's
 wiring, is outside the timed part):
@@ -12,7 +13,9 @@ wiring, is outside the timed part):
   shipped systems' ShipMotion (10 ms) gives them: while a sample is held, the model skips the
   repeated position pass (``mj_step2`` after the previous step's ``mj_step1``).
 
-Figures, microseconds per 1 ms step, best and median of the repeats, on the wall clock and
+First, per scenario, ``model.step`` against a bare ``mujoco.mj_step`` of a twin model, in
+alternating blocks (:func:`model_vs_bare`); the last line is a JSON object with each
+scenario's ratio. Then figures, microseconds per 1 ms step, best and median of the repeats, on the wall clock and
 on this thread's CPU clock (best is the least disturbed by other work on a shared machine;
 the CPU clock leaves out the time other processes took the core, not their cache damage):
 
@@ -26,6 +29,7 @@ the CPU clock leaves out the time other processes took the core, not their cache
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import shutil
 import statistics
@@ -115,6 +119,45 @@ def time_model(name: str, steps: int) -> tuple[float, float]:
         model.step(DT)
         clock.stop()
     return clock.per_step(steps)
+
+
+def model_vs_bare(name: str, steps: int, block: int = 100) -> tuple[float, float, float]:
+    """``model.step`` and a bare ``mujoco.mj_step`` of the same model, side by side.
+
+    Two models prepared alike; blocks of ``block`` steps alternate between the model's step
+    (deck, wire, water and outputs included) and ``mj_step`` on the twin's MjData (its inputs
+    left as the preparation set them: the same MuJoCo work, none of the Python). Each call is
+    timed between two clock readings (their cost subtracted). Returns the microseconds per step
+    of each (the sums over all blocks) and the median over block pairs of their ratio, which a
+    shared machine's load changes least: both sides of a pair ran within a millisecond or so."""
+    import mujoco
+
+    model, hold = prepared(name)
+    twin, _ = prepared(name)
+    m, d = twin.model, twin.data
+    mj_step = mujoco.mj_step
+    amplitude, every = SCENARIOS[name][2:]
+    clock_model, clock_bare = Clock(), Clock()
+    ratios = []
+    i = 1000
+    for _ in range(max(1, steps // block)):
+        before = clock_model.wall
+        for _ in range(block):
+            ship_sampled(i, every, amplitude, model.inputs)
+            hold.apply(model)
+            clock_model.start()
+            model.step(DT)
+            clock_model.stop()
+            i += 1
+        spent_model = clock_model.wall - before
+        before = clock_bare.wall
+        for _ in range(block):
+            clock_bare.start()
+            mj_step(m, d)
+            clock_bare.stop()
+        ratios.append(spent_model / (clock_bare.wall - before))
+    n = max(1, steps // block) * block
+    return clock_model.per_step(n)[0], clock_bare.per_step(n)[0], statistics.median(ratios)
 
 
 def time_slave(name: str, steps: int) -> tuple[float, float]:
@@ -228,13 +271,23 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--no-fmu", action="store_true")
+    parser.add_argument("--bare-only", action="store_true", help="only the model against bare mj_step")
     args = parser.parse_args()
+    ratios = {}
     for name in SCENARIOS:
         print(f"{name}: microseconds per {DT * 1e3:g} ms step")
+        runs = [model_vs_bare(name, args.steps) for _ in range(args.repeats)]
+        ratios[name] = statistics.median(r[2] for r in runs)
+        print(f"  model.step vs bare mj_step: {statistics.median(r[0] for r in runs):6.2f} us vs "
+              f"{statistics.median(r[1] for r in runs):6.2f} us, ratio {ratios[name]:.2f} "
+              "(median over alternating blocks; target 1.5)")
+        if args.bare_only:
+            continue
         report("model.step", [time_model(name, args.steps) for _ in range(args.repeats)])
         report("slave.do_step", [time_slave(name, args.steps) for _ in range(args.repeats)])
         if not args.no_fmu:
             report("FMU set+step+get", [time_fmu(name, args.steps) for _ in range(args.repeats)])
+    print(json.dumps({"model_step_over_bare_mj_step": ratios}))
 
 
 if __name__ == "__main__":

@@ -260,3 +260,43 @@ def test_substeps_split_a_long_communication_step():
     assert model.model.opt.timestep == pytest.approx(0.0025 / 3)  # 3 equal substeps, none longer than 1 ms
     model.step(0.0005)
     assert model.model.opt.timestep == pytest.approx(0.0005)
+
+
+# ---------------------------------------------------------------------- slack and snap
+@pytest.mark.parametrize("locked", [False, True], ids=["free crane", "locked crane"])
+def test_a_wire_going_slack_and_snapping_taut_without_damping_conserves_energy(locked):
+    r = v.slack_snap(replace(P, wire_damping_ratio=0.0), locked=locked)
+    slack = r["distance"] < r["length"]
+    # it really goes slack and taut again, several times (each bounce returns to the slack length)
+    assert np.count_nonzero(np.diff(slack.astype(int)) == 1) >= 3
+    # The energy the snaps exchange: the fall through the slack and the peak stretch, as strain.
+    exchanged = P.load_mass * P.gravity * (0.5 + np.max(r["distance"] - r["length"]))
+    e, t = r["energy"], r["time"]
+    # No drift: the mean over the last second against the first, 0.2 % of the exchange
+    # (measured 0.008 % free, 0.02 % locked). A wire that pulled while slack, pushed, or took
+    # its law from another step than MuJoCo's force would gain or lose its work every snap.
+    assert abs(e[t > 5.0].mean() - e[(t > 0.0) & (t <= 1.0)].mean()) < 0.002 * exchanged
+    # Bounded on the way: semi-implicit Euler's energy error oscillates with each vibration,
+    # (w h) / 2 of its energy (the bounce: w = 23.5 rad/s, 1.2 % at h = 1 ms; the free crane's
+    # stiff holding cylinders ring faster) plus, at each switch inside a step, a step's work of
+    # the jump in force: 3 % (measured 2.0 % free, 0.9 % locked).
+    assert np.max(np.abs(e - e[0])) < 0.03 * exchanged
+
+
+@pytest.mark.parametrize("locked", [False, True], ids=["free crane", "locked crane"])
+def test_a_snapping_damped_wire_never_pulls_while_slack_and_only_takes_energy_out(locked):
+    r = v.slack_snap(P, locked=locked)
+    slack = r["distance"] <= r["length"]
+    assert np.count_nonzero(slack) > 100 and np.count_nonzero(~slack) > 100
+    # MuJoCo applies the force of a step's start state: a step that began slack applied none,
+    # damper included (an undamped spring-only clamp would pull while the slack wire closes)
+    assert np.all(r["applied"][1:][slack[:-1]] == 0.0)
+    assert np.all(r["tension"][1:][slack[1:]] == 0.0)  # row 0: the outputs from before the drop
+    assert np.all(r["applied"] >= 0.0) and np.all(r["tension"] >= 0.0)  # a wire never pushes
+    # The damper can only take energy out: above the start, the energy may rise by no more than
+    # the undamped run's integration error (3 % of the exchange, as above; measured: it never
+    # rises), and the bounces die down (the damper works on every snap: 71-77 % of the
+    # exchange gone after six seconds).
+    exchanged = P.load_mass * P.gravity * (0.5 + np.max(r["distance"] - r["length"]))
+    assert np.max(r["energy"] - r["energy"][0]) < 0.03 * exchanged
+    assert r["energy"][-1] < r["energy"][0] - 0.2 * exchanged

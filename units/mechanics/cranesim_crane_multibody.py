@@ -10,13 +10,14 @@ get/set state.
 from __future__ import annotations
 
 import math
+import operator
 import traceback
 from typing import Any
 
 from pythonfmu.enums import Fmi2Status
 
 from units.common.fmu_base import CranesimSlave
-from units.mechanics.model import CraneMultibodyModel
+from units.mechanics.model import SLOT, CraneMultibodyModel, initial_values
 from units.mechanics.params import INTEGRATORS, MultibodyParams
 
 _DEFAULTS = MultibodyParams()
@@ -58,10 +59,32 @@ _OUTPUTS = (
 )
 
 
+def _output_property(slot: int) -> property:
+    def get(self: CraneMultibody) -> Any:
+        return self._values[slot]
+
+    def put(self: CraneMultibody, value: Any) -> None:
+        self._values[slot] = value
+
+    return property(get, put)
+
+_OUTPUT_ATTRS = frozenset(name.replace(".", "_") for name, _, _ in _OUTPUTS) | {"load_contact"}
+for _attr in _OUTPUT_ATTRS:
+    if _attr not in SLOT:
+        raise RuntimeError(f"output {_attr} has no slot in the model's value list")
+
+
 class CraneMultibody(CranesimSlave):
-    """Knuckle-boom crane, wire and payload on the moving deck (MuJoCo)."""
+    """Knuckle-boom crane, wire and payload on the moving deck (MuJoCo).
+
+    The outputs are views of the model's value list (``CraneMultibodyModel.values``, one
+    ``tolist`` of MuJoCo's sensors plus what Python derives), not attributes the step writes:
+    ``get_real`` picks a master's output list out of it with one ``itemgetter``.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
+        self._values = initial_values()  # the outputs' values until the model's first reset
+        self._slot_get: dict[tuple[int, ...], Any] = {}
         super().__init__(**kwargs)
         self.description = "Knuckle-boom crane, wire and payload on the moving deck (MuJoCo)"
         d = _DEFAULTS
@@ -130,6 +153,22 @@ class CraneMultibody(CranesimSlave):
             self.declare(name, "output", 1.0 if name == "load.qw" else 0.0, unit=unit, description=desc)
         self.declare("load.contact", "output", False, description="Payload touches the deck or the crane")
         self._model: CraneMultibodyModel | None = None
+        self._out_slot = {vr: SLOT[attr] for vr, attr in self._real_attr.items() if attr in _OUTPUT_ATTRS}
+        self._finite_slots = operator.itemgetter(SLOT["load_z"], SLOT["tip_z"], SLOT["wire_tension"])
+
+    # Real outputs go out on every step: a list of output references is resolved to slots of the
+    # value list once; anything else (inputs, parameters) goes the base class's way.
+    def get_real(self, vrs: list[int]) -> list[float]:
+        key = tuple(vrs)
+        fetch = self._slot_get.get(key)
+        if fetch is None:
+            slots = [self._out_slot.get(vr) for vr in vrs]
+            if not vrs or None in slots:
+                return super().get_real(vrs)
+            fetch = self._slot_get[key] = operator.itemgetter(*slots)
+        if len(vrs) == 1:
+            return [fetch(self._values)]
+        return list(fetch(self._values))
 
     # ------------------------------------------------------------------ FMI
     def _params(self) -> MultibodyParams:
@@ -153,11 +192,12 @@ class CraneMultibody(CranesimSlave):
             if not 0 <= int(self.solver_integrator) < len(INTEGRATORS):
                 raise ValueError(f"solver.integrator must be 0..{len(INTEGRATORS) - 1}")
             model = CraneMultibodyModel(self._params())
-            model.bind(self, self)  # the model reads and writes this slave's variables directly
+            model.bind(self)  # the model reads this slave's input variables directly
             for message in model.reset(float(self.slew_angle0), float(self.boom_angle0), float(self.jib_angle0),
                                        float(self.sway_x0), float(self.sway_y0)):
                 self.log(message, Fmi2Status.warning)
             self._model = model
+            self._values = model.values
         except Exception:  # noqa: BLE001 - see above
             self._model = None
             self.log(f"CraneMultibody initialisation failed:\n{traceback.format_exc()}", Fmi2Status.error)
@@ -168,7 +208,8 @@ class CraneMultibody(CranesimSlave):
             self.log("CraneMultibody was not initialised (see the initialisation error)", Fmi2Status.error)
             return False
         model.step(step_size)
-        if not (math.isfinite(self.load_z) and math.isfinite(self.tip_z) and math.isfinite(self.wire_tension)):
+        values = self._values = model.values
+        if not math.isfinite(sum(self._finite_slots(values))):
             self.log(f"CraneMultibody state is no longer finite at t={current_time + step_size}",
                      Fmi2Status.error)
             return False
@@ -186,3 +227,8 @@ class CraneMultibody(CranesimSlave):
     def restore_internal_state(self, state: dict[str, Any]) -> None:
         if self._model is not None and "model" in state:
             self._model.set_state(state["model"])
+            self._values = self._model.values
+
+
+for _attr in _OUTPUT_ATTRS:
+    setattr(CraneMultibody, _attr, _output_property(SLOT[_attr]))

@@ -142,6 +142,8 @@ def build_mjcf(p: MultibodyParams) -> str:
     <framelinvel name="tip_vel" objtype="site" objname="tip"/>
     <framepos name="hook_pos" objtype="site" objname="hook"/>
     <framepos name="base_pos" objtype="site" objname="crane_base"/>
+    <framepos name="load_pos" objtype="body" objname="load"/><framequat name="load_quat" objtype="body" objname="load"/>
+    <framelinvel name="load_vel" objtype="body" objname="load"/>
   </sensor>
 </mujoco>
 """

@@ -73,19 +73,55 @@ class MultibodyInputs:
         return {name: getattr(self, name) for name in INPUT_NAMES}
 
 
+# One step's values, in the order MuJoCo's sensordata holds them (the MJCF's sensors), then what
+# Python derives; the outputs are views of this list (names with "_" are not outputs). The strokes'
+# slots hold the cylinders' lengths until the step's end takes the minimum lengths off.
+VALUE_LAYOUT = (
+    "slew_angle", "boom_angle", "jib_angle", "slew_rate", "boom_rate", "jib_rate",
+    "boom_cyl_stroke", "boom_cyl_velocity", "jib_cyl_stroke", "jib_cyl_velocity", "wire_distance", "_wire_rate",
+    "tip_x", "tip_y", "tip_z", "tip_vx", "tip_vy", "tip_vz", "_hook_x", "_hook_y", "_hook_z",
+    "_base_x", "_base_y", "base_z",
+    "load_x", "load_y", "load_z", "load_qw", "load_qx", "load_qy", "load_qz", "load_vx", "load_vy", "load_vz",
+    "sway_x", "sway_y", "wire_tension", "load_submerged", "load_contact",
+)
+SLOT = {name: i for i, name in enumerate(VALUE_LAYOUT)}
+N_SENSOR_VALUES = SLOT["sway_x"]  # what sensordata fills; the rest is derived
+assert set(OUTPUT_NAMES) <= set(SLOT)
+
+
+def initial_values() -> list:
+    """The value list before a first step: zeros, an upright payload, no contact."""
+    values: list = [0.0] * len(VALUE_LAYOUT)
+    values[SLOT["load_qw"]] = 1.0
+    values[SLOT["load_contact"]] = False
+    return values
+
+
+def _value_property(slot: int) -> property:
+    def get(self: Any) -> Any:
+        return self._owner.values[slot]
+
+    def put(self: Any, value: Any) -> None:
+        self._owner.values[slot] = value
+
+    return property(get, put)
+
+
 class MultibodyOutputs:
-    """Outputs at the end of the last step (world frame positions and velocities)."""
+    """Outputs at the end of the last step (world frame positions and velocities): attribute
+    views of the model's value list (:data:`VALUE_LAYOUT`), which each step replaces whole."""
 
-    __slots__ = OUTPUT_NAMES
+    __slots__ = ("_owner",)
 
-    def __init__(self) -> None:
-        for name in OUTPUT_NAMES:
-            setattr(self, name, 0.0)
-        self.load_qw = 1.0
-        self.load_contact = False
+    def __init__(self, owner: Any) -> None:
+        self._owner = owner  # anything with a ``values`` list
 
     def as_dict(self) -> dict[str, float | bool]:
         return {name: getattr(self, name) for name in OUTPUT_NAMES}
+
+
+for _name in OUTPUT_NAMES:
+    setattr(MultibodyOutputs, _name, _value_property(SLOT[_name]))
 
 
 @dataclass(frozen=True)
@@ -106,6 +142,8 @@ _GEOM_KIND = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_C
 
 
 _CLOCK_START = 1.0
+_WIRE_DIST = 10  # index of the wire's tendon length (the tip-hook distance) in sensordata
+_SLACK = (math.nan, math.nan)  # _bias_key of a slack wire (the MJCF's bias): equal to no length
 
 _mj_step, _mj_step1, _mj_step2 = mujoco.mj_step, mujoco.mj_step1, mujoco.mj_step2
 _sqrt, _atan2 = math.sqrt, math.atan2
@@ -133,7 +171,8 @@ class CraneMultibodyModel:
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self.inputs = MultibodyInputs()
-        self.outputs = MultibodyOutputs()
+        self.values = initial_values()
+        self.outputs = MultibodyOutputs(self)
         m = self.model
         p = self.params
 
@@ -150,7 +189,7 @@ class CraneMultibodyModel:
         self._wire_act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "wire")
         self._act_ids = tuple(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
                               for name in ("slew", "boom_cyl", "jib_cyl"))
-        if m.nsensordata != 24:
+        if m.nsensordata != N_SENSOR_VALUES:
             raise RuntimeError("unexpected sensor layout in the generated MJCF")
         self._n_prescribed = 6 if p.locked else 3
         # cached views into MuJoCo's buffers: each attribute access would build a new array
@@ -164,13 +203,18 @@ class CraneMultibodyModel:
         self._qfrc_mv, self._ctrl_mv = memoryview(d.qfrc_applied), memoryview(d.ctrl)
         self._xfrc_mv = memoryview(d.xfrc_applied[self._load_body])
         self._wire_bias_mv = memoryview(m.actuator_biasprm[self._wire_act])
-        self._load_pose = d.qpos[self._load_qpos:self._load_qpos + 7]
-        self._load_vel = d.qvel[self._load_dof:self._load_dof + 3]
         self._opt = m.opt
         self._euler = int(m.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_EULER)
         self._locked = p.locked
+        self._lean = self._euler and not p.locked  # step()'s lean path: see there
+        self._mj_h = float(m.opt.timestep)  # the timestep MuJoCo holds (read in mj_step1 too)
+        self._sens_mv = memoryview(d.sensordata)
+        self._views = (self._qpos_mv, self._qvel_mv, self._qfrc_mv, self._qacc_mv, self._ctrl_mv, self._sens_mv)
+        self._bias_key = _SLACK  # what the wire actuator's bias holds: see _write_bias
+        self._law_length, self._law_kc = math.nan, (0.0, 0.0)
         self._arm = p.prescribed_armature
         self._lz = p.load_size[2]
+        self._half_lz = 0.5 * p.load_size[2]
         # c = (xi 2) sqrt(k m): the product in the order the formula reads, so (xi 2) can be kept
         self._wire = (p.wire_EA, p.wire_min_length, p.load_mass, p.wire_damping_ratio * 2.0)
         self._residual = [0.0] * self._n_prescribed
@@ -190,17 +234,19 @@ class CraneMultibodyModel:
         self._water_eta = math.nan  # wave elevation _set_water last used
         self._plan_dt = math.nan  # step size the substep plan (_plan_n, _plan_h) is for
         self._plan_n, self._plan_h = 1, math.nan
+        self._lean_dt = math.nan  # see _update_lean
         # True while MjData holds mj_step1's results for the current state, taken by _finish (or
         # set_state) with the deck joints already where the next step starts: see step().
         self._primed = False
 
-    def bind(self, inputs: Any, outputs: Any) -> None:
-        """Read inputs from and write outputs to other objects with the same attribute names.
+    def bind(self, inputs: Any) -> None:
+        """Read inputs from another object with the same attribute names.
 
-        The FMU slave binds itself: its variables' attributes carry exactly these names, so
-        no value is copied between the FMI layer and the model (48 of them a step).
+        The FMU slave binds itself: its input variables' attributes carry exactly these names,
+        so no value is copied between the FMI layer and the model (15 of them a step). Its
+        outputs read :attr:`values`, the list each step leaves (no copy either).
         """
-        self.inputs, self.outputs = inputs, outputs
+        self.inputs = inputs
 
     # ------------------------------------------------------------------ set-up
     def reset(self, slew: float = 0.0, boom: float = math.pi / 4, jib: float = -math.pi / 3,
@@ -328,8 +374,10 @@ class CraneMultibodyModel:
         m, d = self.model, self.data
         self._residual = [0.0] * self._n_prescribed
         self._set_prescribed(0.0)
-        self._set_wire(0.0)
         self._set_water()
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_sensorPos(m, d)  # the tip-hook distance, for the wire law
+        self._set_wire(0.0, self._sens_mv[_WIRE_DIST])
         mujoco.mj_forward(m, d)
         arm = self.params.prescribed_armature
         self._residual = [arm * float(self._qacc[i]) - float(self._qfrc_applied[i])
@@ -348,12 +396,39 @@ class CraneMultibodyModel:
         k = ea / length
         return length, rate, k, c2 * _sqrt(k * mass)
 
-    def _set_wire(self, tau: float) -> None:
-        length, rate, k, c = self._wire_law(tau)
+    def _set_wire(self, tau: float, dist: float) -> None:
+        """The wire actuator for the substep starting tau into the step, at tip-hook distance dist.
+
+        Taut (dist above the paid-out length), the affine law of :meth:`_wire_law`, which the
+        actuator's force range clamps to pulling; slack, no force at all, the damper's included:
+        a slack wire snapping taut must not pull before it is taut. MuJoCo's Euler step evaluates
+        the force once, at the substep's start, which is where this decides."""
+        rate = self.inputs.wire_length_rate
+        length = self.inputs.wire_length + rate * tau
+        if length < self._wire[1]:
+            length = self._wire[1]
+        if dist > length:
+            if length != self._bias_key[0] or rate != self._bias_key[1]:
+                self._write_bias(length, rate)
+        elif self._bias_key is not _SLACK:
+            self._write_bias(None, 0.0)
+
+    def _write_bias(self, length: float | None, rate: float) -> None:
+        """The actuator's bias for a taut wire of this paid-out length and rate (None: slack).
+
+        ``_bias_key`` says what the model holds, so an unchanged law is not written again."""
         bias = self._wire_bias_mv
+        if length is None:
+            bias[0] = bias[1] = bias[2] = 0.0
+            self._bias_key = _SLACK
+            return
+        ea, _, mass, c2 = self._wire
+        k = ea / length
+        c = c2 * _sqrt(k * mass)
         bias[0] = k * length + c * rate
         bias[1] = -k
         bias[2] = -c
+        self._bias_key = (length, rate)
 
     def _set_water(self) -> None:
         """Buoyancy, drag, added mass and slamming on the payload from its current state."""
@@ -401,61 +476,162 @@ class CraneMultibodyModel:
             raise ValueError(f"step size must be positive and finite, got {dt!r}")
         n = max(1, math.ceil(dt / self.params.max_step - 1e-9))
         self._plan_dt, self._plan_n, self._plan_h = dt, n, dt / n
+        self._update_lean()
 
     def step(self, dt: float) -> None:
-        """Advance by dt (s) in equal substeps no longer than ``params.max_step``."""
+        """Advance by dt (s) in equal substeps no longer than ``params.max_step``.
+
+        The lean path (one Euler substep, free crane, MjData primed by the last step): MuJoCo's
+        step is split at the point where the state's kinematics are done. The previous step ended
+        with the deck joints at their prescribed values and ``mj_step1`` (kinematics, sensors,
+        constraints, velocity forces) on that state, which gave its outputs; this step only sets
+        what ``mj_step2`` reads (efforts, wire bias, the deck's prescribed force) and runs it, then
+        writes the deck joints for the step's end and runs ``mj_step1`` for the outputs, which is
+        the next step's first half. So a step costs one ``mj_step`` of MuJoCo work. A new deck
+        sample takes effect through the prescribed force at once and through the joints' values
+        at the step's end (the joints start the step where the previous sample's extrapolation
+        put them, within the samples' jerk times h^3 / 6 of the new one: 4e-11 m in a 1 m / 10 s
+        heave sampled every 1 ms); see docs/physics.md.
+        """
         if dt != self._plan_dt:
             self._plan(dt)
-        n, h = self._plan_n, self._plan_h
-        m, d, inp = self.model, self.data, self.inputs
+        inp = self.inputs
         # The deck inputs may come from a slower unit (ShipMotion at 10 ms): while they are held,
         # extrapolate from the time they were sampled, not from this step's start.
         deck = (inp.heave, inp.heave_rate, inp.heave_acc, inp.pitch, inp.pitch_rate, inp.pitch_acc,
                 inp.roll, inp.roll_rate, inp.roll_acc)
+        if deck == self._deck_sample:
+            age = self._deck_age
+        else:
+            self._deck_sample = deck
+            age = 0.0
+        if self._primed and dt == self._lean_dt:
+            self._lean_step(dt, deck, age)
+        else:
+            self._general_step(dt, deck, age)
+        self.steps += 1
+
+    def _lean_step(self, dt: float, deck: tuple[float, ...], age: float) -> None:
+        """step() on the lean path, written out in one function (see step())."""
+        self._primed = False
+        inp, m, d = self.inputs, self.model, self.data
+        qpos, qvel, qfrc, qacc, ctrl, sens = self._views
+        i0, i1, i2 = self._act_ids
+        ctrl[i0] = inp.slew_torque
+        ctrl[i1] = inp.boom_cyl_force
+        ctrl[i2] = inp.jib_cyl_force
+        z, zd, zdd, p, pd, pdd, r, rd, rdd = deck
+        arm = self._arm
+        r0, r1, r2 = self._residual
+        qfrc[0] = arm * zdd - r0
+        qfrc[1] = arm * pdd - r1
+        qfrc[2] = arm * rdd - r2
+        ea, min_length, mass, c2 = self._wire
+        rate = inp.wire_length_rate  # _set_wire at tau = 0, written out
+        length = inp.wire_length
+        if length < min_length:
+            length = min_length
+        if sens[_WIRE_DIST] > length:
+            key = self._bias_key
+            if length != key[0] or rate != key[1]:
+                self._write_bias(length, rate)
+        elif self._bias_key is not _SLACK:
+            self._write_bias(None, 0.0)
+        eta = inp.wave_elevation
+        if eta != self._water_eta:
+            # a new wave elevation can change the added mass, which mj_step1 read (mass matrix,
+            # gravity): then the first half again
+            mass = self._added_mass
+            self._set_water()
+            if self._added_mass != mass:
+                _mj_step1(m, d)
+        _mj_step2(m, d)
+        self._residual = (arm * qacc[0] - qfrc[0], arm * qacc[1] - qfrc[1], arm * qacc[2] - qfrc[2])
+        self._clock += dt
+        if d.time < self._clock - 0.5 * dt:
+            self._diverged()
+        # _finish, written out: the deck joints at the step's end, kinematics, outputs
+        self._deck_age = t = age + dt
+        half = 0.5 * t * t
+        qpos[0] = z + zd * t + zdd * half
+        qpos[1] = p + pd * t + pdd * half
+        qpos[2] = r + rd * t + rdd * half
+        qvel[0] = zd + zdd * t
+        qvel[1] = pd + pdd * t
+        qvel[2] = rd + rdd * t
+        if self._added_mass != 0.0 or eta != self._water_eta or qpos[self._load_qpos + 2] < eta + self._half_lz:
+            self._set_water()
+        _mj_step1(m, d)
+        v = self._sensordata.tolist()
+        min_boom, min_jib = self._min_cyl
+        v[6] -= min_boom
+        v[8] -= min_jib
+        tx, ty, tz, hx, hy, hz = v[12], v[13], v[14], v[18], v[19], v[20]
+        wz = hz - tz
+        length = inp.wire_length + rate * dt
+        if length < min_length:
+            length = min_length
+        dist = v[10]
+        if dist > length:
+            if length != self._law_length:
+                k = ea / length
+                self._law_length, self._law_kc = length, (k, c2 * _sqrt(k * mass))
+            k, c = self._law_kc
+            tension = k * (dist - length) + c * (v[11] - rate)
+            if tension < 0.0:
+                tension = 0.0
+        else:
+            tension = 0.0
+        s = (eta - v[26] + self._half_lz) / self._lz
+        v += (_atan2(hx - tx, -wz), _atan2(hy - ty, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
+              d.ncon > 0)
+        self.values = v
+        self._primed = True
+
+    def _general_step(self, dt: float, deck: tuple[float, ...], age: float) -> None:
+        """step() in substeps (or RK4, or a locked crane): each from freshly prescribed deck joints."""
+        n, h = self._plan_n, self._plan_h
+        m, d, inp = self.model, self.data, self.inputs
+        self._primed = False
         if not self._locked:  # a locked crane ignores its efforts (ctrl stays 0)
             ctrl, (i0, i1, i2) = self._ctrl_mv, self._act_ids
             ctrl[i0] = inp.slew_torque
             ctrl[i1] = inp.boom_cyl_force
             ctrl[i2] = inp.jib_cyl_force
-        primed, self._primed = self._primed, False
-        if deck == self._deck_sample:
-            age = self._deck_age
-            held = True
-        else:
-            self._deck_sample = deck
-            self._deck_age = age = 0.0
-            held = False
-        if held and n == 1 and primed and self._euler and self._opt.timestep == h:
-            # _finish left the deck joints at this step's start (the sample is held) and ran mj_step1
-            # on exactly this state; only what mj_step2 reads can differ: the efforts (ctrl), the
-            # wire (actuator bias), the water forces (xfrc_applied). A new wave elevation can change
-            # the added mass, which mj_step1 reads (mass matrix, gravity): then the full step.
-            self._set_wire(0.0)
-            if inp.wave_elevation != self._water_eta:
-                mass = self._added_mass
-                self._set_water()
-                (_mj_step2 if self._added_mass == mass else _mj_step)(m, d)
-            else:
+        if self._mj_h != h:
+            self._opt.timestep = self._mj_h = h
+            self._update_lean()
+        for k in range(n):
+            tau = k * h
+            self._set_prescribed(age + tau, deck)
+            self._set_water()
+            if self._euler:
+                # the wire law decides on the substep's own start: its kinematics first
+                _mj_step1(m, d)
+                self._set_wire(tau, self._sens_mv[_WIRE_DIST])
                 _mj_step2(m, d)
-            self._take_residual()
-        else:
-            if self._opt.timestep != h:
-                self._opt.timestep = h
-            for k in range(n):
-                tau = k * h
-                self._set_prescribed(age + tau, deck)
-                self._set_wire(tau)
-                self._set_water()
+            else:  # RK4 has no split step: the distance of the last evaluation decides
+                self._set_wire(tau, self._sens_mv[_WIRE_DIST])
                 _mj_step(m, d)
-                self._take_residual()
+            self._take_residual()
         self._clock += dt
-        if d.time < self._clock - 0.5 * h:  # MuJoCo reset the data to t=0: see reset()
-            self._clock = d.time
-            raise RuntimeError(f"MuJoCo diverged (bad qacc/qpos/qvel) within the step ending at t={d.time:.6g} s: "
-                               "the state was reset; reduce solver.max_step or check the efforts")
+        if d.time < self._clock - 0.5 * h:
+            self._diverged()
         self._deck_age = age = age + dt
         self._finish(dt, age, deck)
-        self.steps += 1
+
+    def _diverged(self) -> None:
+        # MuJoCo reset the data to t=0: see reset()
+        d = self.data
+        self._clock = d.time
+        raise RuntimeError(f"MuJoCo diverged (bad qacc/qpos/qvel) within the step ending at t={d.time:.6g} s: "
+                           "the state was reset; reduce solver.max_step or check the efforts")
+
+    def _update_lean(self) -> None:
+        """The step size the lean path takes (NaN: none): one Euler substep of the timestep
+        MuJoCo holds, on a free crane."""
+        lean = self._lean and self._plan_n == 1 and self._mj_h == self._plan_h
+        self._lean_dt = self._plan_dt if lean else math.nan
 
     def _take_residual(self) -> None:
         """R of the substep just taken: the force the prescribed joints gave the rest."""
@@ -466,32 +642,54 @@ class CraneMultibodyModel:
             self._residual = [arm * qacc[i] - qfrc[i] for i in range(6)]
 
     def _finish(self, tau: float, deck_tau: float | None = None, deck: tuple[float, ...] | None = None) -> None:
-        """Prescribed joints to their values at deck_tau (default tau), kinematics, outputs."""
-        out = self.outputs
-        self._set_prescribed(tau if deck_tau is None else deck_tau, deck)
-        self._set_water()
+        """Prescribed joints to their values at deck_tau (default tau), kinematics, outputs.
+
+        Only the joints' values: their force is written where the next step starts."""
+        z, zd, zdd, p, pd, pdd, r, rd, rdd = self._deck_inputs() if deck is None else deck
+        t = tau if deck_tau is None else deck_tau
+        half = 0.5 * t * t
+        qpos, qvel = self._qpos_mv, self._qvel_mv
+        qpos[0] = z + zd * t + zdd * half
+        qpos[1] = p + pd * t + pdd * half
+        qpos[2] = r + rd * t + rdd * half
+        qvel[0] = zd + zdd * t
+        qvel[1] = pd + pdd * t
+        qvel[2] = rd + rdd * t
+        if self._locked:
+            qpos[3], qpos[4], qpos[5] = self._angles0
+            qvel[3] = qvel[4] = qvel[5] = 0.0
+        # dry and staying dry (no added mass to take off): the water forces stay zero
+        eta = self.inputs.wave_elevation
+        if self._added_mass != 0.0 or eta != self._water_eta or qpos[self._load_qpos + 2] < eta + self._half_lz:
+            self._set_water()
         _mj_step1(self.model, self.data)
-        (out.slew_angle, out.boom_angle, out.jib_angle, out.slew_rate, out.boom_rate, out.jib_rate,
-         boom_len, out.boom_cyl_velocity, jib_len, out.jib_cyl_velocity, dist, dist_rate,
-         tx, ty, tz, out.tip_vx, out.tip_vy, out.tip_vz, hx, hy, hz, _bx, _by, out.base_z) = self._sensordata.tolist()
+        v = self._sensordata.tolist()
         min_boom, min_jib = self._min_cyl
-        out.boom_cyl_stroke = boom_len - min_boom
-        out.jib_cyl_stroke = jib_len - min_jib
-        out.tip_x, out.tip_y, out.tip_z = tx, ty, tz
-        out.load_x, out.load_y, out.load_z, out.load_qw, out.load_qx, out.load_qy, out.load_qz = pose = \
-            self._load_pose.tolist()
-        out.load_vx, out.load_vy, out.load_vz = self._load_vel.tolist()
+        v[6] -= min_boom
+        v[8] -= min_jib
+        tx, ty, tz, hx, hy, hz = v[12], v[13], v[14], v[18], v[19], v[20]
         wz = hz - tz
-        out.sway_x = _atan2(hx - tx, -wz)
-        out.sway_y = _atan2(hy - ty, -wz)
-        length, rate, k, c = self._wire_law(tau)
-        tension = k * (dist - length) + c * (dist_rate - rate)
-        out.wire_tension = tension if tension > 0.0 else 0.0
-        out.wire_distance = dist
-        lz = self._lz
-        s = (self._water_eta - (pose[2] - 0.5 * lz)) / lz
-        out.load_submerged = 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s)
-        out.load_contact = self.data.ncon > 0
+        # the law _set_wire applies, at the step's end: nothing while slack, pulling only while taut
+        ea, min_length, mass, c2 = self._wire
+        rate = self.inputs.wire_length_rate
+        length = self.inputs.wire_length + rate * tau
+        if length < min_length:
+            length = min_length
+        dist = v[10]
+        if dist > length:
+            if length != self._law_length:  # k and c of the last length: a steady wire reuses them
+                k = ea / length
+                self._law_length, self._law_kc = length, (k, c2 * _sqrt(k * mass))
+            k, c = self._law_kc
+            tension = k * (dist - length) + c * (v[11] - rate)
+            if tension < 0.0:
+                tension = 0.0
+        else:
+            tension = 0.0
+        s = (self._water_eta - v[26] + self._half_lz) / self._lz
+        v += (_atan2(hx - tx, -wz), _atan2(hy - ty, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
+              self.data.ncon > 0)
+        self.values = v
         self._primed = True
 
     # ------------------------------------------------------------------ state
@@ -518,7 +716,8 @@ class CraneMultibodyModel:
         self._clock = float(state["clock"])
         self._deck_sample = tuple(float(x) for x in state["deck_sample"])
         self._deck_age = float(state["deck_age"])
-        m.opt.timestep = float(state["timestep"])
+        m.opt.timestep = self._mj_h = float(state["timestep"])
+        self._update_lean()
         for name, value in state["inputs"].items():
             setattr(self.inputs, name, float(value))
         for name, value in state["outputs"].items():

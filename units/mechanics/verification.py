@@ -207,3 +207,47 @@ def landing(params: MultibodyParams, lower_speed: float = 0.5, extra_payout: flo
             "speed": math.sqrt(out.load_vx ** 2 + out.load_vy ** 2 + out.load_vz ** 2),
             "penetration": penetration, "bottom_above_deck": out.load_z - 0.5 * lz - params.deck_height,
             "slack": inp.wire_length - out.wire_distance, "first_contact": first_contact, "contacts": d.ncon}
+
+
+def slack_snap(params: MultibodyParams, drop: float = 0.5, duration: float = 6.0, wire_length: float = 20.0,
+               locked: bool = False) -> dict[str, np.ndarray]:
+    """A hanging payload let drop by ``drop`` metres of slack: it falls, the wire snaps taut,
+    it bounces back up, the wire goes slack again, and so on (no water: the tip is 29.9 m up).
+
+    Fixed base, no joint friction; a free crane (``locked`` False) is held by oil-spring
+    cylinders without damping and slews freely. Per step: the paid-out length, the tip-hook
+    distance, the reported tension, the wire force MuJoCo applied in the step (its actuator's,
+    turned into a tension) and the total energy (kinetic + gravity + wire strain + the holding
+    springs'). Row 0 is the state the drop starts from.
+    """
+    p = replace(params, slew_damping=0.0, boom_damping=0.0, jib_damping=0.0, locked=locked)
+    model = CraneMultibodyModel(p)
+    model.inputs.wire_length = wire_length
+    model.reset(*OVER_SIDE)
+    hold = None if locked else hold_at(model, stiffness=1.0e8, damping=0.0, slew_free=True)
+    wire = model._wire_act  # noqa: SLF001 - the applied force is the check's point
+
+    def total(m: CraneMultibodyModel) -> float:
+        e = m.mechanical_energy()
+        return e["kinetic"] + e["gravity"] + e["wire"] + (0.0 if hold is None else hold.energy(m.outputs))
+
+    rows: dict[str, list[float]] = {k: [] for k in ("time", "length", "distance", "tension", "applied", "energy")}
+
+    def record(t: float) -> None:
+        out = model.outputs
+        rows["time"].append(t)
+        rows["length"].append(model.inputs.wire_length)
+        rows["distance"].append(out.wire_distance)
+        rows["tension"].append(out.wire_tension)
+        rows["applied"].append(-float(model.data.actuator_force[wire]))
+        rows["energy"].append(total(model))
+
+    model.inputs.wire_length = wire_length + drop
+    record(0.0)
+    dt = 0.001
+    for i in range(int(round(duration / dt))):
+        if hold is not None:
+            hold.apply(model)
+        model.step(dt)
+        record((i + 1) * dt)
+    return {k: np.asarray(v, dtype=float) for k, v in rows.items()}
