@@ -13,6 +13,7 @@ logs it through the FMI logger and returns False (fmi2Error).
 
 from __future__ import annotations
 
+import keyword
 import math
 import operator
 import traceback
@@ -47,6 +48,17 @@ class VariableSpec:
     minimum: float | None
     maximum: float | None
     depends_on: tuple[str, ...]
+
+
+def _plain(attr: str) -> bool:
+    """An attribute generated code can name as ``o.attr``."""
+    return attr.isidentifier() and not keyword.iskeyword(attr)
+
+
+def _compiled(source: str, name: str) -> Callable[..., Any]:
+    namespace: dict[str, Any] = {}
+    exec(compile(source, f"<cranesim {name}>", "exec"), namespace)  # noqa: S102 - names checked by _plain
+    return namespace[name]
 
 
 def attribute_name(variable_name: str) -> str:
@@ -96,8 +108,9 @@ class CranesimSlave(Fmi2Slave):
         kinds = ("Real", "Integer", "Boolean", "String")
         self._get_cache: dict[str, dict[tuple, Callable[[Any], Any]]] = {kind: {} for kind in kinds}
         self._set_cache: dict[str, dict[tuple, tuple[str, ...]]] = {kind: {} for kind in kinds}
-        self._real_get = self._get_cache["Real"]
-        self._real_set = self._set_cache["Real"]
+        # get_real's and set_real's own caches: value-reference tuple -> compiled function
+        self._real_get: dict[tuple, Callable[[Any], list[float]]] = {}
+        self._real_set: dict[tuple, Callable[[Any, list[float]], None]] = {}
         self._init_error: str | None = None
 
     # ------------------------------------------------------------------ declaring
@@ -229,6 +242,42 @@ class CranesimSlave(Fmi2Slave):
                 cache[key] = fetch
         return fetch
 
+    def _real_fetch(self, vrs: list[int]) -> Callable[[Any], list[float]]:
+        """get_real's function for this list: the values as a list, in one generated expression
+        (``[o.a, o.b, ...]``, each attribute read specialised by the interpreter), cheaper than
+        an attrgetter's tuple copied into a list."""
+        key = tuple(vrs)
+        names = [self._real_attr[vr] for vr in vrs]  # an unknown reference raises here: an FMI error
+        if names and all(_plain(n) for n in names):
+            fetch = _compiled(f"def fetch(o):\n    return [{', '.join(f'o.{n}' for n in names)}]\n", "fetch")
+        elif len(names) == 1:
+            one = operator.attrgetter(names[0])
+
+            def fetch(o: Any) -> list[float]:
+                return [one(o)]
+        else:
+            many = operator.attrgetter(*names) if names else (lambda _o: ())
+
+            def fetch(o: Any) -> list[float]:
+                return list(many(o))
+        if len(self._real_get) < _CACHE_LIMIT:
+            self._real_get[key] = fetch
+        return fetch
+
+    def _real_put(self, vrs: list[int]) -> Callable[[Any, list[float]], None]:
+        """set_real's function for this list: one generated unpacking assignment
+        (``o.a, o.b, ... = values``; a wrong count of values raises, an FMI error)."""
+        key = tuple(vrs)
+        names = self._setter_names("Real", vrs)
+        if names and all(_plain(n) for n in names):
+            put = _compiled(f"def put(o, v):\n    {', '.join(f'o.{n}' for n in names)}, = v\n", "put")
+        else:
+            def put(o: Any, values: list[float]) -> None:
+                o.__dict__.update(zip(names, values, strict=True))
+        if len(self._real_set) < _CACHE_LIMIT:
+            self._real_set[key] = put
+        return put
+
     def _setter_names(self, kind: str, vrs: list[int]) -> tuple[str, ...]:
         cache = self._set_cache[kind]
         key = tuple(vrs)
@@ -246,18 +295,12 @@ class CranesimSlave(Fmi2Slave):
         return names
 
     # Real values go through on every step: these two look their list up in the Real cache
-    # directly (a tuple, not a method call) and resolve it through the helpers once.
+    # directly (a tuple, not a method call) and compile it into one function the first time.
     def get_real(self, vrs: list[int]) -> list[float]:
-        fetch = self._real_get.get(tuple(vrs)) or self._getter("Real", vrs)
-        if len(vrs) == 1:
-            return [fetch(self)]
-        return list(fetch(self))
+        return (self._real_get.get(tuple(vrs)) or self._real_fetch(vrs))(self)
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        names = self._real_set.get(tuple(vrs)) or self._setter_names("Real", vrs)
-        # Variables are plain instance attributes (declare() sets them), so one dict update
-        # does what a setattr per value would.
-        self.__dict__.update(zip(names, values, strict=True))
+        (self._real_set.get(tuple(vrs)) or self._real_put(vrs))(self, values)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         if len(vrs) == 1:
