@@ -157,7 +157,8 @@ class CraneMultibody(CranesimSlave):
         self._finite_slots = operator.itemgetter(SLOT["load_z"], SLOT["tip_z"], SLOT["wire_tension"])
 
     # Real outputs go out on every step: a list of output references is resolved to slots of the
-    # value list once; anything else (inputs, parameters) goes the base class's way.
+    # value list once (slots are ints: the generated code names nothing else); anything else
+    # (inputs, parameters) goes the base class's way.
     def get_real(self, vrs: list[int]) -> list[float]:
         key = tuple(vrs)
         fetch = self._slot_get.get(key)
@@ -165,10 +166,11 @@ class CraneMultibody(CranesimSlave):
             slots = [self._out_slot.get(vr) for vr in vrs]
             if not vrs or None in slots:
                 return super().get_real(vrs)
-            fetch = self._slot_get[key] = operator.itemgetter(*slots)
-        if len(vrs) == 1:
-            return [fetch(self._values)]
-        return list(fetch(self._values))
+            # one generated list display, [v[i], v[j], ...]: cheaper than an itemgetter's tuple
+            namespace: dict[str, Any] = {}
+            exec(f"def fetch(v):\n    return [{', '.join(f'v[{i}]' for i in slots)}]\n", namespace)  # noqa: S102
+            fetch = self._slot_get[key] = namespace["fetch"]
+        return fetch(self._values)
 
     # ------------------------------------------------------------------ FMI
     def _params(self) -> MultibodyParams:

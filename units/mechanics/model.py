@@ -5,9 +5,11 @@ static side) and one ``MjData`` (the state). Its caller fills :attr:`inputs`, ca
 :meth:`step` and reads :attr:`outputs`, as the FMU slave does once per communication step.
 
 Prescribed ship motion. The ship is a body on three joints (heave slide, pitch and roll
-hinges) with a huge armature A (1e12, against the crane's ~1e8 kg m2 about them). Every
-substep the joints' positions and velocities are overwritten with the values the inputs
-prescribe (a Taylor extrapolation within a communication step) and the generalised force
+hinges) with a huge armature A (1e12, against the crane's ~1e8 kg m2 about them). The
+joints' positions and velocities are overwritten with the values the inputs prescribe (a
+Taylor extrapolation from the sample's time) at every substep's start, or, on the lean path
+of one Euler step per communication step, at the step's end, where the next step starts
+(see :meth:`CraneMultibodyModel.step`), and the generalised force
 ``A * a - R`` is applied, with ``a`` the prescribed acceleration and ``R`` the force the rest
 of the system took from those joints in the previous substep; the joints then accelerate
 by ``a`` to within ``|dR| / A``, so the crane feels exactly the base acceleration (measured
@@ -19,11 +21,15 @@ weld (solref 0.005) lags by 6 mm and its weld spring puts 68 % of mg of ripple i
 tension. A locked crane (``params.locked``) holds its three joints the same way.
 
 Wire. A spatial tendon from the jib tip to the hook carries an actuator whose force is
-the affine ``-(k (d - L) + c (d' - L'))`` clamped to pulling only (``forcerange [-inf, 0]``),
-so a slack wire carries nothing; ``k = EA/L`` and ``c = xi 2 sqrt(k m)`` are rewritten each
-substep from the paid-out length input, which is extrapolated linearly over the step with
-its rate. The damping acts on the stretch rate ``d' - L'``, not on ``d'``, so paying out at
-constant speed does not brake the payload.
+the affine ``-(k (d - L) + c (d' - L'))`` clamped to pulling only (``forcerange [-inf, 0]``)
+while the wire is taut (``d > L`` where the substep starts, the state MuJoCo's Euler step
+takes its forces from), and no force at all while it is slack: the damper does not pull a
+slack wire that is closing (tested by letting a payload drop into its wire, energy
+included); ``k = EA/L`` and ``c = xi 2 sqrt(k m)`` are rewritten when the paid-out length
+input changes, which is extrapolated linearly over the step with its rate. The damping acts
+on the stretch rate ``d' - L'``, not on ``d'``, so paying out at constant speed does not
+brake the payload. The reported tension is the same law at the step's end. See
+docs/physics.md.
 
 Water. Below the surface (world z = wave elevation input) the payload gets, in proportion
 to its submerged fraction s (from its centre height and box height; its tilt is ignored):
