@@ -186,6 +186,37 @@ def test_the_deck_accelerates_exactly_as_prescribed():
         model.inputs.heave, model.inputs.roll, model.inputs.pitch)[2], abs=1e-9)
 
 
+@pytest.mark.parametrize("every", [1, 10], ids=["deck sampled every 1 ms", "every 10 ms"])
+def test_the_lean_step_follows_the_substep_path_to_the_deck_extrapolation_error(every):
+    w = 2 * math.pi / 10.0
+
+    def drive(t, inp):  # the deck as a slower ship unit samples it, held in between
+        ts = math.floor(round(t / 0.001) / every) * every * 0.001
+        inp.heave, inp.heave_rate, inp.heave_acc = math.sin(w * ts), w * math.cos(w * ts), -w * w * math.sin(w * ts)
+        inp.roll, inp.roll_rate, inp.roll_acc = 0.05 * inp.heave, 0.05 * inp.heave_rate, 0.05 * inp.heave_acc
+
+    def run(lean):
+        model = CraneMultibodyModel(P)
+        model.inputs.wire_length = 20.0
+        drive(0.0, model.inputs)
+        model.reset(*v.OVER_SIDE, 0.03, 0.0)
+        if not lean:  # every step through the general path: the deck joints written at its start
+            model._lean = False
+            model._update_lean()
+        hold = v.hold_at(model, stiffness=1e8, damping=1e7)
+        return v.simulate(model, 8.0, hold=hold, drive=drive, record=("load_z", "load_x", "wire_tension", "base_z"))
+
+    lean, general = run(True), run(False)
+    # The two differ only in where a new deck sample's extrapolation error (jerk T^2 / 2 in
+    # velocity: 1.2e-5 m/s for a 1 m / 10 s heave sampled every 10 ms) meets the joints: at the
+    # step's start or at the previous one's end. 1e-7 m and 1 N (1e-5 of the weight) bound that
+    # one-step shift; measured 3e-10 m and 0.002 N (1 ms), 5e-9 m and 0.03 N (10 ms).
+    assert np.max(np.abs(lean["load_z"] - general["load_z"])) < 1e-7
+    assert np.max(np.abs(lean["load_x"] - general["load_x"])) < 1e-7
+    assert np.max(np.abs(lean["wire_tension"] - general["wire_tension"])) < 1.0
+    assert np.array_equal(lean["base_z"], general["base_z"])  # the deck itself as prescribed, exactly
+
+
 def test_roll_and_pitch_move_the_crane_base_as_the_rotation_prescribes():
     omega = 2 * math.pi / 12.0
 
