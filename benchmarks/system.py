@@ -6,8 +6,9 @@
 - the unit models called directly in one plain Python loop, no FMI, no master (the floor),
 - the system's shipped scenario (``recovery.yaml``, ``demo.yaml``) over the same time in FMU
   mode: operator timelines, events, results.csv and energy bookkeeping included;
-- the full-hydraulics scenario rows: ``recovery.yaml`` and ``hydraulic_lift.yaml`` over their
-  first ``--scenario-time`` seconds (30), each in FMU mode and with ``--direct``, each run in a
+- the scenario rows: ``recovery.yaml`` and ``hydraulic_lift.yaml`` (full hydraulics) and
+  ``demo.yaml`` (ideal actuators) over their first ``--scenario-time`` seconds (30), each in
+  FMU mode and with ``--direct``, each run in a
   child process (``benchmarks/scenario_rtf.py``); with ``--baseline REV`` the same rows also run
   with commit REV's code, checked out into a git worktree under a temporary folder (removed
   after), alternating with the working tree's runs, and each row prints its speedup.
@@ -141,8 +142,9 @@ def _faster(best: dict | None, summary: dict) -> dict:
     return summary if best is None or summary["loop_wall_time_s"] < best["loop_wall_time_s"] else best
 
 
-# The full-hydraulics rows: each scenario in both modes, with the working tree and the baseline.
-SCENARIO_ROWS = ("recovery.yaml", "hydraulic_lift.yaml")
+# The scenario rows: each scenario in both modes, with the working tree and the baseline; the
+# full-hydraulics cases, and demo.yaml (ideal actuators) for the no-regression check.
+SCENARIO_ROWS = {"recovery.yaml": "hydraulic", "hydraulic_lift.yaml": "hydraulic", "demo.yaml": "ideal"}
 HYDRAULIC_UNITS = ("hydraulics", "winch")
 
 
@@ -197,14 +199,15 @@ def _us_per_step(row: dict, unit: str) -> float:
     return 1e6 * u["seconds"] / u["steps"]
 
 
-def scenario_rows(stop: float, repeat: int, baseline: str | None) -> dict:
-    """The full-hydraulics rows, interleaved (working tree, baseline, next mode ...); the fastest
-    of ``repeat`` runs of each counts."""
+def scenario_rows(stop: float, repeat: int, baseline: str | None, systems: set[str]) -> dict:
+    """The scenario rows of these systems, interleaved (working tree, baseline, next mode ...);
+    the fastest of ``repeat`` runs of each counts."""
     best: dict[tuple[str, str, str], dict] = {}
+    scenarios = [name for name, system in SCENARIO_ROWS.items() if system in systems]
 
     def run_all(checkouts: dict[str, Path]) -> None:
         for _ in range(repeat):
-            for scenario in SCENARIO_ROWS:
+            for scenario in scenarios:
                 for mode in ("fmu", "direct"):
                     for side, repo in checkouts.items():
                         row = scenario_child(repo, scenario, stop, mode == "direct")
@@ -220,10 +223,10 @@ def scenario_rows(stop: float, repeat: int, baseline: str | None) -> dict:
             commit = checkout.commit
             run_all({"ours": REPO, "baseline": checkout.path})
     rows: dict = {"baseline": commit, "stop_time_s": stop}
-    print(f"\nfull-hydraulics scenarios, first {stop:g} s"
+    print(f"\nscenarios, first {stop:g} s"
           + (f", against {baseline} ({commit[:10]})" if commit else ""))
     print(f"{'scenario':<20} {'mode':<7} {'RTF':>7} {'baseline':>9} {'speedup':>8} {'vs base fmu':>12}")
-    for scenario in SCENARIO_ROWS:
+    for scenario in scenarios:
         base_fmu = best.get((scenario, "fmu", "baseline"))
         for mode in ("fmu", "direct"):
             ours, base = best[(scenario, mode, "ours")], best.get((scenario, mode, "baseline"))
@@ -308,7 +311,8 @@ def main() -> None:
                         "scenario": SCENARIOS[name].name, "rtf_scenario": stop / scenario["loop_wall_time_s"],
                         "scenario_overhead_share": scenario["master_overhead_share"]}
     if "hydraulic" in shipped and "hydraulic" in args.systems:
-        rows = report["scenario_rows"] = scenario_rows(args.scenario_time, args.repeat, args.baseline)
+        rows = report["scenario_rows"] = scenario_rows(args.scenario_time, args.repeat, args.baseline,
+                                                       set(shipped) & set(args.systems))
         report.update({"rtf_recovery": rows["recovery_fmu"]["rtf"],
                        "rtf_recovery_direct": rows["recovery_direct"]["rtf"],
                        "speedup_recovery_vs_baseline": rows["recovery_fmu"].get("speedup_vs_baseline_fmu"),
