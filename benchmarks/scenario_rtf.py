@@ -7,7 +7,8 @@ The checkout's folder goes first on ``sys.path``, so ``orchestrator`` and ``unit
 FMUs built from them, keyed by their own content hash) are that checkout's, whatever is
 installed. Only interfaces both sides have are used (``Scenario.load(...).run(...)``), so a
 baseline from before this script existed runs too. Prints one JSON line: the loop's wall time,
-the per-unit profile of ``summary.json`` and which ``orchestrator`` ran.
+the run's CPU time (set-up included: on a shared machine the steadier measure), the per-unit
+profile of ``summary.json`` and which ``orchestrator`` ran.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import argparse
 import json
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 
@@ -36,13 +38,15 @@ def main() -> int:
         print(f"orchestrator came from {ran}, not from {repo}", file=sys.stderr)
         return 1
     with tempfile.TemporaryDirectory() as tmp:
+        cpu = time.process_time()
         result = Scenario.load(repo / "scenarios" / args.scenario).run(
             Path(tmp) / "out", stop_time=args.stop_time, plots=False, direct=args.direct)[0]
+        cpu = time.process_time() - cpu
     summary = result.summary
     if not result.ok:
         print(f"{args.scenario} failed: {summary.get('error')}", file=sys.stderr)
         return 1
-    print(json.dumps({"loop_wall_time_s": summary["loop_wall_time_s"], "end_time": summary["end_time"],
+    print(json.dumps({"loop_wall_time_s": summary["loop_wall_time_s"], "end_time": summary["end_time"], "cpu_s": cpu,
                       "master_overhead_share": summary["master_overhead_share"],
                       "units": {name: {"steps": u["steps"], "seconds": u["seconds"]}
                                 for name, u in summary["units"].items()},

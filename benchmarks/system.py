@@ -225,19 +225,26 @@ def scenario_rows(stop: float, repeat: int, baseline: str | None, systems: set[s
     rows: dict = {"baseline": commit, "stop_time_s": stop}
     print(f"\nscenarios, first {stop:g} s"
           + (f", against {baseline} ({commit[:10]})" if commit else ""))
-    print(f"{'scenario':<20} {'mode':<7} {'RTF':>7} {'baseline':>9} {'speedup':>8} {'vs base fmu':>12}")
+    print(f"{'scenario':<20} {'mode':<7} {'RTF':>7} {'baseline':>9} {'speedup':>8} {'vs base fmu':>12} "
+          f"{'cpu':>8} {'cpu vs fmu':>12}")
     for scenario in scenarios:
         base_fmu = best.get((scenario, "fmu", "baseline"))
         for mode in ("fmu", "direct"):
             ours, base = best[(scenario, mode, "ours")], best.get((scenario, mode, "baseline"))
-            entry = {"rtf": stop / ours["loop_wall_time_s"]}
+            entry = {"rtf": stop / ours["loop_wall_time_s"], "cpu_s": ours["cpu_s"]}
             if base is not None:
                 entry["rtf_baseline"] = stop / base["loop_wall_time_s"]
                 entry["speedup"] = base["loop_wall_time_s"] / ours["loop_wall_time_s"]
                 entry["speedup_vs_baseline_fmu"] = base_fmu["loop_wall_time_s"] / ours["loop_wall_time_s"]
+                # the same ratios in CPU time (the whole run, set-up included), which other work
+                # on a shared machine disturbs less than the wall clock
+                entry["cpu_s_baseline"] = base["cpu_s"]
+                entry["cpu_speedup"] = base["cpu_s"] / ours["cpu_s"]
+                entry["cpu_speedup_vs_baseline_fmu"] = base_fmu["cpu_s"] / ours["cpu_s"]
             rows[f"{Path(scenario).stem}_{mode}"] = entry
             against = (f"{entry['rtf_baseline']:>9.2f} {entry['speedup']:>7.2f}x "
-                       f"{entry['speedup_vs_baseline_fmu']:>11.2f}x") if base is not None else \
+                       f"{entry['speedup_vs_baseline_fmu']:>11.2f}x {entry['cpu_speedup']:>7.2f}x "
+                       f"{entry['cpu_speedup_vs_baseline_fmu']:>11.2f}x") if base is not None else \
                 f"{'-':>9} {'-':>8} {'-':>12}"
             print(f"{scenario:<20} {mode:<7} {entry['rtf']:>7.2f} {against}")
     rows["compute_off_critical_path"] = critical_path(best[("recovery.yaml", "fmu", "ours")],
@@ -271,12 +278,13 @@ def main() -> None:
     parser.add_argument("--scenario-time", type=float, default=30.0,
                         help="seconds of recovery.yaml and hydraulic_lift.yaml in the scenario rows")
     parser.add_argument("--baseline", metavar="REV", help="also run the scenario rows with this commit's code")
+    parser.add_argument("--rows-only", action="store_true", help="only the scenario rows (no steady-load systems)")
     args = parser.parse_args()
     stop = args.stop_time
     shipped = available()
     report: dict = {"stop_time_s": stop}
     print(f"{'system':<10} {'mode':<14} {'wall s':>8} {'RTF':>7} {'overhead':>9}")
-    for name in args.systems:
+    for name in [] if args.rows_only else args.systems:
         if name not in shipped:
             print(f"{name:<10} (not available in this checkout: a unit is missing)")
             continue

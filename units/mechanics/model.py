@@ -390,25 +390,15 @@ class CraneMultibodyModel:
                           for i in range(self._n_prescribed)]
         d.qacc_warmstart[:] = 0.0  # keep the first step's solver start as it was before priming
 
-    def _wire_law(self, tau: float) -> tuple[float, float, float, float]:
-        """Paid-out length, pay-out rate, stiffness and damping of the wire at tau into the step:
-        one law for the force MuJoCo applies and the tension reported."""
-        inp = self.inputs
-        ea, min_length, mass, c2 = self._wire
-        rate = inp.wire_length_rate
-        length = inp.wire_length + rate * tau
-        if length < min_length:
-            length = min_length
-        k = ea / length
-        return length, rate, k, c2 * _sqrt(k * mass)
-
     def _set_wire(self, tau: float, dist: float) -> None:
         """The wire actuator for the substep starting tau into the step, at tip-hook distance dist.
 
-        Taut (dist above the paid-out length), the affine law of :meth:`_wire_law`, which the
-        actuator's force range clamps to pulling; slack, no force at all, the damper's included:
-        a slack wire snapping taut must not pull before it is taut. MuJoCo's Euler step evaluates
-        the force once, at the substep's start, which is where this decides."""
+        The paid-out length is the input extrapolated to tau with its rate (never below the
+        shortest wire). Taut (dist above that length), the affine law of :meth:`_write_bias`,
+        which the actuator's force range clamps to pulling; slack, no force at all, the damper's
+        included: a slack wire snapping taut must not pull before it is taut. MuJoCo's Euler step
+        evaluates the force once, at the substep's start, which is where this decides; the
+        reported tension (:meth:`_finish`) is the same law at the step's end."""
         rate = self.inputs.wire_length_rate
         length = self.inputs.wire_length + rate * tau
         if length < self._wire[1]:
@@ -420,7 +410,8 @@ class CraneMultibodyModel:
             self._write_bias(None, 0.0)
 
     def _write_bias(self, length: float | None, rate: float) -> None:
-        """The actuator's bias for a taut wire of this paid-out length and rate (None: slack).
+        """The actuator's bias for a taut wire of this paid-out length and rate (None: slack):
+        force ``-(k (d - L) + c (d' - L'))`` with ``k = EA / L``, ``c = xi 2 sqrt(k m)``.
 
         ``_bias_key`` says what the model holds, so an unchanged law is not written again."""
         bias = self._wire_bias_mv
