@@ -281,6 +281,30 @@ def test_divergence_is_reported_not_hidden():
             model.step(0.001)
 
 
+def test_a_step_size_off_by_rounding_is_the_same_step():
+    # libcosim's 1 ms steps from its nanosecond clock, as doubles: 0.001 give or take an ulp
+    jittered = (0.001, 0.0009999999999999992, 0.0010000000000000009)
+
+    def run(sizes):
+        model = CraneMultibodyModel(P)
+        model.inputs.wire_length = 20.0
+        model.inputs.heave_acc = 0.3
+        model.reset(*v.OVER_SIDE, 0.03, 0.0)
+        hold = v.hold_at(model, stiffness=1e8, damping=1e7)
+        zs = []
+        for i in range(500):
+            hold.apply(model)
+            model.step(sizes[i % len(sizes)])
+            zs.append(model.outputs.load_z)
+        return model, np.array(zs)
+
+    exact, z_exact = run((0.001,))
+    model, z = run(jittered)
+    assert model.model.opt.timestep == 0.001  # MuJoCo kept the first step's h: the path of 1 ms exactly
+    # only the deck's age moves by the ulps (the heave's extrapolation): 1e-12 m after 0.5 s
+    assert np.max(np.abs(z - z_exact)) < 1e-12
+
+
 def test_substeps_split_a_long_communication_step():
     model = CraneMultibodyModel(replace(P, locked=True))
     model.inputs.wire_length = 20.0

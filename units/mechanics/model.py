@@ -320,6 +320,10 @@ class CraneMultibodyModel:
         self._qvel[self._load_dof + 3:self._load_dof + 6] = rot.reshape(3, 3).T @ ship_omega  # body frame
         self._prime_residual()
         self._finish(0.0)
+        # The first step goes the general way, from the deck its own inputs prescribe: between
+        # here and there a master may still change them (libcosim and cranesim's master hand
+        # over the t = 0 values at different points), and the lean path would start from these.
+        self._primed = False
         self.steps = 0
         return warnings
 
@@ -490,7 +494,10 @@ class CraneMultibodyModel:
         put them, within the samples' jerk times h^3 / 6 of the new one: 4e-11 m in a 1 m / 10 s
         heave sampled every 1 ms); see docs/physics.md.
         """
-        if dt != self._plan_dt:
+        # A step size off the last one by rounding is the same step: libcosim derives it from its
+        # nanosecond clock (0.0009999999999999992, then 0.0010000000000000009 for 1 ms), and
+        # MuJoCo keeps its timestep, so that every master takes the same path with the same h.
+        if dt != self._plan_dt and not abs(dt - self._plan_dt) <= 1e-12 * dt:
             self._plan(dt)
         inp = self.inputs
         # The deck inputs may come from a slower unit (ShipMotion at 10 ms): while they are held,
@@ -502,7 +509,7 @@ class CraneMultibodyModel:
         else:
             self._deck_sample = deck
             age = 0.0
-        if self._primed and dt == self._lean_dt:
+        if self._primed and self._lean_dt == self._plan_dt:
             self._lean_step(dt, deck, age)
         else:
             self._general_step(dt, deck, age)
