@@ -9,6 +9,7 @@ get/set state.
 
 from __future__ import annotations
 
+import keyword
 import math
 import operator
 import traceback
@@ -19,8 +20,19 @@ from pythonfmu.enums import Fmi2Status
 from units.common.fmu_base import CranesimSlave
 from units.mechanics.model import SLOT, CraneMultibodyModel, initial_values
 from units.mechanics.params import INTEGRATORS, MultibodyParams
+from units.mechanics.statics import static_cylinder_forces
 
 _DEFAULTS = MultibodyParams()
+_DEFAULT_ANGLES = (0.0, math.pi / 4, -math.pi / 3)
+
+# (FMU output name, unit, what): the efforts that hold the crane and its hanging payload still at
+# the start attitude. Actuator units take their start efforts from these during initialization,
+# so a changed payload or attitude starts without a sag on every route (SSD, API, libcosim).
+_HOLDS = (
+    ("slew.torque_hold", "N.m", "Slew torque"),
+    ("boom_cyl.force_hold", "N", "Boom cylinder force"),
+    ("jib_cyl.force_hold", "N", "Jib cylinder force"),
+)
 
 # (FMU output name, unit, description); the attribute (dots as underscores) is the model's output name
 _OUTPUTS = (
@@ -152,25 +164,34 @@ class CraneMultibody(CranesimSlave):
         for name, unit, desc in _OUTPUTS:
             self.declare(name, "output", 1.0 if name == "load.qw" else 0.0, unit=unit, description=desc)
         self.declare("load.contact", "output", False, description="Payload touches the deck or the crane")
+        defaults = static_cylinder_forces(_DEFAULTS, _DEFAULT_ANGLES, _DEFAULTS.load_mass * _DEFAULTS.gravity)
+        for (name, unit, what), start in zip(_HOLDS, defaults, strict=True):
+            self.declare(name, "output", start, unit=unit,
+                         description=f"{what} that holds the crane and its hanging payload still at the start "
+                                     "attitude (statics; valid from initialization on, for the actuators' start)")
         self._model: CraneMultibodyModel | None = None
         self._out_slot = {vr: SLOT[attr] for vr, attr in self._real_attr.items() if attr in _OUTPUT_ATTRS}
         self._finite_slots = operator.itemgetter(SLOT["load_z"], SLOT["tip_z"], SLOT["wire_tension"])
 
-    # Real outputs go out on every step: a list of output references is resolved to slots of the
-    # value list once (slots are ints: the generated code names nothing else); anything else
-    # (inputs, parameters) goes the base class's way.
+    # Real outputs go out on every step: a list of references is resolved once into one generated
+    # list display, v[i] for an output in the value list, o.name for any other variable (the
+    # holding efforts, inputs, parameters); slots are ints and names identifiers, so the code
+    # names nothing else.
     def get_real(self, vrs: list[int]) -> list[float]:
         key = tuple(vrs)
         fetch = self._slot_get.get(key)
         if fetch is None:
-            slots = [self._out_slot.get(vr) for vr in vrs]
-            if not vrs or None in slots:
-                return super().get_real(vrs)
-            # one generated list display, [v[i], v[j], ...]: cheaper than an itemgetter's tuple
+            items = []
+            for vr in vrs:
+                slot = self._out_slot.get(vr)
+                attr = self._real_attr[vr]  # an unknown reference raises here: an FMI error
+                if slot is None and not (attr.isidentifier() and not keyword.iskeyword(attr)):
+                    return super().get_real(vrs)
+                items.append(f"v[{slot}]" if slot is not None else f"o.{attr}")
             namespace: dict[str, Any] = {}
-            exec(f"def fetch(v):\n    return [{', '.join(f'v[{i}]' for i in slots)}]\n", namespace)  # noqa: S102
+            exec(f"def fetch(o, v):\n    return [{', '.join(items)}]\n", namespace)  # noqa: S102
             fetch = self._slot_get[key] = namespace["fetch"]
-        return fetch(self._values)
+        return fetch(self, self._values)
 
     # ------------------------------------------------------------------ FMI
     def _params(self) -> MultibodyParams:
@@ -188,7 +209,43 @@ class CraneMultibody(CranesimSlave):
             max_step=float(self.solver_max_step), integrator=INTEGRATORS[int(self.solver_integrator)],
         )
 
+    def enter_initialization_mode(self) -> None:
+        super().enter_initialization_mode()
+        # From the values set before initialization (cranesim's master sets them all then; its
+        # direct mode reads the attributes without a get call)
+        self._update_holds(self._start_angles())
+        # While initializing, every get refreshes the holding efforts from the parameters set so
+        # far (libcosim sets them during initialization). An instance attribute, so the class's
+        # fast get path stays as it is for stepping.
+        self.get_real = self._get_real_initializing
+
+    def _get_real_initializing(self, vrs: list[int]) -> list[float]:
+        self._update_holds(self._start_angles())
+        return CranesimSlave.get_real(self, vrs)
+
+    def _start_angles(self) -> tuple[float, float, float]:
+        angles = [float(self.slew_angle0), float(self.boom_angle0), float(self.jib_angle0)]
+        g = _DEFAULTS.geometry
+        for i, limits in enumerate((g.slew_range, g.boom_range, g.jib_range)):
+            if limits is not None:  # the end stops clip the start angles, as the model's reset does
+                angles[i] = min(max(angles[i], limits[0]), limits[1])
+        return angles[0], angles[1], angles[2]
+
+    def _update_holds(self, angles: tuple[float, float, float]) -> None:
+        if bool(self.crane_locked):  # the structure carries the load; the effort inputs are ignored
+            self.slew_torque_hold = self.boom_cyl_force_hold = self.jib_cyl_force_hold = 0.0
+            return
+        try:
+            params = self._params()
+            torque, boom, jib = static_cylinder_forces(params, angles, params.load_mass * params.gravity,
+                                                       float(self.roll), float(self.pitch))
+        except Exception:  # noqa: BLE001 - a bad parameter is reported when initialization ends
+            return
+        self.slew_torque_hold, self.boom_cyl_force_hold, self.jib_cyl_force_hold = torque, boom, jib
+
     def exit_initialization_mode(self) -> None:
+        self.__dict__.pop("get_real", None)
+        self._update_holds(self._start_angles())
         # an exception here would become fmi2Fatal: log it and let the first step fail
         try:
             if not 0 <= int(self.solver_integrator) < len(INTEGRATORS):
