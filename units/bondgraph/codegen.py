@@ -122,6 +122,28 @@ class PowerBalance:
         return self.stored_rate - (self.source - self.dissipated)
 
 
+@dataclass(frozen=True)
+class EquationSystem:
+    """The sorted equations of a graph as Python expressions over plain names.
+
+    ``order``: ``(target, expression, element)`` in dependency order (no algebraic loops);
+    ``state_vars``/``input_vars``: the names standing for ``x[i]``/``u[i]``;
+    ``dx``/``ys``/``es``/``fs``: the name or literal giving each state derivative, output,
+    bond effort and bond flow; ``functions``: called names that are Python callables (laws
+    without a template) and the element each belongs to.
+    """
+
+    order: tuple[tuple[str, str, str], ...]
+    state_vars: tuple[str, ...]
+    input_vars: tuple[str, ...]
+    dx: tuple[str, ...]
+    ys: tuple[str, ...]
+    es: tuple[str, ...]
+    fs: tuple[str, ...]
+    functions: dict[str, str]
+    has_loops: bool
+
+
 @dataclass
 class CompiledModel:
     """The generated equations of one bond graph, with their metadata."""
@@ -143,6 +165,8 @@ class CompiledModel:
     causality: Causality
     feedthrough: dict[str, tuple[str, ...]]
     loops: tuple[tuple[str, ...], ...] = ()
+    equations: EquationSystem | None = field(default=None, repr=False)
+    """The ordered scalar equations behind the generated source, for other back ends (C: ``ccode``)."""
     _power_terms: dict[str, list[tuple[int, int]]] = field(default_factory=dict, repr=False)
     _energy_terms: list[tuple[str, int, Callable[..., float] | None, tuple[int, ...]]] = field(
         default_factory=list, repr=False)
@@ -202,6 +226,7 @@ class _Generator:
         self.bonds = graph.bonds
         self.eqs: list[_Eq] = []
         self.namespace: dict[str, object] = {}
+        self.functions: dict[str, str] = {}
         self.used: set[str] = set()
         self.evar: dict[str, str] = {}
         self.fvar: dict[str, str] = {}
@@ -261,6 +286,7 @@ class _Generator:
             return law.template
         fname = self._unique("_fn_" + self._ident(tag))
         self.namespace[fname] = law.fn
+        self.functions[fname] = f"{tag} ({law.description or 'a Python callable'})"
         return fname + "(" + ", ".join(f"{{{i}}}" for i in range(len(args))) + ")"
 
     def signed(self, sign: int, var: str, el: Element) -> str:
@@ -749,8 +775,14 @@ def generate(graph: BondGraph, *, solve_algebraic_loops: bool = False, energy_st
             sidx = tuple(gen.signal_order.index(s) for s in el.signals)
             energy_terms.append((elem, [s[0] for s in gen.states].index(name), el.energy_law(), sidx))
 
+    equations = EquationSystem(
+        order=tuple((by_target[c[0]].target, by_target[c[0]].render(), by_target[c[0]].element)
+                    for c in comps if c not in loops),
+        state_vars=tuple(state_vars), input_vars=tuple(gen.uvar[i] for i in gen.inputs),
+        dx=tuple(dx), ys=tuple(ys), es=tuple(es), fs=tuple(fs), functions=dict(gen.functions),
+        has_loops=bool(loops))
     return CompiledModel(
-        name=graph.name, source=source,
+        name=graph.name, source=source, equations=equations,
         f=ns["f"], rhs=ns["rhs"], outputs=ns["outputs"], aux=ns["aux"],  # type: ignore[arg-type]
         state_names=tuple(s[0] for s in gen.states), state_elements=tuple(s[2] for s in gen.states),
         input_names=tuple(gen.inputs), output_names=tuple(gen.outputs),

@@ -396,6 +396,26 @@ class _RK4:
         return dict(self._stats)
 
 
+def atol_vector(model: CompiledModel, atol: float | Sequence[float] | dict[str, float]) -> np.ndarray:
+    """Per-state absolute tolerances from a scalar, a sequence or a dict (see :class:`Stepper`)."""
+    n = model.n_states
+    declared = getattr(model, "state_atol", np.full(n, np.nan))
+    if isinstance(atol, dict):
+        unknown = set(atol) - set(model.state_names)
+        if unknown:
+            raise ValueError(f"{model.name}: atol for unknown states {sorted(unknown)}")
+        vec = np.where(np.isnan(declared), 1e-9, declared)
+        for name, v in atol.items():
+            vec[model.state_names.index(name)] = float(v)
+        return vec
+    if isinstance(atol, float | int):
+        return np.where(np.isnan(declared), float(atol), declared)
+    vec = np.asarray(atol, dtype=float).reshape(-1)
+    if vec.shape != (n,):
+        raise ValueError(f"{model.name}: atol needs {n} values")
+    return vec
+
+
 METHODS = ("lsoda", "vode-bdf", "trbdf2", "rk4")
 
 
@@ -443,22 +463,7 @@ class Stepper:
         self._impl.reset(self.t, self._x)
 
     def _atol_vector(self, atol: float | Sequence[float] | dict[str, float]) -> np.ndarray:
-        n = self.model.n_states
-        declared = getattr(self.model, "state_atol", np.full(n, np.nan))
-        if isinstance(atol, dict):
-            unknown = set(atol) - set(self.model.state_names)
-            if unknown:
-                raise ValueError(f"{self.model.name}: atol for unknown states {sorted(unknown)}")
-            vec = np.where(np.isnan(declared), 1e-9, declared)
-            for name, v in atol.items():
-                vec[self.model.state_names.index(name)] = float(v)
-            return vec
-        if isinstance(atol, float | int):
-            return np.where(np.isnan(declared), float(atol), declared)
-        vec = np.asarray(atol, dtype=float).reshape(-1)
-        if vec.shape != (n,):
-            raise ValueError(f"{self.model.name}: atol needs {n} values")
-        return vec
+        return atol_vector(self.model, atol)
 
     @property
     def x(self) -> np.ndarray:

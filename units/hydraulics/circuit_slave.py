@@ -35,6 +35,8 @@ class CircuitSlave(CranesimSlave):
           description="A pressure is below cavitation.pressure (absolute): the oil cannot follow")
         for name, unit, description, minimum, default in parameters:
             d(name, "parameter", default, unit=unit, description=description, minimum=minimum)
+        d("solver.kernel", "parameter", "c",
+          description="Circuit kernel: c (generated C, Rodas3, one call per step) or python (the reference)")
         self._model: Any = None
         self._state: Any = None
         self._error: str | None = None
@@ -64,6 +66,8 @@ class CircuitSlave(CranesimSlave):
             self._model = self.model_class(self._parameters())
             self._state = self._model.make_state(self._inputs())
             self._error = None
+            for note in getattr(self._model, "kernel_notes", ()):
+                self.log(note, Fmi2Status.warning)
             self._publish()
         except Exception as exc:  # noqa: BLE001 - an exception here would become fmi2Fatal
             self._model = self._state = None

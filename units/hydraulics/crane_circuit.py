@@ -38,6 +38,7 @@ import numpy as np
 from units.bondgraph import BondGraph, CompiledModel, Stepper
 from units.bondgraph.elements import FlowPort, R
 from units.bondgraph.laws import coulomb_viscous_friction
+from units.bondgraph.native import KERNELS, NativeStepper, make_stepper
 from units.common.crane_geometry import DEFAULT_GEOMETRY
 from units.hydraulics.components import (
     CylinderParams,
@@ -147,8 +148,13 @@ class CraneHydraulicsParams:
     0.8 s after a ramped 0.1 m/s start (0.65 to 0.37 of the demand, raising)."""
     rtol: float = 1.0e-6
     """Integrator relative tolerance (pressures also have a 10 Pa absolute tolerance)."""
+    kernel: str = "c"
+    """The circuit's kernel: ``"c"`` (generated C with its Rodas3 integrator, one call per step)
+    or ``"python"`` (the generated Python under VODE, the reference; units.bondgraph.native)."""
 
     def __post_init__(self) -> None:
+        if self.kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
         if not (math.isfinite(self.damping_gain) and self.damping_gain >= 0.0):
             raise ValueError(f"damping_gain must be non-negative, got {self.damping_gain!r}")
         for name in ("boom_velocity_rated", "jib_velocity_rated", "slew_rate_rated", "spool_time_constant",
@@ -292,15 +298,15 @@ OUTPUT_NAMES = tuple(f.name for f in fields(CraneOutputs))
 class CraneHydraulicsState:
     """What changes during a run (MuJoCo's MjData side): integrator, spools, accumulated energy."""
 
-    stepper: Stepper
+    stepper: Stepper | NativeStepper
     drivers: dict[str, ValveDriver]
     outputs: CraneOutputs = field(default_factory=CraneOutputs)
 
     def to_dict(self) -> dict[str, Any]:
-        t, x, u = self.stepper.get_state()
+        t, x, u, *h = self.stepper.get_state()
         return {"t": t, "x": [float(v) for v in x], "u": [float(v) for v in u],
                 "drivers": {k: d.to_dict() for k, d in self.drivers.items()},
-                "outputs": {k: getattr(self.outputs, k) for k in OUTPUT_NAMES}}
+                "outputs": {k: getattr(self.outputs, k) for k in OUTPUT_NAMES}, "h": [float(v) for v in h]}
 
 
 class CraneHydraulicsModel:
@@ -309,6 +315,8 @@ class CraneHydraulicsModel:
     def __init__(self, params: CraneHydraulicsParams | None = None, energy_states: bool = False) -> None:
         self.params = params or CraneHydraulicsParams()
         self.compiled = compile_crane_hydraulics(self.params, energy_states)
+        self.kernel_notes: list[str] = []
+        """One line per fallback from the C kernel to Python (a unit logs them)."""
         m = self.compiled
         p = self.params
         self._u_index = {name: i for i, name in enumerate(m.input_names)}
@@ -329,7 +337,7 @@ class CraneHydraulicsModel:
         self._set_point = (p.pump.ls_margin, p.pump.pressure_max)
 
     def make_state(self, inputs: CraneInputs | None = None) -> CraneHydraulicsState:
-        st = CraneHydraulicsState(Stepper(self.compiled, rtol=self.params.rtol), self._drivers())
+        st = CraneHydraulicsState(self._stepper(), self._drivers())
         p0 = self.params.start_pressures()
         for s, d in st.drivers.items():
             d.p_a, d.p_b = p0[f"{s}.p_a"], p0[f"{s}.p_b"]
@@ -339,6 +347,9 @@ class CraneHydraulicsModel:
         st.stepper.set_state((0.0, self.compiled.x0, u))
         self._update_outputs(st, st.stepper.outputs(u).tolist(), u, 0.0)
         return st
+
+    def _stepper(self) -> Stepper | NativeStepper:
+        return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, notes=self.kernel_notes)
 
     def _drivers(self) -> dict[str, ValveDriver]:
         pt = self.params.fluid.tank_pressure
@@ -417,18 +428,22 @@ class CraneHydraulicsModel:
     def checkpoint(self, st: CraneHydraulicsState) -> dict[str, Any]:
         """State for FMU get-state, JSON-serialisable.
 
-        The integrator's multistep history cannot be saved, so it is restarted here: the
-        run that continues after a get-state and the one restored later both start the
-        integrator afresh at this point and give bit-identical results.
+        The C kernel's whole integrator state (t, x, u and the proposed step size) is saved,
+        so a get-state changes nothing. VODE's multistep history cannot be saved, so on the
+        Python kernel it is restarted here: the run that continues after a get-state and the
+        one restored later both start the integrator afresh at this point and give
+        bit-identical results.
         """
-        st.stepper.reset()
+        if not getattr(st.stepper, "exact_state", False):
+            st.stepper.reset()
         return st.to_dict()
 
     def restore(self, data: dict[str, Any]) -> CraneHydraulicsState:
-        st = CraneHydraulicsState(Stepper(self.compiled, rtol=self.params.rtol), self._drivers())
+        st = CraneHydraulicsState(self._stepper(), self._drivers())
         for s, d in st.drivers.items():
             d.load(data["drivers"][s])
-        st.stepper.set_state((float(data["t"]), np.array(data["x"], dtype=float), list(data["u"])))
+        st.stepper.set_state((float(data["t"]), np.array(data["x"], dtype=float), list(data["u"]),
+                              *data.get("h", ())))
         for k in OUTPUT_NAMES:
             setattr(st.outputs, k, data["outputs"][k])
         return st

@@ -46,6 +46,7 @@ import numpy as np
 
 from units.bondgraph import TF, BondGraph, CompiledModel, EffortPort, FlowSensor, I, Junction1, R, Stepper
 from units.bondgraph.laws import Law, coulomb_viscous_friction
+from units.bondgraph.native import KERNELS, NativeStepper, make_stepper
 from units.hydraulics.components import (
     Fluid,
     PortValveParams,
@@ -127,8 +128,13 @@ class WinchHydraulicsParams:
     """A pressure below this (absolute, Pa) raises the cavitation warning."""
     rtol: float = 1.0e-6
     """Integrator relative tolerance."""
+    kernel: str = "c"
+    """The circuit's kernel: ``"c"`` (generated C with its Rodas3 integrator, one call per step)
+    or ``"python"`` (the generated Python under VODE, the reference; units.bondgraph.native)."""
 
     def __post_init__(self) -> None:
+        if self.kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
         for name in ("drum_diameter", "gear_ratio", "motor_displacement", "drum_inertia", "line_volume",
                      "brake_torque", "brake_slip_speed", "brake_apply_time", "brake_release_time", "speed_rated",
                      "spool_time_constant", "relief_pressure", "line_pressure0", "wire_length_min", "rtol"):
@@ -273,7 +279,7 @@ class BrakeState:
 
 @dataclass
 class WinchHydraulicsState:
-    stepper: Stepper
+    stepper: Stepper | NativeStepper
     driver: ValveDriver
     brake: BrakeState = field(default_factory=BrakeState)
     outputs: WinchOutputs = field(default_factory=WinchOutputs)
@@ -281,10 +287,10 @@ class WinchHydraulicsState:
     """Line A has been charged to hold the first step's tension (see WinchHydraulicsModel.step)."""
 
     def to_dict(self) -> dict[str, Any]:
-        t, x, u = self.stepper.get_state()
+        t, x, u, *h = self.stepper.get_state()
         return {"t": t, "x": [float(v) for v in x], "u": [float(v) for v in u], "driver": self.driver.to_dict(),
                 "brake": self.brake.engagement, "charged": self.charged,
-                "outputs": {k: getattr(self.outputs, k) for k in OUTPUT_NAMES}}
+                "outputs": {k: getattr(self.outputs, k) for k in OUTPUT_NAMES}, "h": [float(v) for v in h]}
 
 
 class WinchHydraulicsModel:
@@ -293,6 +299,8 @@ class WinchHydraulicsModel:
     def __init__(self, params: WinchHydraulicsParams | None = None, energy_states: bool = False) -> None:
         self.params = params or WinchHydraulicsParams()
         self.compiled = compile_winch_hydraulics(self.params, energy_states)
+        self.kernel_notes: list[str] = []
+        """One line per fallback from the C kernel to Python (a unit logs them)."""
         m = self.compiled
         p = self.params
         self._u_index = {name: i for i, name in enumerate(m.input_names)}
@@ -315,22 +323,25 @@ class WinchHydraulicsModel:
         its start pressure lets the load drop onto it when the brake first lets go (20 to
         60 bar for 10 t: a few mm), which rings the wire (measured: 1.4x the static tension).
         """
-        t, x, u = st.stepper.get_state()
+        t, x, u, *h = st.stepper.get_state()
         need = x[self._line_b] + self.params.holding_pressure(max(tension, 0.0))
         if need > x[self._line_a]:
             x[self._line_a] = need
-            st.stepper.set_state((t, x, u))
+            st.stepper.set_state((t, x, u, *h))
             st.driver.p_a = st.driver.now_a = need
         st.charged = True
 
     def make_state(self, inputs: WinchInputs | None = None) -> WinchHydraulicsState:
         p = self.params
-        st = WinchHydraulicsState(Stepper(self.compiled, rtol=p.rtol), ValveDriver(p.valve(), p.fluid.tank_pressure))
+        st = WinchHydraulicsState(self._stepper(), ValveDriver(p.valve(), p.fluid.tank_pressure))
         st.driver.p_a = st.driver.p_b = p.line_pressure0
         u = self._graph_inputs((inputs or WinchInputs()).wire_tension, (0.0, 0.0), 1.0)
         st.stepper.set_state((0.0, self.compiled.x0, u))
         self._update_outputs(st, st.stepper.outputs(u).tolist(), u, 0.0)
         return st
+
+    def _stepper(self) -> Stepper | NativeStepper:
+        return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, notes=self.kernel_notes)
 
     def _graph_inputs(self, tension: float, spool: tuple[float, float], brake: float) -> list[float]:
         i_t, i_s, i_so, i_b = self._u_slots
@@ -394,17 +405,18 @@ class WinchHydraulicsModel:
 
     # ------------------------------------------------------------------ FMU state
     def checkpoint(self, st: WinchHydraulicsState) -> dict[str, Any]:
-        """State for FMU get-state; restarts the integrator so the continued and the restored
-        runs are identical (see :meth:`CraneHydraulicsModel.checkpoint`)."""
-        st.stepper.reset()
+        """State for FMU get-state; see :meth:`CraneHydraulicsModel.checkpoint`."""
+        if not getattr(st.stepper, "exact_state", False):
+            st.stepper.reset()
         return st.to_dict()
 
     def restore(self, data: dict[str, Any]) -> WinchHydraulicsState:
         p = self.params
-        st = WinchHydraulicsState(Stepper(self.compiled, rtol=p.rtol), ValveDriver(p.valve(), p.fluid.tank_pressure),
+        st = WinchHydraulicsState(self._stepper(), ValveDriver(p.valve(), p.fluid.tank_pressure),
                                   BrakeState(float(data["brake"])), charged=bool(data["charged"]))
         st.driver.load(data["driver"])
-        st.stepper.set_state((float(data["t"]), np.array(data["x"], dtype=float), list(data["u"])))
+        st.stepper.set_state((float(data["t"]), np.array(data["x"], dtype=float), list(data["u"]),
+                              *data.get("h", ())))
         for k in OUTPUT_NAMES:
             setattr(st.outputs, k, data["outputs"][k])
         return st

@@ -1,0 +1,624 @@
+"""C back end of the bond graph kernel: one translation unit per circuit (docs/architecture.md).
+
+The Python generator (:mod:`units.bondgraph.codegen`) keeps the sorted scalar equations of a
+graph as Python expressions over plain names (:class:`~units.bondgraph.codegen.EquationSystem`).
+This module translates them into C and differentiates them:
+
+* every law template is a Python expression; its **C form** is its translation (``a if c else
+  b`` becomes ``c ? a : b``, ``min``/``max``/``abs`` become ``fmin``/``fmax``/``fabs``, integer
+  literals become doubles). A law without a template (a bare Python callable) has no C form,
+  and emitting C for a graph holding one raises :class:`NoCFormError` naming it;
+* each template's **derivative** with respect to each of its arguments is derived
+  symbolically from the same expression (:func:`derivative`), so the generated Jacobian is
+  the exact derivative of the generated right-hand side, branch by branch (at a kink, such
+  as a relief valve's cracking point, the branch the value takes);
+* the Jacobian is assembled in forward mode: each equation's derivative with respect to the
+  states is the chain rule over its arguments, with the sparsity of the graph (only the
+  states an equation depends on get a term).
+
+The unit also holds the stiff integrator (:data:`INTEGRATOR_C`, a Rodas3 Rosenbrock method,
+docs/physics.md) and the power bookkeeping, so one call advances a whole co-simulation step.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import math
+from collections.abc import Callable
+
+from units.bondgraph.codegen import CompiledModel, EquationSystem
+from units.bondgraph.errors import BondGraphError
+
+ABI_VERSION = 1
+"""Bumped when the exported functions' signatures change (checked when a library is loaded)."""
+
+_UNARY_MATH = {"sqrt", "exp", "log", "tanh", "sin", "cos", "fabs"}
+_C_KEYWORDS = {"abs": "fabs", "fabs": "fabs", "min": "fmin", "max": "fmax"}
+
+
+class NoCFormError(BondGraphError):
+    """An equation of the graph cannot be written in C (a law without a template, a loop, ...)."""
+
+
+# ----------------------------------------------------------------------------- expressions
+def _parse(expr: str, where: str) -> ast.expr:
+    try:
+        return ast.parse(expr, mode="eval").body
+    except SyntaxError as exc:
+        raise NoCFormError(f"{where}: the expression {expr!r} is not valid Python ({exc.msg})") from None
+
+
+def _num(v: float) -> ast.Constant:
+    return ast.Constant(float(v))
+
+
+def _is_num(node: ast.expr | None, value: float) -> bool:
+    return isinstance(node, ast.Constant) and isinstance(node.value, int | float) and float(node.value) == value
+
+
+def _add(a: ast.expr | None, b: ast.expr | None) -> ast.expr | None:
+    if a is None:
+        return b
+    if b is None:
+        return a
+    return ast.BinOp(a, ast.Add(), b)
+
+
+def _sub(a: ast.expr | None, b: ast.expr | None) -> ast.expr | None:
+    if b is None:
+        return a
+    if a is None:
+        return ast.UnaryOp(ast.USub(), b)
+    return ast.BinOp(a, ast.Sub(), b)
+
+
+def _mul(a: ast.expr | None, b: ast.expr | None) -> ast.expr | None:
+    if a is None or b is None:
+        return None
+    if _is_num(a, 1.0):
+        return b
+    if _is_num(b, 1.0):
+        return a
+    return ast.BinOp(a, ast.Mult(), b)
+
+
+def _div(a: ast.expr | None, b: ast.expr) -> ast.expr | None:
+    if a is None:
+        return None
+    return ast.BinOp(a, ast.Div(), b)
+
+
+def _call(name: str, *args: ast.expr) -> ast.Call:
+    return ast.Call(ast.Name(name), list(args), [])
+
+
+def _d(node: ast.expr, var: str, where: str) -> ast.expr | None:
+    """Symbolic derivative of ``node`` with respect to the name ``var``; None stands for zero."""
+    if isinstance(node, ast.Constant):
+        return None
+    if isinstance(node, ast.Name):
+        return _num(1.0) if node.id == var else None
+    if isinstance(node, ast.UnaryOp):
+        if isinstance(node.op, ast.USub):
+            d = _d(node.operand, var, where)
+            return None if d is None else ast.UnaryOp(ast.USub(), d)
+        if isinstance(node.op, ast.UAdd):
+            return _d(node.operand, var, where)
+    if isinstance(node, ast.BinOp):
+        a, b = node.left, node.right
+        da, db = _d(a, var, where), _d(b, var, where)
+        if isinstance(node.op, ast.Add):
+            return _add(da, db)
+        if isinstance(node.op, ast.Sub):
+            return _sub(da, db)
+        if isinstance(node.op, ast.Mult):
+            return _add(_mul(da, b), _mul(a, db))
+        if isinstance(node.op, ast.Div):
+            return _sub(_div(da, b), _div(_mul(a, db), ast.BinOp(b, ast.Mult(), b)))
+        if isinstance(node.op, ast.Pow):
+            if db is None:  # a ** c: c a^(c-1) da
+                return _mul(_mul(b, ast.BinOp(a, ast.Pow(), ast.BinOp(b, ast.Sub(), _num(1.0)))), da)
+            # a ** b = exp(b log a)
+            return _mul(node, _add(_mul(db, _call("log", a)), _div(_mul(b, da), a)))
+    if isinstance(node, ast.IfExp):
+        da, db = _d(node.body, var, where), _d(node.orelse, var, where)
+        if da is None and db is None:
+            return None
+        return ast.IfExp(node.test, da or _num(0.0), db or _num(0.0))
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and not node.keywords:
+        fn, args = node.func.id, node.args
+        if fn in _UNARY_MATH | {"abs"} and len(args) == 1:
+            (a,) = args
+            da = _d(a, var, where)
+            if da is None:
+                return None
+            outer = {
+                "sqrt": lambda: ast.BinOp(_num(0.5), ast.Div(), node),
+                "exp": lambda: node,
+                "log": lambda: ast.BinOp(_num(1.0), ast.Div(), a),
+                "tanh": lambda: ast.BinOp(_num(1.0), ast.Sub(), ast.BinOp(node, ast.Mult(), node)),
+                "sin": lambda: _call("cos", a),
+                "cos": lambda: ast.UnaryOp(ast.USub(), _call("sin", a)),
+                "fabs": lambda: _call("copysign", _num(1.0), a),
+                "abs": lambda: _call("copysign", _num(1.0), a),
+            }[fn]()
+            return _mul(outer, da)
+        if fn == "copysign" and len(args) == 2:
+            da = _d(args[0], var, where)
+            sign = ast.BinOp(_call("copysign", _num(1.0), args[0]), ast.Mult(), _call("copysign", _num(1.0), args[1]))
+            return _mul(sign, da)
+        if fn in ("min", "max") and len(args) >= 2:
+            a = args[0]
+            b = args[1] if len(args) == 2 else ast.Call(ast.Name(fn), list(args[1:]), [])
+            da, db = _d(a, var, where), _d(b, var, where)
+            if da is None and db is None:
+                return None
+            op = ast.LtE() if fn == "min" else ast.GtE()
+            return ast.IfExp(ast.Compare(a, [op], [b]), da or _num(0.0), db or _num(0.0))
+    if _free_names(node).isdisjoint({var}):
+        return None  # a condition or a construct that does not depend on var
+    raise NoCFormError(f"{where}: cannot differentiate {ast.unparse(node)!r} with respect to {var}")
+
+
+def _free_names(node: ast.expr) -> set[str]:
+    names = set()
+    for n in ast.walk(node):
+        if isinstance(n, ast.Name):
+            names.add(n.id)
+    for n in ast.walk(node):
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name):
+            names.discard(n.func.id)
+    return names
+
+
+def derivative(template: str, index: int, n_args: int) -> str:
+    """The derivative of a law template (module docstring of :mod:`laws`) by its argument ``index``.
+
+    Returned as a template of the same kind (Python, placeholders ``{0}``..), ``"0.0"`` where
+    the law does not depend on that argument.
+    """
+    names = [f"_a{i}" for i in range(n_args)]
+    expr = _parse(template.format(*names), f"template {template!r}")
+    d = _d(expr, names[index], f"template {template!r}")
+    if d is None:
+        return "0.0"
+    text = ast.unparse(d)
+    for i, nm in enumerate(names):
+        text = text.replace(nm, f"{{{i}}}")
+    return text
+
+
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+_CMPOPS = {ast.Gt: ">", ast.Lt: "<", ast.GtE: ">=", ast.LtE: "<=", ast.Eq: "==", ast.NotEq: "!="}
+
+
+def _c_literal(v: float) -> str:
+    if math.isnan(v):
+        return "NAN"
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "(-INFINITY)"
+    text = repr(float(v))
+    return f"({text})" if text.startswith("-") else text
+
+
+def to_c(node: ast.expr, name: Callable[[str], str], where: str) -> str:
+    """C text of a Python expression; ``name`` maps each variable to its C identifier."""
+    def c(n: ast.expr) -> str:
+        if isinstance(n, ast.Constant):
+            if isinstance(n.value, bool):
+                return "1.0" if n.value else "0.0"
+            if isinstance(n.value, int | float):
+                return _c_literal(float(n.value))
+        elif isinstance(n, ast.Name):
+            if n.id == "pi":
+                return _c_literal(math.pi)
+            return name(n.id)
+        elif isinstance(n, ast.UnaryOp):
+            if isinstance(n.op, ast.USub):
+                return f"(-{c(n.operand)})"
+            if isinstance(n.op, ast.UAdd):
+                return c(n.operand)
+            if isinstance(n.op, ast.Not):
+                return f"(!{c(n.operand)})"
+        elif isinstance(n, ast.BinOp):
+            if type(n.op) in _BINOPS:
+                return f"({c(n.left)} {_BINOPS[type(n.op)]} {c(n.right)})"
+            if isinstance(n.op, ast.Pow):
+                return f"pow({c(n.left)}, {c(n.right)})"
+        elif isinstance(n, ast.Compare):
+            parts = []
+            left = n.left
+            for op, right in zip(n.ops, n.comparators, strict=True):
+                if type(op) not in _CMPOPS:
+                    break
+                parts.append(f"({c(left)} {_CMPOPS[type(op)]} {c(right)})")
+                left = right
+            else:
+                return "(" + " && ".join(parts) + ")"
+        elif isinstance(n, ast.BoolOp):
+            op = " && " if isinstance(n.op, ast.And) else " || "
+            return "(" + op.join(c(v) for v in n.values) + ")"
+        elif isinstance(n, ast.IfExp):
+            return f"({c(n.test)} ? {c(n.body)} : {c(n.orelse)})"
+        elif isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and not n.keywords:
+            fn, args = n.func.id, n.args
+            if fn in _UNARY_MATH and len(args) == 1:
+                return f"{fn}({c(args[0])})"
+            if fn == "abs" and len(args) == 1:
+                return f"fabs({c(args[0])})"
+            if fn == "copysign" and len(args) == 2:
+                return f"copysign({c(args[0])}, {c(args[1])})"
+            if fn in ("min", "max") and len(args) >= 2:
+                out = c(args[-1])
+                for a in reversed(args[:-1]):
+                    out = f"{_C_KEYWORDS[fn]}({c(a)}, {out})"
+                return out
+        raise NoCFormError(f"{where}: {ast.unparse(n)!r} has no C form (templates may use arithmetic, "
+                           "comparisons, a if c else b, sqrt, exp, log, tanh, sin, cos, fabs, abs, "
+                           "copysign, min, max)")
+    return c(node)
+
+
+# ----------------------------------------------------------------------------- translation unit
+class _Unit:
+    """The equations of one model, parsed once, with dependency slicing."""
+
+    def __init__(self, model: CompiledModel) -> None:
+        eqs = model.equations
+        if eqs is None:
+            raise NoCFormError(f"bond graph {model.name!r}: compiled without an equation system")
+        if eqs.has_loops:
+            raise NoCFormError(f"bond graph {model.name!r} has algebraic loops, solved by Newton iteration in "
+                               "Python; the C kernel needs explicit equations (add the neglected storage element)")
+        self.model = model
+        self.eqs: EquationSystem = eqs
+        self.state_index = {v: i for i, v in enumerate(eqs.state_vars)}
+        self.input_index = {v: i for i, v in enumerate(eqs.input_vars)}
+        self.order = [t for t, _, _ in eqs.order]
+        self.pos = {t: k for k, t in enumerate(self.order)}
+        self.expr: dict[str, ast.expr] = {}
+        self.where: dict[str, str] = {}
+        for target, text, element in eqs.order:
+            where = f"bond graph {model.name!r}, element {element!r}" if element else f"bond graph {model.name!r}"
+            node = _parse(text, where)
+            for nm in _free_names(node) | {n.func.id for n in ast.walk(node)
+                                           if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}:
+                if nm in eqs.functions:
+                    raise NoCFormError(f"bond graph {model.name!r}: the law of {eqs.functions[nm]} has no C form: "
+                                       "it is a Python callable; give its Law a template (units.bondgraph.laws)")
+                if nm == "t":
+                    raise NoCFormError(f"{where}: the equations depend on time t; the C kernel takes autonomous "
+                                       "circuits (make the time dependence an input)")
+            self.expr[target] = node
+            self.where[target] = where
+        self.deps = {t: [a for a in _free_names(self.expr[t]) if a in self.pos] for t in self.order}
+
+    def closure(self, names: set[str]) -> list[str]:
+        """Equation targets needed to compute ``names``, in dependency order."""
+        need: set[str] = set()
+        todo = [n for n in names if n in self.pos]
+        while todo:
+            v = todo.pop()
+            if v in need:
+                continue
+            need.add(v)
+            todo.extend(self.deps[v])
+        return sorted(need, key=self.pos.__getitem__)
+
+    @staticmethod
+    def cname(v: str) -> str:
+        return "v_" + v
+
+    def ref(self, v: str) -> str:
+        """C text of a name or literal (a dx/y entry may be either)."""
+        if v in self.pos or v in self.state_index or v in self.input_index:
+            return self.cname(v)
+        return to_c(_parse(v, f"bond graph {self.model.name!r}"), self.cname, f"bond graph {self.model.name!r}")
+
+    def names_in(self, texts: list[str]) -> set[str]:
+        out: set[str] = set()
+        for t in texts:
+            if t in self.pos or t in self.state_index or t in self.input_index:
+                out.add(t)
+            else:
+                out |= _free_names(_parse(t, self.model.name))
+        return out
+
+    def values(self, targets: list[str], extra_names: set[str] = frozenset()) -> list[str]:  # type: ignore[assignment]
+        """Declarations of the states and inputs used, then the equations needed, in order."""
+        wanted = self.names_in(targets) | set(extra_names)
+        body = self.closure(wanted)
+        used = set(wanted)
+        for t in body:
+            used |= _free_names(self.expr[t])
+        lines = [f"    const double {self.cname(v)} = x[{i}];" for v, i in self.state_index.items() if v in used]
+        lines += [f"    const double {self.cname(v)} = u[{i}];" for v, i in self.input_index.items() if v in used]
+        lines += [f"    const double {self.cname(t)} = {to_c(self.expr[t], self.cname, self.where[t])};"
+                  for t in body]
+        return lines
+
+    def jacobian(self) -> list[str]:
+        """Forward-mode derivative lines ending in ``J[i * NX + j]`` (row-major, i the derivative)."""
+        n = len(self.eqs.state_vars)
+        # derivative of each variable with respect to each state it depends on: C names
+        dvec: dict[str, dict[int, str]] = {v: {i: "1.0"} for v, i in self.state_index.items()}
+        lines: list[tuple[str, str, set[str]]] = []  # (C name, C expression, names referenced)
+        partial_names: set[str] = set()
+        targets = set(self.names_in(list(self.eqs.dx)))
+        body = self.closure(targets)
+        n_p = 0
+        for t in body:
+            node = self.expr[t]
+            acc: dict[int, list[str]] = {}
+            for a in sorted(_free_names(node)):
+                da = dvec.get(a)
+                if not da:
+                    continue
+                d = _d(node, a, self.where[t])
+                if d is None:
+                    continue
+                n_p += 1
+                pname = f"p_{n_p}"
+                lines.append((pname, to_c(d, self.cname, self.where[t]), _free_names(d)))
+                partial_names |= _free_names(d)
+                for j, dj in da.items():
+                    acc.setdefault(j, []).append(pname if dj == "1.0" else f"{pname} * {dj}")
+            if acc:
+                dvec[t] = {}
+                for j, terms in sorted(acc.items()):
+                    dn = f"d_{t}_{j}"
+                    lines.append((dn, " + ".join(terms), set()))
+                    dvec[t][j] = dn
+        out_entries: list[str] = []
+        for i, dxv in enumerate(self.eqs.dx):
+            for j, dj in sorted(dvec.get(dxv, {}).items()):
+                out_entries.append(f"    J[{i * n + j}] = {dj};")
+        # keep only the derivative lines the entries reach (an argument used only in a condition
+        # contributes nothing, and unused locals are errors under -Wall -Werror)
+        used = {e.split("= ")[1].rstrip(";") for e in out_entries}
+        kept: list[tuple[str, str, set[str]]] = []
+        for cn, expr, refs in reversed(lines):
+            if cn in used:
+                kept.append((cn, expr, refs))
+                tokens = expr.replace("*", " ").replace("+", " ").split()
+                used |= {tok for tok in tokens if tok.startswith(("p_", "d_"))}
+        kept.reverse()
+        value_names: set[str] = set()
+        for _cn, _expr, refs in kept:
+            value_names |= refs
+        head = self.values([], value_names) if value_names else []
+        return head + [f"    const double {cn} = {expr};" for cn, expr, _ in kept] + out_entries
+
+
+def c_source(model: CompiledModel) -> str:
+    """The translation unit of ``model``: equations, Jacobian, outputs, power, integrator (module docstring)."""
+    u = _Unit(model)
+    eqs = u.eqs
+    nx, nu, ny = len(eqs.state_vars), len(eqs.input_vars), len(eqs.ys)
+    pt = model._power_terms
+    lines = [
+        f"/* Generated by units.bondgraph.ccode from bond graph {model.name!r}. Do not edit: edit the graph. */",
+        "/* states: " + ", ".join(f"x[{i}] = {s}" for i, s in enumerate(model.state_names)) + " */",
+        "/* inputs: " + ", ".join(f"u[{i}] = {s}" for i, s in enumerate(model.input_names)) + " */",
+        "/* outputs: " + ", ".join(f"y[{i}] = {s}" for i, s in enumerate(model.output_names)) + " */",
+        "#include <math.h>",
+        "#include <string.h>",
+        "",
+        f"#define NX {nx}",
+        f"#define NU {nu}",
+        f"#define NY {ny}",
+        f"#define CS_ABI {ABI_VERSION}",
+        "",
+        "static void eval_rhs(const double *x, const double *u, double *dx)",
+        "{",
+    ]
+    lines += u.values(list(eqs.dx))
+    lines += [f"    dx[{i}] = {u.ref(v)};" for i, v in enumerate(eqs.dx)]
+    if nx == 0:
+        lines += ["    (void)x; (void)u; (void)dx;"]
+    lines += ["}", "", "static void eval_jac(const double *x, const double *u, double *J)", "{",
+              "    memset(J, 0, sizeof(double) * NX * NX);"]
+    jac = u.jacobian()
+    lines += jac
+    if not any("x[" in ln for ln in jac):
+        lines.append("    (void)x;")
+    if not any("u[" in ln for ln in jac):
+        lines.append("    (void)u;")
+    lines += ["}", "", "static void eval_outputs(const double *x, const double *u, double *y)", "{"]
+    lines += u.values(list(eqs.ys))
+    lines += [f"    y[{i}] = {u.ref(v)};" for i, v in enumerate(eqs.ys)]
+    if ny == 0:
+        lines.append("    (void)y;")
+    if not any(ln.strip().startswith("const double") and "= x[" in ln for ln in u.values(list(eqs.ys))):
+        lines.append("    (void)x;")
+    if not any(ln.strip().startswith("const double") and "= u[" in ln for ln in u.values(list(eqs.ys))):
+        lines.append("    (void)u;")
+    lines += ["}", "", "/* power into the graph from sources and ports, into resistors, into storage (W) */",
+              "static void eval_power(const double *x, const double *u, double *p)", "{"]
+    terms: list[str] = []
+    for kind in ("source", "dissipated", "stored"):
+        for _s, b in pt.get(kind, []):
+            terms += [eqs.es[b], eqs.fs[b]]
+    pv = u.values(terms)
+    lines += pv
+    if not any("= x[" in ln for ln in pv):
+        lines.append("    (void)x;")
+    if not any("= u[" in ln for ln in pv):
+        lines.append("    (void)u;")
+    for k, kind in enumerate(("source", "dissipated", "stored")):
+        parts = [f"{'+' if s > 0 else '-'} {u.ref(eqs.es[b])} * {u.ref(eqs.fs[b])}" for s, b in pt.get(kind, [])]
+        lines.append(f"    p[{k}] = 0.0 {' '.join(parts)};")
+    lines += ["}", "", INTEGRATOR_C]
+    return "\n".join(lines) + "\n"
+
+
+def source_digest(source: str) -> str:
+    """Content hash naming a kernel's library (the C text and the compiler flags decide it)."""
+    from units.bondgraph.native import CFLAGS
+
+    return hashlib.sha256((" ".join(CFLAGS) + "\0" + source).encode()).hexdigest()[:20]
+
+
+INTEGRATOR_C = r"""
+/* ---------------------------------------------------------------------------------------
+ * Rodas3: a stiffly accurate, L-stable linearly implicit Rosenbrock method of order 3 with
+ * an embedded order-2 solution (Sandu et al. 1997; Hairer & Wanner, Solving ODEs II, VI.4),
+ * four stages, three right-hand sides and one LU of W = I/(h gamma) - J per step, J the
+ * generated analytic Jacobian. Inputs are held over the call; the circuits are autonomous,
+ * so no time derivative enters. Error control: weighted RMS of the embedded difference,
+ * step factor 0.9 err^(-1/3) bounded to [0.2, 5] (no growth right after a rejection). A
+ * non-finite stage or a singular W counts as a rejection, which is what carries the method
+ * over the kinks of the non-smooth laws (relief valves cracking, the brake saturating,
+ * cavitation make-up valves opening): the step shrinks until the kink costs no accuracy.
+ * ------------------------------------------------------------------------------------- */
+#define RD_GAMMA 0.5
+
+static int lu_factor(double *a, int *piv)
+{
+    for (int k = 0; k < NX; k++) {
+        int p = k;
+        double best = fabs(a[k * NX + k]);
+        for (int i = k + 1; i < NX; i++) {
+            double v = fabs(a[i * NX + k]);
+            if (v > best) { best = v; p = i; }
+        }
+        if (!(best > 0.0) || !isfinite(best)) return -1;
+        piv[k] = p;
+        if (p != k)
+            for (int j = 0; j < NX; j++) { double t = a[k * NX + j]; a[k * NX + j] = a[p * NX + j]; a[p * NX + j] = t; }
+        double inv = 1.0 / a[k * NX + k];
+        for (int i = k + 1; i < NX; i++) {
+            double f = a[i * NX + k] * inv;
+            a[i * NX + k] = f;
+            if (f != 0.0)
+                for (int j = k + 1; j < NX; j++) a[i * NX + j] -= f * a[k * NX + j];
+        }
+    }
+    return 0;
+}
+
+static void lu_solve(const double *a, const int *piv, double *b)
+{
+    for (int k = 0; k < NX; k++) {
+        int p = piv[k];
+        if (p != k) { double t = b[k]; b[k] = b[p]; b[p] = t; }
+        for (int i = k + 1; i < NX; i++) b[i] -= a[i * NX + k] * b[k];
+    }
+    for (int k = NX - 1; k >= 0; k--) {
+        double s = b[k];
+        for (int j = k + 1; j < NX; j++) s -= a[k * NX + j] * b[j];
+        b[k] = s / a[k * NX + k];
+    }
+}
+
+/* stats: [0] accepted steps, [1] rejected steps, [2] right-hand sides, [3] Jacobians (cumulative) */
+static int rodas3(double *x, const double *u, double H, double *hio, double rtol, const double *atol,
+                  long maxsteps, long *stats)
+{
+    double J[NX * NX + 1], W[NX * NX + 1], f0[NX + 1], f[NX + 1], k1[NX + 1], k2[NX + 1], k3[NX + 1],
+           k4[NX + 1], y[NX + 1], xn[NX + 1];
+    int piv[NX + 1];
+    double t = 0.0, h = *hio;
+    double hprop = h;
+    int rejected_last = 0;
+    long steps = 0;
+    if (!(h > 0.0) || h > H) h = H;
+    hprop = h;
+    while (H - t > 1e-12 * H) {
+        if (++steps > maxsteps) return -2;
+        double rest = H - t, hs = hprop;
+        int landing = 0;
+        if (hs >= rest * (1.0 - 1e-9)) { hs = rest; landing = 1; }
+        else if (hs > 0.5 * rest) hs = 0.5 * rest; /* two even steps, not a long one and a sliver */
+        eval_rhs(x, u, f0);
+        eval_jac(x, u, J);
+        stats[2] += 1;
+        stats[3] += 1;
+        double err = INFINITY;
+        const double ghinv = 1.0 / (hs * RD_GAMMA), hinv = 1.0 / hs;
+        for (int i = 0; i < NX * NX; i++) W[i] = -J[i];
+        for (int i = 0; i < NX; i++) W[i * NX + i] += ghinv;
+        if (lu_factor(W, piv) == 0) {
+            /* stage 1: W k1 = f(x) */
+            for (int i = 0; i < NX; i++) k1[i] = f0[i];
+            lu_solve(W, piv, k1);
+            /* stage 2: W k2 = f(x) + 4/h k1 (same argument as stage 1) */
+            for (int i = 0; i < NX; i++) k2[i] = f0[i] + 4.0 * hinv * k1[i];
+            lu_solve(W, piv, k2);
+            /* stage 3: W k3 = f(x + 2 k1) + (k1 - k2)/h */
+            for (int i = 0; i < NX; i++) y[i] = x[i] + 2.0 * k1[i];
+            eval_rhs(y, u, f);
+            for (int i = 0; i < NX; i++) k3[i] = f[i] + hinv * (k1[i] - k2[i]);
+            lu_solve(W, piv, k3);
+            /* stage 4: W k4 = f(x + 2 k1 + k3) + (k1 - k2 - 8/3 k3)/h */
+            for (int i = 0; i < NX; i++) y[i] = x[i] + 2.0 * k1[i] + k3[i];
+            eval_rhs(y, u, f);
+            for (int i = 0; i < NX; i++) k4[i] = f[i] + hinv * (k1[i] - k2[i] - (8.0 / 3.0) * k3[i]);
+            lu_solve(W, piv, k4);
+            stats[2] += 2;
+            double s = 0.0;
+            for (int i = 0; i < NX; i++) {
+                xn[i] = x[i] + 2.0 * k1[i] + k3[i] + k4[i];
+                double sc = atol[i] + rtol * fmax(fabs(x[i]), fabs(xn[i]));
+                double e = k4[i] / sc;
+                s += e * e;
+            }
+            err = sqrt(s / (NX > 0 ? NX : 1));
+            if (!isfinite(err)) err = INFINITY;
+        }
+        if (err <= 1.0) {
+            double fac = err > 0.0 ? 0.9 * pow(err, -1.0 / 3.0) : 5.0;
+            fac = fmin(fmax(fac, 0.2), rejected_last ? 1.0 : 5.0);
+            for (int i = 0; i < NX; i++) x[i] = xn[i];
+            t = landing ? H : t + hs;
+            stats[0] += 1;
+            double hn = hs * fac;
+            /* a landing step cut short by the step end says nothing against the longer step */
+            hprop = (landing && fac >= 1.0) ? fmax(hn, hprop) : hn;
+            rejected_last = 0;
+        } else {
+            double fac = isfinite(err) ? fmax(0.2, 0.9 * pow(err, -1.0 / 3.0)) : 0.25;
+            hprop = hs * fmin(fac, 0.9);
+            stats[1] += 1;
+            rejected_last = 1;
+            if (hprop < 1e-14 * (H > 1.0 ? H : 1.0)) return -3;
+        }
+    }
+    *hio = hprop;
+    return 0;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Exported interface (ctypes, units.bondgraph.native). One call advances a co-simulation
+ * step: inputs in, state advanced in place, outputs out. Returns 0, or -1 for a non-finite
+ * state, -2 for too many internal steps, -3 for a step size underflow; x is then unchanged.
+ * ------------------------------------------------------------------------------------- */
+int cs_dims(int *d) { d[0] = NX; d[1] = NU; d[2] = NY; d[3] = CS_ABI; return 0; }
+
+int cs_rhs(const double *x, const double *u, double *dx) { eval_rhs(x, u, dx); return 0; }
+
+int cs_jac(const double *x, const double *u, double *J) { eval_jac(x, u, J); return 0; }
+
+int cs_outputs(const double *x, const double *u, double *y) { eval_outputs(x, u, y); return 0; }
+
+int cs_power(const double *x, const double *u, double *p) { eval_power(x, u, p); return 0; }
+
+int cs_step(double *x, const double *u, double H, double *hio, double rtol, const double *atol, long maxsteps,
+            long *stats, double *y)
+{
+    double x0[NX + 1], h0 = *hio;
+    for (int i = 0; i < NX; i++) x0[i] = x[i];
+    int rc = NX > 0 ? rodas3(x, u, H, hio, rtol, atol, maxsteps, stats) : 0;
+    if (rc == 0)
+        for (int i = 0; i < NX; i++)
+            if (!isfinite(x[i])) { rc = -1; break; }
+    if (rc != 0) {
+        for (int i = 0; i < NX; i++) x[i] = x0[i];
+        *hio = h0;
+        return rc;
+    }
+    eval_outputs(x, u, y);
+    return 0;
+}
+"""
