@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import importlib.util
 import os
 import re
 import shutil
@@ -21,7 +22,7 @@ from pathlib import Path
 from orchestrator.catalog import UNITS_ROOT, project_units
 from orchestrator.errors import BuildError, InputError
 
-BUILD_FORMAT = "1"  # bump when the way FMUs are assembled changes
+BUILD_FORMAT = "2"  # bump when the way FMUs are assembled changes
 _BUNDLED_SUFFIXES = {".py", ".csv", ".json", ".xml", ".yaml"}
 
 
@@ -83,6 +84,10 @@ def source_hash(script: Path) -> str:
     digest = hashlib.sha256()
     digest.update(f"format={BUILD_FORMAT};pythonfmu={pythonfmu.__version__}".encode())
     digest.update(b"script\0" + script.read_bytes())
+    # an FMU built without a compiler carries no C kernels: one built with it is another FMU
+    from units.bondgraph.native import find_compiler
+
+    digest.update(b"cc\0" + str(find_compiler() is not None).encode())
     for pkg in bundled_packages(script):
         for file in _package_files(pkg):
             digest.update(str(file.relative_to(UNITS_ROOT)).encode() + b"\0" + file.read_bytes())
@@ -101,6 +106,43 @@ def _model_identifier(script: Path) -> str:
     return classes[0]
 
 
+NATIVE_NOTE = "cranesim build: "
+"""Prefix of the one-line notes the build subprocess prints for the user (a missing compiler)."""
+
+
+def _slave_class(script: Path) -> type:
+    spec = importlib.util.spec_from_file_location(f"_cranesim_build_{script.stem}", script)
+    if spec is None or spec.loader is None:
+        raise BuildError("cannot import the slave script", file=str(script))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return getattr(module, _model_identifier(script))
+
+
+def build_native_kernels(script: Path, staging: Path) -> list[Path]:
+    """Compile the C kernels a slave declares (``native_models()``) into the staged ``units`` folder.
+
+    They land in ``units/bondgraph/_native``, so the FMU carries them in its resources and
+    its slave finds them there (units.bondgraph.native). Without a compiler the FMU is built
+    without them, its units run the Python kernel, and one line says so.
+    """
+    cls = _slave_class(script)
+    native_models = getattr(cls, "native_models", None)
+    if native_models is None:
+        return []
+    from units.bondgraph.native import CompilerMissing, compile_library, library_name, model_c_source
+
+    built = []
+    for model in native_models():
+        dest = staging / "bondgraph" / "_native" / library_name(model)
+        try:
+            built.append(compile_library(model_c_source(model), dest))
+        except CompilerMissing as exc:
+            print(f"{NATIVE_NOTE}{cls.__name__}: {exc}: the FMU runs the Python kernel", flush=True)
+            return []
+    return built
+
+
 def build_in_this_process(script: Path, dest: Path) -> Path:
     """Build one FMU into ``dest`` (a file path). Used by the build subprocess."""
     from pythonfmu.builder import FmuBuilder
@@ -114,6 +156,7 @@ def build_in_this_process(script: Path, dest: Path) -> Path:
                 target = staging / file.relative_to(UNITS_ROOT)
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(file, target)
+        build_native_kernels(script, staging)
         built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out", project_files=[staging],
                                      canGetAndSetFMUstate="true", canSerializeFMUstate="true")
         dest.parent.mkdir(parents=True, exist_ok=True)
@@ -142,6 +185,9 @@ def ensure_fmu_for_script(script: Path, cache: Path | None = None) -> Path:
     )
     if proc.returncode != 0 or not target.is_file():
         raise BuildError(f"building {name}.fmu failed:\n{proc.stderr.strip()[-4000:]}", file=str(script))
+    for line in proc.stdout.splitlines():
+        if line.startswith(NATIVE_NOTE):
+            print(line, file=sys.stderr)
     return target
 
 

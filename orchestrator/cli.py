@@ -236,6 +236,15 @@ def cmd_bondgraph(args: argparse.Namespace) -> int:
     if args.unit not in graphs:
         raise InputError(f"no bond graph named {args.unit!r}", place="command line",
                          expected="one of " + ", ".join(sorted(graphs)))
+    if getattr(args, "c", False):
+        from units.bondgraph.ccode import c_source
+        from units.bondgraph.errors import BondGraphError
+
+        try:
+            print(c_source(graphs[args.unit]().compile()), end="")
+        except BondGraphError as exc:
+            raise InputError(f"bond graph {args.unit!r} has no C kernel: {exc}", place="command line") from None
+        return 0
     print(graphs[args.unit]().to_dot())
     return 0
 
@@ -317,6 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bondgraph = sub.add_parser("bondgraph", help="print a unit's bond graph as Graphviz DOT")
     bondgraph.add_argument("unit")
+    bondgraph.add_argument("--c", action="store_true", help="print the generated C kernel instead of DOT")
     bondgraph.set_defaults(func=cmd_bondgraph)
     from orchestrator.sweep import add_sweep_parser
 

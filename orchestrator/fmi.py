@@ -217,5 +217,6 @@ class SlaveInstance:
         return list(buffer.values)
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
-        self._fmu.setString(vrs, [v.encode() if isinstance(v, str) else v for v in values])
+        # fmpy's setString encodes each value itself: it takes str, not bytes
+        self._fmu.setString(vrs, [v.decode() if isinstance(v, bytes) else str(v) for v in values])
 

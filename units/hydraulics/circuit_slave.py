@@ -42,6 +42,11 @@ class CircuitSlave(CranesimSlave):
         self._error: str | None = None
         self._cavitating = False
 
+    @classmethod
+    def native_models(cls) -> list[Any]:
+        """The compiled circuits whose C kernels ``cranesim build`` puts into the FMU (default parameters)."""
+        return [cls.model_class().compiled]
+
     # hooks a unit provides
     def _parameters(self) -> Any:
         raise NotImplementedError
