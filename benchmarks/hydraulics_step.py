@@ -1,7 +1,12 @@
 """Cost of one 1 ms step of CraneHydraulics and WinchHydraulics (issue 6: CraneHydraulics at
 most 200 us per 1 ms step).
 
-Run: ``python benchmarks/hydraulics_step.py [--seconds 3] [--repeats 3] [--no-fmu]``
+Run: ``python benchmarks/hydraulics_step.py [--seconds 3] [--repeats 3] [--no-fmu] [--kernels c,python]``
+
+Every figure is printed for both circuit kernels side by side (issue 20): ``python`` (the
+generated Python under scipy VODE, the reference) and ``c`` (the generated C with its
+Rodas3 integrator, one call per step), with the speed-up python / c. The repeats alternate
+the kernels, so a change in the machine's load hits both alike.
 
 Each scenario closes the loop with simple loads, co-simulated as the master does (the
 efforts of the last step held over the next): per actuator the equivalent mass the
@@ -21,17 +26,20 @@ Figures, microseconds per 1 ms step, best and median of the repeats on the wall 
 this thread's CPU clock (best is the least disturbed on a shared machine):
 
 * ``model.step``: the plain-Python model (valve driver, integrator, outputs);
+* ``kernel``: the integrator's part of it alone (``stepper.advance_list``: for ``c`` the one
+  ctypes call that advances the circuit by 1 ms);
 * ``FMU``: the built FMU in this process through the master's raw FMI path
   (``orchestrator.fmi``): one batched fmi2SetReal of the inputs, fmi2DoStep, one batched
   fmi2GetReal of the real outputs; the figure the 200 us target is about.
 
 Also printed: integrator right-hand-side evaluations and Jacobians per step, which do not
-depend on the machine's load.
+depend on the machine's load (the C kernel's Jacobians are analytic, VODE's finite differences).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 import sys
@@ -45,9 +53,14 @@ from units.hydraulics.crane_circuit import (  # noqa: E402
     DEFAULT_BOOM_FORCE0,
     DEFAULT_JIB_FORCE0,
     CraneHydraulicsModel,
+    CraneHydraulicsParams,
     CraneInputs,
 )
-from units.hydraulics.winch_circuit import WinchHydraulicsModel, WinchInputs  # noqa: E402
+from units.hydraulics.winch_circuit import (  # noqa: E402
+    WinchHydraulicsModel,
+    WinchHydraulicsParams,
+    WinchInputs,
+)
 
 DT = 0.001
 MASSES = (1.5e6, 1.6e5, 2.4e6)
@@ -97,11 +110,30 @@ class Plant:
             self.x[i] += self.v[i] * DT
 
 
-def crane_model(name: str, seconds: float) -> tuple[float, float, float, float]:
+class TimedStepper:
+    """Wraps a model's stepper to time its ``advance_list`` (the kernel's share of a step)."""
+
+    def __init__(self, inner: object, clock: Clock) -> None:
+        self.inner = inner
+        self.clock = clock
+
+    def advance_list(self, h: float, u: list[float]) -> list[float]:
+        self.clock.start()
+        y = self.inner.advance_list(h, u)  # type: ignore[attr-defined]
+        self.clock.stop()
+        return y
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+
+def crane_model(name: str, seconds: float, kernel: str) -> tuple[float, float, float, float, float]:
     refs, strokes, stalled = SCENARIOS[name]
-    model = CraneHydraulicsModel()
+    model = CraneHydraulicsModel(CraneHydraulicsParams(kernel=kernel))
     plant = Plant(strokes, stalled)
     st = model.make_state(CraneInputs(boom_cyl_stroke=strokes[0], jib_cyl_stroke=strokes[1]))
+    inner = Clock()
+    st.stepper = TimedStepper(st.stepper, inner)  # type: ignore[assignment]
     clock = Clock()
     steps = int(round(seconds / DT))
     for k in range(steps):
@@ -112,10 +144,11 @@ def crane_model(name: str, seconds: float) -> tuple[float, float, float, float]:
         clock.stop()
         plant.step((o.boom_cyl_force, o.jib_cyl_force, o.slew_torque))
     stats = st.stepper.stats()
-    return clock.wall / steps * 1e6, clock.cpu / steps * 1e6, stats["rhs_evals"] / steps, stats["jacobians"] / steps
+    return (clock.wall / steps * 1e6, clock.cpu / steps * 1e6, stats["rhs_evals"] / steps,
+            stats["jacobians"] / steps, inner.wall / steps * 1e6)
 
 
-def crane_fmu(name: str, seconds: float) -> tuple[float, float]:
+def crane_fmu(name: str, seconds: float, kernel: str) -> tuple[float, float]:
     from fmpy import extract, read_model_description
 
     from orchestrator.build import ensure_fmu
@@ -131,6 +164,7 @@ def crane_fmu(name: str, seconds: float) -> tuple[float, float]:
     try:
         slave.instantiate()
         slave.set_values("Real", [vr["boom_cyl.stroke"], vr["jib_cyl.stroke"]], list(strokes))
+        slave.set_string([vr["solver.kernel"]], [kernel])
         slave.setup_experiment(0.0, None)
         slave.enter_initialization_mode()
         slave.exit_initialization_mode()
@@ -163,9 +197,11 @@ def crane_fmu(name: str, seconds: float) -> tuple[float, float]:
         slave.free()
 
 
-def winch_model(seconds: float) -> tuple[float, float, float, float]:
-    model = WinchHydraulicsModel()
+def winch_model(seconds: float, kernel: str) -> tuple[float, float, float, float, float]:
+    model = WinchHydraulicsModel(WinchHydraulicsParams(kernel=kernel))
     st = model.make_state(WinchInputs(0.0, 98.1e3))
+    inner = Clock()
+    st.stepper = TimedStepper(st.stepper, inner)  # type: ignore[assignment]
     clock = Clock()
     steps = int(round(seconds / DT))
     for k in range(steps):
@@ -176,7 +212,30 @@ def winch_model(seconds: float) -> tuple[float, float, float, float]:
         model.step(st, WinchInputs(ref, 98.1e3), DT)
         clock.stop()
     stats = st.stepper.stats()
-    return clock.wall / steps * 1e6, clock.cpu / steps * 1e6, stats["rhs_evals"] / steps, stats["jacobians"] / steps
+    return (clock.wall / steps * 1e6, clock.cpu / steps * 1e6, stats["rhs_evals"] / steps,
+            stats["jacobians"] / steps, inner.wall / steps * 1e6)
+
+
+def _alternate(fn: Callable[[str], tuple[float, ...]], kernels: list[str], repeats: int) -> dict[str, list]:
+    runs: dict[str, list] = {k: [] for k in kernels}
+    for _ in range(repeats):
+        for k in kernels:
+            runs[k].append(fn(k))
+    return runs
+
+
+def _fig(values: list[float]) -> str:
+    return f"{min(values):6.1f} / {statistics.median(values):6.1f}"
+
+
+def _row(label: str, runs: dict[str, list], kernels: list[str], col: int = 0) -> str:
+    parts = [f"{label:10s}"]
+    for k in kernels:
+        parts.append(f"{k:6s} {_fig([r[col] for r in runs[k]])}")
+    if {"c", "python"} <= set(kernels):
+        best = {k: min(r[col] for r in runs[k]) for k in ("c", "python")}
+        parts.append(f"python/c {best['python'] / best['c']:5.1f}x")
+    return "  ".join(parts)
 
 
 def main() -> None:
@@ -184,26 +243,35 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=3.0, help="simulated seconds per scenario")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--no-fmu", action="store_true", help="time the plain-Python models only")
+    ap.add_argument("--kernels", default="python,c", help="comma-separated circuit kernels to compare")
     args = ap.parse_args()
-    print(f"us per 1 ms step, {args.seconds:g} s per scenario, {args.repeats} repeats: best / median, "
-          "wall (cpu); integrator rhs evaluations and Jacobians per step")
+    kernels = [k.strip() for k in args.kernels.split(",") if k.strip()]
+    print(f"us per 1 ms step, {args.seconds:g} s per scenario, {args.repeats} repeats alternating the kernels: "
+          "best / median wall clock; integrator rhs evaluations and Jacobians per step")
+    summary: dict[str, dict[str, float]] = {}
     for name in SCENARIOS:
-        runs = [crane_model(name, args.seconds) for _ in range(args.repeats)]
-        walls, cpus = [r[0] for r in runs], [r[1] for r in runs]
-        line = (f"CraneHydraulics {name:6s} model.step {min(walls):6.1f} / {statistics.median(walls):6.1f} "
-                f"({min(cpus):6.1f} / {statistics.median(cpus):6.1f})  rhs {runs[0][2]:5.1f} jac {runs[0][3]:4.2f}")
+        runs = _alternate(lambda k, n=name: crane_model(n, args.seconds, k), kernels, args.repeats)
+        print(f"CraneHydraulics {name}")
+        print("  " + _row("model.step", runs, kernels, 0))
+        print("  " + _row("kernel", runs, kernels, 4))
+        print("  " + "  ".join(f"{k}: rhs {runs[k][0][2]:5.1f} jac {runs[k][0][3]:4.2f}" for k in kernels))
+        entry = {f"model_{k}_us": min(r[0] for r in runs[k]) for k in kernels}
+        entry |= {f"kernel_{k}_us": min(r[4] for r in runs[k]) for k in kernels}
         if not args.no_fmu:
-            fruns = [crane_fmu(name, args.seconds) for _ in range(args.repeats)]
-            fw, fc = [r[0] for r in fruns], [r[1] for r in fruns]
-            line += (f"   FMU {min(fw):6.1f} / {statistics.median(fw):6.1f} "
-                     f"({min(fc):6.1f} / {statistics.median(fc):6.1f})")
-        print(line, flush=True)
-    runs = [winch_model(args.seconds) for _ in range(args.repeats)]
-    walls, cpus = [r[0] for r in runs], [r[1] for r in runs]
-    print(f"WinchHydraulics hoist/pay-out/hold model.step {min(walls):6.1f} / {statistics.median(walls):6.1f} "
-          f"({min(cpus):6.1f} / {statistics.median(cpus):6.1f})  rhs {runs[0][2]:5.1f} jac {runs[0][3]:4.2f}")
+            fruns = _alternate(lambda k, n=name: crane_fmu(n, args.seconds, k), kernels, args.repeats)
+            print("  " + _row("FMU", fruns, kernels, 0))
+            entry |= {f"fmu_{k}_us": min(r[0] for r in fruns[k]) for k in kernels}
+        summary[f"crane_{name}"] = entry
+    runs = _alternate(lambda k: winch_model(args.seconds, k), kernels, args.repeats)
+    print("WinchHydraulics hoist/pay-out/hold")
+    print("  " + _row("model.step", runs, kernels, 0))
+    print("  " + _row("kernel", runs, kernels, 4))
+    print("  " + "  ".join(f"{k}: rhs {runs[k][0][2]:5.1f} jac {runs[k][0][3]:4.2f}" for k in kernels))
+    summary["winch"] = {f"model_{k}_us": min(r[0] for r in runs[k]) for k in kernels}
+    summary["winch"] |= {f"kernel_{k}_us": min(r[4] for r in runs[k]) for k in kernels}
     if math.isfinite(args.seconds):
         print("target (issue 6): CraneHydraulics at most 200 us per 1 ms step")
+    print(json.dumps(summary))
 
 
 if __name__ == "__main__":

@@ -271,11 +271,21 @@ class NativeStepper:
             self._xa[:self._n] = xs.tolist()
         self._ha[0] = 0.0
 
-    def get_state(self) -> tuple[float, np.ndarray, list[float], float]:
-        """(t, x, u, h): everything the next step depends on."""
-        return self.t, self.x, list(self._u), float(self._ha[0])
+    def get_state(self) -> tuple[float, np.ndarray, list[float]]:
+        """(t, x, u), as :class:`Stepper` gives them; with :attr:`h_next` all the next step depends on."""
+        return self.t, self.x, list(self._u)
+
+    @property
+    def h_next(self) -> float:
+        """The step size the integrator proposes for its next internal step (0: not yet chosen)."""
+        return float(self._ha[0])
+
+    @h_next.setter
+    def h_next(self, value: float) -> None:
+        self._ha[0] = float(value)
 
     def set_state(self, state: Sequence[Any]) -> None:
+        """Restore (t, x, u); a fourth entry restores :attr:`h_next` (else it starts afresh)."""
         t, x, u = state[0], state[1], state[2]
         self._u = [float(v) for v in u]
         self.reset(x, t)

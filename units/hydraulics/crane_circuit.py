@@ -303,7 +303,8 @@ class CraneHydraulicsState:
     outputs: CraneOutputs = field(default_factory=CraneOutputs)
 
     def to_dict(self) -> dict[str, Any]:
-        t, x, u, *h = self.stepper.get_state()
+        t, x, u = self.stepper.get_state()
+        h = [self.stepper.h_next] if isinstance(self.stepper, NativeStepper) else []
         return {"t": t, "x": [float(v) for v in x], "u": [float(v) for v in u],
                 "drivers": {k: d.to_dict() for k, d in self.drivers.items()},
                 "outputs": {k: getattr(self.outputs, k) for k in OUTPUT_NAMES}, "h": [float(v) for v in h]}

@@ -287,7 +287,8 @@ class WinchHydraulicsState:
     """Line A has been charged to hold the first step's tension (see WinchHydraulicsModel.step)."""
 
     def to_dict(self) -> dict[str, Any]:
-        t, x, u, *h = self.stepper.get_state()
+        t, x, u = self.stepper.get_state()
+        h = [self.stepper.h_next] if isinstance(self.stepper, NativeStepper) else []
         return {"t": t, "x": [float(v) for v in x], "u": [float(v) for v in u], "driver": self.driver.to_dict(),
                 "brake": self.brake.engagement, "charged": self.charged,
                 "outputs": {k: getattr(self.outputs, k) for k in OUTPUT_NAMES}, "h": [float(v) for v in h]}
@@ -323,11 +324,11 @@ class WinchHydraulicsModel:
         its start pressure lets the load drop onto it when the brake first lets go (20 to
         60 bar for 10 t: a few mm), which rings the wire (measured: 1.4x the static tension).
         """
-        t, x, u, *h = st.stepper.get_state()
+        t, x, u = st.stepper.get_state()
         need = x[self._line_b] + self.params.holding_pressure(max(tension, 0.0))
         if need > x[self._line_a]:
             x[self._line_a] = need
-            st.stepper.set_state((t, x, u, *h))
+            st.stepper.set_state((t, x, u))
             st.driver.p_a = st.driver.now_a = need
         st.charged = True
 
