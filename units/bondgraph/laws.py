@@ -10,6 +10,11 @@ Templates are Python expressions over positional placeholders ``{0}``, ``{1}``, 
 plain names or literals only, so a placeholder may appear several times without
 evaluating anything twice. Templates may use ``sqrt``, ``exp``, ``log``, ``tanh``,
 ``sin``, ``cos``, ``fabs``, ``copysign``, ``pi`` (from :mod:`math`), ``abs``, ``min``, ``max``.
+
+A template is also the law's C form and carries its derivative: the C kernel
+(:mod:`units.bondgraph.ccode`) translates it and differentiates it symbolically
+(:meth:`Law.derivative`), so the circuits' Jacobians are exact, not finite differences. A law
+given only as a callable has neither, and building a C kernel for it is an error naming it.
 """
 
 from __future__ import annotations
@@ -35,6 +40,18 @@ class Law:
 
     def __call__(self, *args: float) -> float:
         return self.fn(*args)
+
+    def derivative(self, index: int) -> str:
+        """Template of the law's partial derivative by its argument ``index`` (``"0.0"`` where it
+        does not depend on it), derived from :attr:`template` (docs/physics.md)."""
+        if self.template is None:
+            raise ValueError(f"law {self.description or self.fn!r} has no template, so no derivative or C form")
+        import re
+
+        from units.bondgraph.ccode import derivative
+
+        used = [int(k) for k in re.findall(r"\{(\d+)\}", self.template)]
+        return derivative(self.template, index, max([index, *used]) + 1)
 
 
 LawLike = float | Law | Callable[..., float]
