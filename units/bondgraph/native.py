@@ -297,15 +297,17 @@ class NativeStepper:
         return {"steps": int(s[0]), "rejected": int(s[1]), "rhs_evals": int(s[2]), "jacobians": int(s[3])}
 
 
-def make_stepper(model: CompiledModel, kernel: str = "c", *, rtol: float = 1e-6,
+def make_stepper(model: CompiledModel, kernel: str = "c", *, rtol: float = 1e-6, restart: bool = False,
                  notes: list[str] | None = None) -> Stepper | NativeStepper:
     """A stepper on the chosen kernel: ``"c"`` (compiled, the default) or ``"python"`` (the reference).
 
     Without a compiler and without a prebuilt library the C kernel falls back to Python; the
-    one-line reason is appended to ``notes`` (a unit logs it).
+    one-line reason is appended to ``notes`` (a unit logs it). ``restart`` applies to the
+    Python kernel (:class:`~units.bondgraph.integrate.Stepper`); the C kernel's one-step
+    method carries nothing across an input jump anyway.
     """
     if kernel == "python":
-        return Stepper(model, rtol=rtol)
+        return Stepper(model, rtol=rtol, restart=restart)
     if kernel != "c":
         raise ValueError(f"unknown kernel {kernel!r}; choose one of {KERNELS}")
     try:
@@ -313,4 +315,4 @@ def make_stepper(model: CompiledModel, kernel: str = "c", *, rtol: float = 1e-6,
     except CompilerMissing as exc:
         if notes is not None:
             notes.append(f"{model.name}: {exc}: using the Python kernel")
-        return Stepper(model, rtol=rtol)
+        return Stepper(model, rtol=rtol, restart=restart)

@@ -37,6 +37,8 @@ class CircuitSlave(CranesimSlave):
             d(name, "parameter", default, unit=unit, description=description, minimum=minimum)
         d("solver.kernel", "parameter", "c",
           description="Circuit kernel: c (generated C, Rodas3, one call per step) or python (the reference)")
+        d("solver.restart", "parameter", False,
+          description="Python kernel: restart the integrator at every input change (slower, the accurate reference)")
         self._model: Any = None
         self._state: Any = None
         self._error: str | None = None

@@ -151,6 +151,10 @@ class CraneHydraulicsParams:
     kernel: str = "c"
     """The circuit's kernel: ``"c"`` (generated C with its Rodas3 integrator, one call per step)
     or ``"python"`` (the generated Python under VODE, the reference; units.bondgraph.native)."""
+    restart: bool = False
+    """Python kernel only: restart VODE whenever the inputs change. Slower; what makes the
+    Python kernel a reference, since a multistep history carried across the input jumps of
+    every step costs accuracy in a closed loop (units.bondgraph.integrate)."""
 
     def __post_init__(self) -> None:
         if self.kernel not in KERNELS:
@@ -350,7 +354,8 @@ class CraneHydraulicsModel:
         return st
 
     def _stepper(self) -> Stepper | NativeStepper:
-        return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, notes=self.kernel_notes)
+        return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, restart=self.params.restart,
+                            notes=self.kernel_notes)
 
     def _drivers(self) -> dict[str, ValveDriver]:
         pt = self.params.fluid.tank_pressure

@@ -119,7 +119,8 @@ class CraneHydraulics(CircuitSlave):
             relief_pressure=float(self.relief_pressure), boom_force0=float(self.boom_cyl_force0),
             jib_force0=float(self.jib_cyl_force0), slew_torque0=float(self.slew_torque0),
             cavitation_pressure=float(self.cavitation_pressure), damping_gain=float(self.valve_damping_gain),
-            rtol=float(self.solver_rtol), kernel=str(self.solver_kernel))
+            rtol=float(self.solver_rtol), kernel=str(self.solver_kernel),
+            restart=bool(self.solver_restart))
 
     def _inputs(self) -> CraneInputs:
         return CraneInputs(*(float(getattr(self, a)) for a in self._input_attrs))

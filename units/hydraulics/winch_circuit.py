@@ -131,6 +131,10 @@ class WinchHydraulicsParams:
     kernel: str = "c"
     """The circuit's kernel: ``"c"`` (generated C with its Rodas3 integrator, one call per step)
     or ``"python"`` (the generated Python under VODE, the reference; units.bondgraph.native)."""
+    restart: bool = False
+    """Python kernel only: restart VODE whenever the inputs change. Slower; what makes the
+    Python kernel a reference, since a multistep history carried across the input jumps of
+    every step costs accuracy in a closed loop (units.bondgraph.integrate)."""
 
     def __post_init__(self) -> None:
         if self.kernel not in KERNELS:
@@ -342,7 +346,8 @@ class WinchHydraulicsModel:
         return st
 
     def _stepper(self) -> Stepper | NativeStepper:
-        return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, notes=self.kernel_notes)
+        return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, restart=self.params.restart,
+                            notes=self.kernel_notes)
 
     def _graph_inputs(self, tension: float, spool: tuple[float, float], brake: float) -> list[float]:
         i_t, i_s, i_so, i_b = self._u_slots

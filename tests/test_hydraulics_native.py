@@ -1,0 +1,240 @@
+"""The hydraulic circuits on the compiled C kernel: parity with the Python reference on the
+shipped full-hydraulics scenarios, KPIs within their assertion margins, the FMU carrying and
+running its library, exact FMU-state round trips, the kernel chosen by a unit parameter, and
+the build and run without a compiler."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from units.bondgraph import Stepper
+from units.bondgraph.native import NativeStepper, find_compiler, library_name, make_stepper
+from units.hydraulics.crane_circuit import CraneHydraulicsModel, CraneHydraulicsParams
+from units.hydraulics.winch_circuit import WinchHydraulicsModel, WinchHydraulicsParams
+
+needs_cc = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
+
+
+def _crane_inputs(k: int) -> tuple[float, ...]:
+    """Demands and the multibody side's motions at step k: both cylinders and the slew moving."""
+    t = k * 1e-3
+    v = 0.06 * math.sin(2.0 * t)
+    return (0.1 * math.sin(t), v, -v, 0.05 * math.sin(t), 1.2 + 0.02 * math.sin(2.0 * t), 0.9 * v, 1.0, -0.9 * v)
+
+
+def _crane_run(model: CraneHydraulicsModel, st, k0: int, n: int) -> list[tuple[float, ...]]:
+    out = []
+    for k in range(k0, k0 + n):
+        o = model.step_values(st, *_crane_inputs(k), 1e-3)
+        out.append((o.boom_cyl_force, o.jib_cyl_force, o.slew_torque, o.pump_pressure, o.pressure_min))
+    return out
+
+
+def _winch_run(model: WinchHydraulicsModel, st, k0: int, n: int) -> list[tuple[float, ...]]:
+    out = []
+    for k in range(k0, k0 + n):
+        t = k * 1e-3
+        o = model.step_values(st, -1.5 if t > 0.05 else 0.0, 98.1e3 * (1.0 + 0.05 * math.sin(9.0 * t)), 1e-3)
+        out.append((o.wire_length, o.wire_length_rate, o.motor_p_a, o.motor_p_b, o.pump_pressure))
+    return out
+
+
+@needs_cc
+@pytest.mark.parametrize("make, run", [(CraneHydraulicsModel, _crane_run), (WinchHydraulicsModel, _winch_run)],
+                         ids=["crane", "winch"])
+def test_fmu_state_round_trip_restores_the_c_kernel_exactly_and_a_get_state_changes_nothing(make, run):
+    model = make()
+    untouched = model.make_state()
+    assert isinstance(untouched.stepper, NativeStepper)
+    reference = run(model, untouched, 0, 700)
+
+    st = model.make_state()
+    first = run(model, st, 0, 350)
+    saved = json.loads(json.dumps(model.checkpoint(st)))  # what the FMU serialises
+    continued = run(model, st, 350, 350)
+    restored = model.restore(saved)
+    again = run(model, restored, 350, 350)
+    assert first + continued == reference  # bit for bit: the get-state changed nothing
+    assert again == continued  # bit for bit: the restore is exact, step size included
+
+
+def test_the_kernel_is_chosen_by_a_parameter_and_c_is_the_default():
+    assert CraneHydraulicsParams().kernel == "c" and WinchHydraulicsParams().kernel == "c"
+    assert isinstance(CraneHydraulicsModel(CraneHydraulicsParams(kernel="python")).make_state().stepper, Stepper)
+    assert isinstance(WinchHydraulicsModel(WinchHydraulicsParams(kernel="python")).make_state().stepper, Stepper)
+    with pytest.raises(ValueError, match="kernel must be one of"):
+        CraneHydraulicsParams(kernel="fortran")
+
+
+@needs_cc
+def test_c_kernel_steps_the_crane_circuit_within_1e_4_of_each_outputs_range_of_the_reference():
+    """Open loop, 1.5 s of moving cylinders, against the Python reference (VODE restarted at
+    every input change, rtol 1e-9).
+
+    Measured: the C kernel at its default rtol 1e-6 lies within 4.2e-5 of each output's range
+    (and so does it at rtol 1e-9: that is the reference's own floor, set by the pressures'
+    10 Pa absolute tolerance); the Python kernel at its default within 5.5e-4. 1e-4 holds the
+    C kernel to its measured accuracy with a factor 2.4 to spare.
+    """
+    runs = {}
+    for kernel, rtol, restart in (("c", 1e-6, False), ("python", 1e-6, False), ("python", 1e-9, True)):
+        model = CraneHydraulicsModel(CraneHydraulicsParams(kernel=kernel, rtol=rtol, restart=restart))
+        runs[(kernel, rtol)] = np.array(_crane_run(model, model.make_state(), 0, 1500))
+    ref = runs[("python", 1e-9)]
+    span = np.ptp(ref, axis=0)
+    c_error = np.abs(runs[("c", 1e-6)] - ref).max(axis=0) / span
+    python_error = np.abs(runs[("python", 1e-6)] - ref).max(axis=0) / span
+    print(f"share of range off the reference: c {c_error.max():.2e}, python {python_error.max():.2e}")
+    assert c_error.max() <= 1e-4, c_error
+
+
+# ----------------------------------------------------------------------------- scenarios
+HYDRAULIC_SCENARIOS = ("recovery", "hydraulic_lift", "winch_lift")
+_ASSERT = re.compile(r"^\s*(\w+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
+_KERNEL = {"c": {}, "reference": {"solver.kernel": "python", "solver.rtol": 1e-9, "solver.restart": True}}
+
+
+def _run_scenario(name: str, kernel: str, out: Path):
+    from orchestrator.recording import read_csv
+    from orchestrator.scenario import Scenario
+
+    overrides = {f"{unit}.{k}": v for unit in ("hydraulics", "winch") for k, v in _KERNEL[kernel].items()}
+    _, kpis, assertions = Scenario.load(REPO / "scenarios" / f"{name}.yaml").run(
+        out, overrides=overrides or None, plots=False, direct=True)
+    return read_csv(out / "results.csv"), kpis, assertions
+
+
+@needs_cc
+@pytest.mark.parametrize("name", HYDRAULIC_SCENARIOS)
+def test_c_kernel_matches_the_python_reference_and_keeps_the_kpis_within_their_margins(tmp_path, name):
+    """Every recorded signal within 0.5 % of its range; every asserted KPI moved by less than
+    its margin to the assertion's threshold.
+
+    The Python reference is the Python kernel at rtol 1e-9, its integrator restarted at every
+    input change: at its default (rtol 1e-6, VODE's history carried across the input jumps of
+    every step) the Python kernel itself lies up to 16 % of a range away from it in these
+    closed loops (hydraulic_lift, in the transients of the wire going taut), while the C
+    kernel at rtol 1e-6 lies within 0.35 % (measured). Signals whose range is below 1e-6 in
+    their SI unit (the locked crane's payload velocity in winch_lift, 1e-7 m/s of round-off)
+    carry no dynamics to compare and are held to 1e-5 absolute instead.
+    """
+    ours, kpis, assertions = _run_scenario(name, "c", tmp_path / "c")
+    ref, ref_kpis, _ = _run_scenario(name, "reference", tmp_path / "ref")
+    assert ours.keys() == ref.keys()
+    worst = []
+    for column, values in ref.items():
+        a, b = np.asarray(values, dtype=float), np.asarray(ours[column], dtype=float)
+        assert a.shape == b.shape, column
+        span = float(np.ptp(a))
+        deviation = float(np.max(np.abs(a - b))) if a.size else 0.0
+        if span < 1e-6:
+            assert deviation <= 1e-5, (column, deviation)
+        else:
+            worst.append((deviation / span, column))
+    worst.sort(reverse=True)
+    print(f"{name}: worst deviations (share of range) {worst[:3]}")
+    assert worst[0][0] <= 0.005, worst[:5]
+
+    assert assertions and all(a["passed"] for a in assertions), assertions
+    for a in assertions:
+        m = _ASSERT.match(a["assert"])
+        assert m, a["assert"]
+        kpi, threshold = m.group(1), float(m.group(3))
+        margin = abs(ref_kpis[kpi] - threshold)
+        assert abs(kpis[kpi] - ref_kpis[kpi]) < margin, (kpi, kpis[kpi], ref_kpis[kpi], threshold)
+
+
+# ----------------------------------------------------------------------------- the FMU
+_CHILD = r"""
+import json, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu, steps = sys.argv[1], int(sys.argv[2])
+md = read_model_description(fmu)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="h")
+s.instantiate()
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+names = ["slew.rate_ref", "boom_cyl.velocity_ref", "jib_cyl.velocity_ref", "slew.rate", "boom_cyl.stroke",
+         "boom_cyl.velocity", "jib_cyl.stroke", "jib_cyl.velocity"]
+rows = []
+exec(sys.argv[3], globals())  # defines inputs(k)
+for k in range(steps):
+    s.setReal([vr[n] for n in names], list(inputs(k)))
+    s.doStep(k * 1e-3, 1e-3)
+    rows.append(s.getReal([vr["boom_cyl.force"], vr["jib_cyl.force"], vr["slew.torque"], vr["pump.pressure"],
+                           vr["pressure.min"]]))
+s.terminate()
+s.freeInstance()
+print(json.dumps(rows))
+"""
+
+_INPUTS_SRC = '''
+import math
+def inputs(k):
+    t = k * 1e-3
+    v = 0.06 * math.sin(2.0 * t)
+    return (0.1 * math.sin(t), v, -v, 0.05 * math.sin(t), 1.2 + 0.02 * math.sin(2.0 * t), 0.9 * v, 1.0, -0.9 * v)
+'''
+
+
+@needs_cc
+def test_the_fmu_carries_its_c_kernel_and_a_fresh_process_without_a_compiler_runs_it(tmp_path):
+    from orchestrator.build import ensure_fmu
+
+    fmu = ensure_fmu("CraneHydraulics")
+    model = CraneHydraulicsModel()
+    with zipfile.ZipFile(fmu) as z:
+        assert f"resources/units/bondgraph/_native/{library_name(model.compiled)}" in z.namelist()
+    # no compiler and an empty cache: the only C kernel the child can run is the FMU's own
+    env = {"PATH": "/usr/bin:/bin", "CC": str(tmp_path / "no-cc"), "CRANESIM_CACHE": str(tmp_path / "cache"),
+           "PYTHONPATH": str(REPO), "HOME": str(tmp_path)}
+    proc = subprocess.run([sys.executable, "-c", _CHILD, str(fmu), "400", _INPUTS_SRC], capture_output=True,
+                          text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    from_fmu = np.array(json.loads(proc.stdout.strip().splitlines()[-1]))
+    assert not (tmp_path / "cache" / "native").exists()  # nothing was compiled or needed compiling
+    c_rows = np.array(_crane_run(model, model.make_state(), 0, 400))
+    python = CraneHydraulicsModel(CraneHydraulicsParams(kernel="python"))
+    py_rows = np.array(_crane_run(python, python.make_state(), 0, 400))
+    np.testing.assert_allclose(from_fmu, c_rows, rtol=1e-12, atol=0.0)  # the same machine code ran
+    assert np.abs(from_fmu - py_rows).max() > 1e-9 * np.abs(py_rows).max()  # and it was not the Python kernel
+
+
+def test_without_a_compiler_the_build_says_so_in_one_line_and_the_fmu_runs_the_python_kernel(
+        tmp_path, monkeypatch, capsys):
+    from orchestrator.build import ensure_fmu
+    from orchestrator.compliance import check_fmu
+
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))  # a missing compiler, as on a bare machine
+    monkeypatch.setenv("CRANESIM_CACHE", str(tmp_path / "cache"))
+    assert find_compiler() is None
+    fmu = ensure_fmu("WinchHydraulics", cache=tmp_path / "fmus")
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert lines == ["cranesim build: WinchHydraulics: no C compiler (cc/gcc, or $CC) found: "
+                     "the FMU runs the Python kernel"]
+    with zipfile.ZipFile(fmu) as z:
+        assert not [n for n in z.namelist() if n.endswith(".so") and "_native" in n]
+    # validated and run in fresh processes (fmpy, libcosim, state round trip), all without a compiler
+    assert check_fmu(fmu, stop_time=0.05, step_size=0.001) == []
+
+    notes: list[str] = []
+    model = WinchHydraulicsModel()
+    stepper = make_stepper(model.compiled, "c", notes=notes)
+    assert isinstance(stepper, Stepper)
+    assert notes == ["WinchHydraulics: no C compiler (cc/gcc, or $CC) found: using the Python kernel"]
+    st = model.make_state()
+    assert isinstance(st.stepper, Stepper) and math.isfinite(_winch_run(model, st, 0, 50)[-1][0])
