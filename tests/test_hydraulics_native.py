@@ -238,3 +238,56 @@ def test_without_a_compiler_the_build_says_so_in_one_line_and_the_fmu_runs_the_p
     assert notes == ["WinchHydraulics: no C compiler (cc/gcc, or $CC) found: using the Python kernel"]
     st = model.make_state()
     assert isinstance(st.stepper, Stepper) and math.isfinite(_winch_run(model, st, 0, 50)[-1][0])
+
+
+# ----------------------------------------------------------------------------- non-smooth laws
+def _crane_case(kernel: str, case: str, rtol: float = 1e-6, restart: bool = False) -> np.ndarray:
+    model = CraneHydraulicsModel(CraneHydraulicsParams(kernel=kernel, rtol=rtol, restart=restart))
+    st = model.make_state()
+    rows = []
+    for k in range(1500):
+        on = k * 1e-3 > 0.05
+        if case == "stall":  # the boom at its end stop, full extending demand: the pump and A's relief valve
+            args = (0.0, 0.3 if on else 0.0, 0.0, 0.0, 3.0, 0.0, 1.0, 0.0)
+        else:  # the jib dragged out at 0.4 m/s against its closed valve: A's make-up valve, B's relief
+            args = (0.0, 0.0, 0.0, 0.0, 2.4, 0.0, 1.0 + 0.4 * k * 1e-3, 0.4 if on else 0.0)
+        o = model.step_values(st, *args, 1e-3)
+        rows.append((o.boom_cyl_p_a, o.boom_cyl_p_b, o.jib_cyl_p_a, o.jib_cyl_p_b, o.pump_pressure))
+    return np.array(rows)
+
+
+def _winch_brake_cycle(kernel: str, rtol: float = 1e-6, restart: bool = False) -> np.ndarray:
+    model = WinchHydraulicsModel(WinchHydraulicsParams(kernel=kernel, rtol=rtol, restart=restart))
+    st = model.make_state()
+    rows = []
+    for k in range(2500):
+        t = k * 1e-3
+        ref = -1.5 if 0.1 < t < 0.7 else (1.0 if t > 1.8 else 0.0)  # hoist, stop and brake, pay out
+        o = model.step_values(st, ref, 98.1e3, 1e-3)
+        rows.append((o.wire_length, o.drum_speed, o.motor_p_a, o.motor_p_b, o.pump_pressure, o.brake_engaged))
+    return np.array(rows)
+
+
+@needs_cc
+@pytest.mark.parametrize("case", ["stall", "pull", "brake"])
+def test_c_kernel_integrates_through_relief_make_up_valves_and_the_brake_like_the_reference(case):
+    """Each case drives the circuit onto its kinks (a relief valve cracking, a make-up valve
+    feeding a chamber pulled below tank pressure, the brake's saturating torque) and stays
+    there. Within 1e-3 of each signal's range of the Python reference (measured: 2.4e-4 at
+    the relief, where the reference's own floor is 1.4e-4).
+    """
+    if case == "brake":
+        ours, ref = _winch_brake_cycle("c"), _winch_brake_cycle("python", 1e-9, True)
+        engaged = ours[:, 5]
+        assert engaged[1400] > 0.9 and engaged[-1] < 0.1  # it held, and let go again
+        held = ours[1500:1800, 0]
+        assert np.ptp(held) < 1e-3  # the braked drum holds the 10 t payload to a millimetre
+    else:
+        ours, ref = _crane_case("c", case), _crane_case("python", case, 1e-9, True)
+        if case == "stall":
+            assert 349.0e5 < ours[-1, 0] < 352.0e5  # boom A at the 350 bar relief
+        else:
+            assert 0.0 < ours[-1, 2] < 1.0e5 and 350.0e5 < ours[-1, 3] < 360.0e5  # A fed by make-up, B relieved
+    span = np.maximum(np.ptp(ref, axis=0), 1e-9)
+    error = np.abs(ours - ref).max(axis=0) / span
+    assert error.max() <= 1e-3, error

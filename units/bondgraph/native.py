@@ -36,6 +36,14 @@ CFLAGS = ("-O2", "-Wall", "-Werror", "-fPIC", "-shared", "-fno-math-errno")
 ``-fno-math-errno`` lets sqrt compile to one instruction; it changes no result."""
 
 KERNELS = ("c", "python")
+C_ATOL_SCALE = 0.01
+"""The C kernel integrates with every absolute tolerance the elements declare times this.
+
+Measured on hydraulic_lift.yaml (100 s, against two tight references, Rodas3 and restarted
+VODE, which agree to 1.1e-5 of each signal's range): at the declared tolerances (10 Pa for
+a pressure) the trapped low-pressure lines of the slew drift by 1.0 % of their range, at
+1/100 of them by 1e-4, for about the same cost per step (the 1 ms macro step, not the error
+test, limits the internal steps of the one-step method most of the time)."""
 PREBUILT_DIR = Path(__file__).resolve().parent / "_native"
 
 
@@ -311,7 +319,7 @@ def make_stepper(model: CompiledModel, kernel: str = "c", *, rtol: float = 1e-6,
     if kernel != "c":
         raise ValueError(f"unknown kernel {kernel!r}; choose one of {KERNELS}")
     try:
-        return NativeStepper(model, rtol=rtol)
+        return NativeStepper(model, rtol=rtol, atol=atol_vector(model, 1e-9) * C_ATOL_SCALE)
     except CompilerMissing as exc:
         if notes is not None:
             notes.append(f"{model.name}: {exc}: using the Python kernel")
