@@ -101,7 +101,8 @@ def test_c_kernel_steps_the_crane_circuit_within_1e_4_of_each_outputs_range_of_t
 # ----------------------------------------------------------------------------- scenarios
 HYDRAULIC_SCENARIOS = ("recovery", "hydraulic_lift", "winch_lift")
 _ASSERT = re.compile(r"^\s*(\w+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
-_KERNEL = {"c": {}, "reference": {"solver.kernel": "python", "solver.rtol": 1e-9, "solver.restart": True}}
+_KERNEL = {"c": {}, "reference": {"solver.kernel": "python", "solver.rtol": 1e-10, "solver.restart": True,
+                                   "solver.atol_scale": 1e-4}}
 
 
 def _run_scenario(name: str, kernel: str, out: Path):

@@ -306,21 +306,24 @@ class NativeStepper:
 
 
 def make_stepper(model: CompiledModel, kernel: str = "c", *, rtol: float = 1e-6, restart: bool = False,
-                 notes: list[str] | None = None) -> Stepper | NativeStepper:
+                 atol_scale: float = 1.0, notes: list[str] | None = None) -> Stepper | NativeStepper:
     """A stepper on the chosen kernel: ``"c"`` (compiled, the default) or ``"python"`` (the reference).
 
     Without a compiler and without a prebuilt library the C kernel falls back to Python; the
     one-line reason is appended to ``notes`` (a unit logs it). ``restart`` applies to the
     Python kernel (:class:`~units.bondgraph.integrate.Stepper`); the C kernel's one-step
-    method carries nothing across an input jump anyway.
+    method carries nothing across an input jump anyway. ``atol_scale`` multiplies the
+    absolute tolerances the elements declare (the C kernel's are :data:`C_ATOL_SCALE` times
+    tighter still).
     """
+    atol = atol_vector(model, 1e-9) * float(atol_scale)
     if kernel == "python":
-        return Stepper(model, rtol=rtol, restart=restart)
+        return Stepper(model, rtol=rtol, atol=atol, restart=restart)
     if kernel != "c":
         raise ValueError(f"unknown kernel {kernel!r}; choose one of {KERNELS}")
     try:
-        return NativeStepper(model, rtol=rtol, atol=atol_vector(model, 1e-9) * C_ATOL_SCALE)
+        return NativeStepper(model, rtol=rtol, atol=atol * C_ATOL_SCALE)
     except CompilerMissing as exc:
         if notes is not None:
             notes.append(f"{model.name}: {exc}: using the Python kernel")
-        return Stepper(model, rtol=rtol, restart=restart)
+        return Stepper(model, rtol=rtol, atol=atol, restart=restart)

@@ -39,6 +39,8 @@ class CircuitSlave(CranesimSlave):
           description="Circuit kernel: c (generated C, Rodas3, one call per step) or python (the reference)")
         d("solver.restart", "parameter", False,
           description="Python kernel: restart the integrator at every input change (slower, the accurate reference)")
+        d("solver.atol_scale", "parameter", 1.0, unit="1", minimum=0.0,
+          description="Factor on the circuit's absolute tolerances (10 Pa for a pressure), for tight reference runs")
         self._model: Any = None
         self._state: Any = None
         self._error: str | None = None

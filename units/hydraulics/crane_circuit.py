@@ -155,6 +155,9 @@ class CraneHydraulicsParams:
     """Python kernel only: restart VODE whenever the inputs change. Slower; what makes the
     Python kernel a reference, since a multistep history carried across the input jumps of
     every step costs accuracy in a closed loop (units.bondgraph.integrate)."""
+    atol_scale: float = 1.0
+    """Factor on every absolute tolerance the circuit's elements declare (10 Pa for a pressure),
+    for a reference run at tight tolerances; both kernels."""
 
     def __post_init__(self) -> None:
         if self.kernel not in KERNELS:
@@ -162,7 +165,7 @@ class CraneHydraulicsParams:
         if not (math.isfinite(self.damping_gain) and self.damping_gain >= 0.0):
             raise ValueError(f"damping_gain must be non-negative, got {self.damping_gain!r}")
         for name in ("boom_velocity_rated", "jib_velocity_rated", "slew_rate_rated", "spool_time_constant",
-                     "relief_pressure", "rod_pressure0", "rtol"):
+                     "relief_pressure", "rod_pressure0", "rtol", "atol_scale"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
@@ -355,7 +358,7 @@ class CraneHydraulicsModel:
 
     def _stepper(self) -> Stepper | NativeStepper:
         return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, restart=self.params.restart,
-                            notes=self.kernel_notes)
+                            atol_scale=self.params.atol_scale, notes=self.kernel_notes)
 
     def _drivers(self) -> dict[str, ValveDriver]:
         pt = self.params.fluid.tank_pressure

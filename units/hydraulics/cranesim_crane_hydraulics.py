@@ -120,7 +120,8 @@ class CraneHydraulics(CircuitSlave):
             jib_force0=float(self.jib_cyl_force0), slew_torque0=float(self.slew_torque0),
             cavitation_pressure=float(self.cavitation_pressure), damping_gain=float(self.valve_damping_gain),
             rtol=float(self.solver_rtol), kernel=str(self.solver_kernel),
-            restart=bool(self.solver_restart))
+            restart=bool(self.solver_restart),
+            atol_scale=float(self.solver_atol_scale))
 
     def _inputs(self) -> CraneInputs:
         return CraneInputs(*(float(getattr(self, a)) for a in self._input_attrs))

@@ -98,7 +98,8 @@ class WinchHydraulics(CircuitSlave):
             wire_length0=float(self.wire_length0), wire_length_min=float(self.wire_length_min),
             wire_length_max=float(self.wire_length_max), cavitation_pressure=float(self.cavitation_pressure),
             rtol=float(self.solver_rtol), kernel=str(self.solver_kernel),
-            restart=bool(self.solver_restart))
+            restart=bool(self.solver_restart),
+            atol_scale=float(self.solver_atol_scale))
 
     def _inputs(self) -> WinchInputs:
         return WinchInputs(float(self.wire_speed_ref), float(self.wire_tension))

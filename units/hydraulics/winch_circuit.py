@@ -135,13 +135,17 @@ class WinchHydraulicsParams:
     """Python kernel only: restart VODE whenever the inputs change. Slower; what makes the
     Python kernel a reference, since a multistep history carried across the input jumps of
     every step costs accuracy in a closed loop (units.bondgraph.integrate)."""
+    atol_scale: float = 1.0
+    """Factor on every absolute tolerance the circuit's elements declare (10 Pa for a pressure),
+    for a reference run at tight tolerances; both kernels."""
 
     def __post_init__(self) -> None:
         if self.kernel not in KERNELS:
             raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
         for name in ("drum_diameter", "gear_ratio", "motor_displacement", "drum_inertia", "line_volume",
                      "brake_torque", "brake_slip_speed", "brake_apply_time", "brake_release_time", "speed_rated",
-                     "spool_time_constant", "relief_pressure", "line_pressure0", "wire_length_min", "rtol"):
+                     "spool_time_constant", "relief_pressure", "line_pressure0", "wire_length_min", "rtol",
+                     "atol_scale"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
@@ -347,7 +351,7 @@ class WinchHydraulicsModel:
 
     def _stepper(self) -> Stepper | NativeStepper:
         return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, restart=self.params.restart,
-                            notes=self.kernel_notes)
+                            atol_scale=self.params.atol_scale, notes=self.kernel_notes)
 
     def _graph_inputs(self, tension: float, spool: tuple[float, float], brake: float) -> list[float]:
         i_t, i_s, i_so, i_b = self._u_slots
