@@ -121,13 +121,16 @@ def test_c_kernel_matches_the_python_reference_and_keeps_the_kpis_within_their_m
     """Every recorded signal within 0.5 % of its range; every asserted KPI moved by less than
     its margin to the assertion's threshold.
 
-    The Python reference is the Python kernel at rtol 1e-9, its integrator restarted at every
-    input change: at its default (rtol 1e-6, VODE's history carried across the input jumps of
-    every step) the Python kernel itself lies up to 16 % of a range away from it in these
-    closed loops (hydraulic_lift, in the transients of the wire going taut), while the C
-    kernel at rtol 1e-6 lies within 0.35 % (measured). Signals whose range is below 1e-6 in
-    their SI unit (the locked crane's payload velocity in winch_lift, 1e-7 m/s of round-off)
-    carry no dynamics to compare and are held to 1e-5 absolute instead.
+    The Python reference is the Python kernel restarted at every input change, at rtol 1e-10
+    and 1e-4 of the declared absolute tolerances: it and the C kernel at those settings agree
+    to 1.1e-5 of each signal's range over hydraulic_lift, so it is the solution to well
+    below the bound. Measured against it, the C kernel at its defaults: recovery 7e-4,
+    hydraulic_lift 1.1e-4, winch_lift 6.5e-5 of a range (the Python kernel at its defaults,
+    VODE's history carried across the input jumps of every step, lies up to 16 % away in
+    hydraulic_lift's transients). Signals whose range is below 1e-6 in their SI unit (the
+    locked crane's payload velocity in winch_lift, 1e-7 m/s of round-off) carry no dynamics
+    to compare and are held to 1e-5 absolute instead. Slow (the reference: about 2 minutes
+    per scenario on a 2-core machine).
     """
     ours, kpis, assertions = _run_scenario(name, "c", tmp_path / "c")
     ref, ref_kpis, _ = _run_scenario(name, "reference", tmp_path / "ref")
