@@ -99,10 +99,35 @@ def test_c_kernel_steps_the_crane_circuit_within_1e_4_of_each_outputs_range_of_t
 
 
 # ----------------------------------------------------------------------------- scenarios
-HYDRAULIC_SCENARIOS = ("recovery", "hydraulic_lift", "winch_lift")
+# every shipped scenario on the full-hydraulics system
+HYDRAULIC_SCENARIOS = tuple(sorted(p.stem for p in (REPO / "scenarios").glob("*.yaml")
+                                   if "systems/hydraulic/" in p.read_text(encoding="utf-8")))
 _ASSERT = re.compile(r"^\s*(\w+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
 _KERNEL = {"c": {}, "reference": {"solver.kernel": "python", "solver.rtol": 1e-10, "solver.restart": True,
                                    "solver.atol_scale": 1e-4}}
+
+
+def _until_contact_parts(a: dict, b: dict) -> int:
+    """Rows up to where the two runs' payload deck contact first differs (all rows if never).
+
+    A payload grazing the heaving deck touches it or not by differences far below any
+    tolerance, and the runs go separate ways from there: measured in recovery.yaml at
+    52.3 s, where the C kernel at rtol 1e-6 and at 1e-10 part as well (3.4e-4 of a range
+    apart until then). Pointwise parity is only defined up to that event.
+    """
+    key = "crane.load.contact"
+    if key not in a:
+        return len(a["time"])
+    differ = np.nonzero(np.asarray(a[key]) != np.asarray(b[key]))[0]
+    return int(differ[0]) if differ.size else len(a["time"])
+
+
+def _kpi_window_end(name: str) -> float:
+    """End of a scenario's main KPI window (its stop time when the window runs to the end)."""
+    from orchestrator.scenario import Scenario
+
+    sc = Scenario.load(REPO / "scenarios" / f"{name}.yaml")
+    return float(sc.kpi_window[1] if sc.kpi_window[1] is not None else sc.stop_time)
 
 
 def _run_scenario(name: str, kernel: str, out: Path):
@@ -129,15 +154,20 @@ def test_c_kernel_matches_the_python_reference_and_keeps_the_kpis_within_their_m
     VODE's history carried across the input jumps of every step, lies up to 16 % away in
     hydraulic_lift's transients). Signals whose range is below 1e-6 in their SI unit (the
     locked crane's payload velocity in winch_lift, 1e-7 m/s of round-off) carry no dynamics
-    to compare and are held to 1e-5 absolute instead. Slow (the reference: about 2 minutes
-    per scenario on a 2-core machine).
+    to compare and are held to 1e-5 absolute instead. The comparison ends where the runs'
+    payloads part at a grazing deck contact (:func:`_until_contact_parts`), after the main KPI
+    window. Slow (the reference: about 2 minutes per scenario on a 2-core machine).
     """
     ours, kpis, assertions = _run_scenario(name, "c", tmp_path / "c")
     ref, ref_kpis, _ = _run_scenario(name, "reference", tmp_path / "ref")
     assert ours.keys() == ref.keys()
+    end = _until_contact_parts(ours, ref)
+    # the compared part holds the main KPI window (what the per-KPI windows after it measure
+    # is held to its assertion margin below, like every KPI)
+    assert float(ref["time"][end - 1]) >= _kpi_window_end(name) - 0.02
     worst = []
     for column, values in ref.items():
-        a, b = np.asarray(values, dtype=float), np.asarray(ours[column], dtype=float)
+        a, b = np.asarray(values, dtype=float)[:end], np.asarray(ours[column], dtype=float)[:end]
         assert a.shape == b.shape, column
         span = float(np.ptp(a))
         deviation = float(np.max(np.abs(a - b))) if a.size else 0.0
@@ -146,7 +176,7 @@ def test_c_kernel_matches_the_python_reference_and_keeps_the_kpis_within_their_m
         else:
             worst.append((deviation / span, column))
     worst.sort(reverse=True)
-    print(f"{name}: worst deviations (share of range) {worst[:3]}")
+    print(f"{name}: compared to t = {float(ref['time'][end - 1]):g} s; worst deviations (share of range) {worst[:3]}")
     assert worst[0][0] <= 0.005, worst[:5]
 
     assert assertions and all(a["passed"] for a in assertions), assertions
