@@ -68,6 +68,21 @@ def test_fmu_state_round_trip_restores_the_c_kernel_exactly_and_a_get_state_chan
     assert again == continued  # bit for bit: the restore is exact, step size included
 
 
+@needs_cc
+def test_a_library_that_does_not_load_is_compiled_afresh(tmp_path, monkeypatch):
+    from units.bondgraph.native import load_kernel
+
+    monkeypatch.setenv("CRANESIM_CACHE", str(tmp_path))
+    model = WinchHydraulicsModel().compiled
+    stale = tmp_path / "native" / library_name(model)
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"\x7fELF not a library for this machine")
+    kernel = load_kernel(model)
+    assert kernel.path == stale and stale.read_bytes()[:4] == b"\x7fELF" and stale.stat().st_size > 1000
+    assert kernel.rhs(list(model.x0), [0.0] * len(model.input_names)) == model.rhs(0.0, list(model.x0),
+                                                                               [0.0] * len(model.input_names))
+
+
 def test_the_kernel_is_chosen_by_a_parameter_and_c_is_the_default():
     assert CraneHydraulicsParams().kernel == "c" and WinchHydraulicsParams().kernel == "c"
     assert isinstance(CraneHydraulicsModel(CraneHydraulicsParams(kernel="python")).make_state().stepper, Stepper)

@@ -113,15 +113,6 @@ def compile_library(source: str, dest: Path, compiler: str | None = None) -> Pat
     return dest
 
 
-def ensure_library(model: CompiledModel, build_dir: Path | None = None) -> Path:
-    """Path of ``model``'s library: prebuilt, cached, or compiled now into ``build_dir`` (the cache)."""
-    name = library_name(model)
-    for folder in (PREBUILT_DIR, native_cache_dir()):
-        if (folder / name).is_file():
-            return folder / name
-    return compile_library(model_c_source(model), (build_dir or native_cache_dir()) / name)
-
-
 _D = ctypes.POINTER(ctypes.c_double)
 _L = ctypes.POINTER(ctypes.c_long)
 
@@ -184,8 +175,24 @@ _KERNELS: dict[str, NativeKernel] = {}
 
 
 def load_kernel(model: CompiledModel) -> NativeKernel:
-    """The loaded kernel of ``model`` (compiled first if needed; one load per library and process)."""
-    path = ensure_library(model)
+    """The loaded kernel of ``model`` (compiled first if needed; one load per library and process).
+
+    A library that does not load (built on a machine of another kind, e.g. an FMU carried to
+    an older system) is passed over: the next place is tried, and at last it is compiled
+    into the cache here.
+    """
+    name = library_name(model)
+    for folder in (PREBUILT_DIR, native_cache_dir()):
+        path = folder / name
+        if path.is_file():
+            try:
+                return _loaded(model, path)
+            except OSError:
+                continue
+    return _loaded(model, compile_library(model_c_source(model), native_cache_dir() / name))
+
+
+def _loaded(model: CompiledModel, path: Path) -> NativeKernel:
     kernel = _KERNELS.get(str(path))
     if kernel is None or kernel.model is not model:
         kernel = _KERNELS[str(path)] = NativeKernel(model, path)
