@@ -114,7 +114,6 @@ def compile_library(source: str, dest: Path, compiler: str | None = None) -> Pat
 
 
 _D = ctypes.POINTER(ctypes.c_double)
-_L = ctypes.POINTER(ctypes.c_long)
 
 
 class NativeKernel:
@@ -136,7 +135,10 @@ class NativeKernel:
         for fn in ("cs_rhs", "cs_jac", "cs_outputs", "cs_power"):
             getattr(lib, fn).argtypes = [_D, _D, _D]
             getattr(lib, fn).restype = ctypes.c_int
-        lib.cs_step.argtypes = [_D, _D, ctypes.c_double, _D, ctypes.c_double, _D, ctypes.c_long, _L, _D]
+        # the step call takes its buffers as plain addresses: ctypes converts an int to void*
+        # in half the time it checks an array against POINTER(c_double) (1.6 against 3.0 us)
+        lib.cs_step.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p, ctypes.c_double,
+                                ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
         lib.cs_step.restype = ctypes.c_int
         self.nx, self.nu, self.ny = expected[:3]
 
@@ -228,8 +230,12 @@ class NativeStepper:
         self._rtol = float(rtol)
         self._nsteps = int(nsteps)
         self._step = self.kernel.lib.cs_step
+        # addresses of the buffers, which live as long as this stepper
+        self._addr = tuple(ctypes.addressof(a) for a in (self._xa, self._ua, self._ha, self._atola, self._stats,
+                                                         self._ya))
         self._n = n
         self._nu = nu
+        self._ny = ny
         self.t = float(t0)
         x = np.array(model.x0 if x0 is None else x0, dtype=float).reshape(-1)
         if x.shape != (n,):
@@ -259,9 +265,9 @@ class NativeStepper:
         """One step in one C call; ``u`` is kept as the inputs (the caller must not change it later)."""
         if not h > 0.0:
             raise ValueError(f"step size must be positive, got {h!r}")
-        ua = self._ua
-        ua[:self._nu] = u
-        rc = self._step(self._xa, ua, h, self._ha, self._rtol, self._atola, self._nsteps, self._stats, self._ya)
+        self._ua[:self._nu] = u
+        px, pu, ph, patol, pstats, py = self._addr
+        rc = self._step(px, pu, h, ph, self._rtol, patol, self._nsteps, pstats, py)
         if rc:
             raise IntegrationError(f"{self.model.name}: rodas3 (C) failed between t={self.t:g} and "
                                    f"{self.t + h:g}: {_ERRORS.get(rc, f'code {rc}')}; state "
@@ -269,7 +275,7 @@ class NativeStepper:
                                                                                  self._xa[:self._n], strict=True)))
         self._u = u
         self.t += h
-        return self._ya[:len(self.model.output_names)]
+        return self._ya[:self._ny]
 
     def outputs(self, u: Sequence[float] | None = None) -> np.ndarray:
         uu = list(u) if u is not None else self._u
