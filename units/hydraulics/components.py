@@ -60,7 +60,7 @@ Modelling choices worth knowing (each with its reason):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from units.bondgraph.elements import TF, C, EffortSensor, FlowSensor, Junction0, Junction1, MSf, R, Se
 from units.bondgraph.graph import BondGraph
@@ -590,11 +590,16 @@ class SpoolLag:
     """A spool commanded to (within this of) centre closes once it is within this of it: the
     driver's deadband. Without it an exponential decay would keep a section selected by
     load sensing for ever."""
+    _decay: tuple[float, float] = field(default=(math.nan, math.nan), init=False, repr=False, compare=False)
+    """(h, exp(-h / tau)) of the last step: the step size repeats, the exponential need not."""
 
     def advance(self, reference: float, h: float) -> float:
         """Advance by h; returns the spool's mean over the step (what the graph holds)."""
         s0 = self.position
-        e = math.exp(-h / self.tau)
+        last_h, e = self._decay
+        if h != last_h:
+            e = math.exp(-h / self.tau)
+            self._decay = (h, e)
         self.position = reference + (s0 - reference) * e
         # mean of reference + (s0 - reference) exp(-t / tau) over [0, h]
         mean = reference + (s0 - reference) * self.tau / h * (1.0 - e)
@@ -632,6 +637,8 @@ class ValveDriver:
     now_a: float = 0.0
     """Pressure of line A at the end of the last step (Pa)."""
     now_b: float = 0.0
+    _filter: tuple[float, float] = field(default=(math.nan, math.nan), init=False, repr=False, compare=False)
+    """(h, 1 - exp(-h / filter time)) of the last step (see SpoolLag._decay)."""
 
     def __post_init__(self) -> None:
         tau = self.valve.spool_time_constant
@@ -662,7 +669,10 @@ class ValveDriver:
 
     def observe(self, p_a: float, p_b: float, h: float) -> None:
         """Update the filtered line pressures with the pressures at the end of a step."""
-        a = 1.0 - math.exp(-h / self.valve.pressure_filter_time)
+        last_h, a = self._filter
+        if h != last_h:
+            a = 1.0 - math.exp(-h / self.valve.pressure_filter_time)
+            self._filter = (h, a)
         self.p_a += a * (p_a - self.p_a)
         self.p_b += a * (p_b - self.p_b)
         self.now_a, self.now_b = p_a, p_b
