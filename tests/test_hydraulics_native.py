@@ -229,6 +229,8 @@ for k in range(steps):
 s.terminate()
 s.freeInstance()
 print(json.dumps(rows))
+from orchestrator.process import end_process
+end_process(0)  # PythonFMU 0.7.0's exit-time clean-up aborts some processes (orchestrator.process)
 """
 
 _INPUTS_SRC = '''
