@@ -166,9 +166,8 @@ def test_c_kernel_matches_the_python_reference_and_keeps_the_kpis_within_their_m
     to 1.1e-5 of each signal's range over hydraulic_lift, so it is the solution to well
     below the bound. Measured against it, the C kernel at its defaults: ahc_*_hydraulic
     1.5e-3, recovery 3.4e-4, hydraulic_lift 1.1e-4, winch_lift 6.5e-5 of a range (the Python
-    kernel at its defaults,
-    VODE's history carried across the input jumps of every step, lies up to 16 % away in
-    hydraulic_lift's transients). Signals whose range is below 1e-6 in their SI unit (the
+    kernel at its defaults, VODE's history carried across the input jumps of every step, lies
+    up to 16 % away in hydraulic_lift's transients). Signals whose range is below 1e-6 in their SI unit (the
     locked crane's payload velocity in winch_lift, 1e-7 m/s of round-off) carry no dynamics
     to compare and are held to 1e-5 absolute instead. The comparison ends where the runs'
     payloads part at a grazing deck contact (:func:`_until_contact_parts`), after the main KPI
