@@ -10,6 +10,11 @@ Templates are Python expressions over positional placeholders ``{0}``, ``{1}``, 
 plain names or literals only, so a placeholder may appear several times without
 evaluating anything twice. Templates may use ``sqrt``, ``exp``, ``log``, ``tanh``,
 ``sin``, ``cos``, ``fabs``, ``copysign``, ``pi`` (from :mod:`math`), ``abs``, ``min``, ``max``.
+
+A template is also the law's C form and carries its derivative: the C kernel
+(:mod:`units.bondgraph.ccode`) translates it and differentiates it symbolically
+(:meth:`Law.derivative`), so the circuits' Jacobians are exact, not finite differences. A law
+given only as a callable has neither, and building a C kernel for it is an error naming it.
 """
 
 from __future__ import annotations
@@ -35,6 +40,18 @@ class Law:
 
     def __call__(self, *args: float) -> float:
         return self.fn(*args)
+
+    def derivative(self, index: int) -> str:
+        """Template of the law's partial derivative by its argument ``index`` (``"0.0"`` where it
+        does not depend on it), derived from :attr:`template` (docs/physics.md)."""
+        if self.template is None:
+            raise ValueError(f"law {self.description or self.fn!r} has no template, so no derivative or C form")
+        import re
+
+        from units.bondgraph.ccode import derivative
+
+        used = [int(k) for k in re.findall(r"\{(\d+)\}", self.template)]
+        return derivative(self.template, index, max([index, *used]) + 1)
 
 
 LawLike = float | Law | Callable[..., float]
@@ -63,7 +80,7 @@ def linear(k: float) -> Law:
 
 
 def tension_only_spring(k: float) -> Law:
-    """Wire stiffness ``F = k max(q, 0)``: a slack wire carries no compression (PHYSICS.md)."""
+    """Wire stiffness ``F = k max(q, 0)``: a slack wire carries no compression (docs/physics.md#bond-graph-kernel)."""
     k = float(k)
     return Law(lambda q, *_: k * q if q > 0.0 else 0.0,
                template=f"({_r(k)} * {{0}} if {{0}} > 0.0 else 0.0)",
@@ -95,7 +112,7 @@ def orifice(cd: float, area: float, rho: float, dp_laminar: float = 3.0e4) -> La
     """Turbulent orifice ``Q = Cd A sign(dp) sqrt(2 |dp| / rho)`` with a smooth laminar core.
 
     ``Q = K dp / (dp^2 + dp_l^2)^(1/4)``: equal to the turbulent law for |dp| >> dp_l and
-    linear through zero, so the Jacobian stays finite at dp = 0 (PHYSICS.md asks for it).
+    linear through zero, so the Jacobian stays finite at dp = 0 (docs/physics.md#hydraulics asks for it).
     """
     k = float(cd) * float(area) * math.sqrt(2.0 / float(rho))
     d2 = float(dp_laminar) ** 2
@@ -144,7 +161,7 @@ def relief_valve(p_crack: float, gain: float) -> Law:
 def hydraulic_stiffness(beta: float, v0: float, area: float = 0.0) -> Law:
     """Stiffness ``dp/dV = beta / (v0 + area * x)`` of a chamber; signal 1 is the piston position x.
 
-    For an effort-state C (state = pressure) this is the PHYSICS.md chamber equation
+    For an effort-state C (state = pressure) this is the chamber equation of docs/physics.md#hydraulics
     ``dp/dt = beta / (V0 + A x) * Q_net``. ``area`` may be negative (rod side: the
     volume shrinks as x grows). Energy ``V p^2 / (2 beta)``.
     """
