@@ -121,7 +121,9 @@ class CraneHydraulics(CircuitSlave):
             relief_pressure=float(self.relief_pressure), boom_force0=start_effort(self, "boom_cyl", "force"),
             jib_force0=start_effort(self, "jib_cyl", "force"), slew_torque0=start_effort(self, "slew", "torque"),
             cavitation_pressure=float(self.cavitation_pressure), damping_gain=float(self.valve_damping_gain),
-            rtol=float(self.solver_rtol))
+            rtol=float(self.solver_rtol), kernel=str(self.solver_kernel),
+            restart=bool(self.solver_restart),
+            atol_scale=float(self.solver_atol_scale))
 
     def _inputs(self) -> CraneInputs:
         return CraneInputs(*(float(getattr(self, a)) for a in self._input_attrs))
