@@ -236,7 +236,11 @@ def _as_c_value(type_name: str, value: Any) -> Any:
         return float(value)
     if type_name == "Boolean":
         return 1 if value in (True, 1, "true", "1") else 0
-    return int(value)
+    out = int(value)
+    if not -(2**31) <= out < 2**31:
+        # a C int would keep the low 32 bits: the unit would see another value than was asked
+        raise SimulationError(f"value {value!r} is beyond the 32-bit range of an Integer input")
+    return out
 
 
 @dataclass
@@ -561,6 +565,10 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str
         (rt._get_slices_frequent, rt._get_calls_frequent)
     if not rt._get_calls_in_step:
         get_slices, get_calls = [], []
+        if getattr(slave, "combined_step", False) and rt.real_out is not None:
+            # an isolated unit's outputs came back with its step call: checked all the same
+            fetched = bind(rt.real_out.view, "v")
+            after += [f"    total = sum({fetched})", f"    if total - total != 0.0: {fail(i, 'None')}"]
     keys = list(rt.inputs) if set_buffers else []
     acted = f"acted{i}"
     for (_type, period), buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
@@ -816,7 +824,7 @@ class Execution:
                  observers: Iterable[Observer] = (), manipulators: Iterable[Manipulator] = (),
                  start_time: float | None = None, stop_time: float | None = None,
                  init_max_iterations: int = 50, init_tolerance: float = 1e-12, isolate: bool = False,
-                 direct: bool = False) -> None:
+                 direct: bool = False, step_timeout: float | None = None) -> None:
         if isolate and direct:
             from orchestrator.errors import InputError
 
@@ -825,6 +833,7 @@ class Execution:
         self.system = system
         self.isolate = isolate
         self.direct = direct
+        self.step_timeout = step_timeout  # isolated units: see orchestrator.isolation
         self.algorithm = algorithm or JacobiAlgorithm()
         self.observers = list(observers)
         self.manipulators = list(manipulators)
@@ -862,11 +871,13 @@ class Execution:
 
     # ------------------------------------------------------------------ set-up
     def instantiate(self) -> None:
-        slave_type = SlaveInstance
+        slave_type: Any = SlaveInstance
         if self.isolate:
+            from functools import partial
+
             from orchestrator.isolation import RemoteSlave
 
-            slave_type = RemoteSlave
+            slave_type = partial(RemoteSlave, step_timeout=self.step_timeout)
         periods, read_periods = self._connection_periods()
         for unit in self.system.units.values():
             kind = slave_type
@@ -1011,7 +1022,7 @@ class Execution:
     # ------------------------------------------------------------------ stepping
     def fail_step(self, rt: UnitRuntime, status: int, t: float) -> None:
         what = {-1: "setting inputs failed", -2: "getting outputs failed",
-                -3: "the unit's process died"}.get(
+                -3: "the unit's process died", -4: "doStep did not return in time"}.get(
             status, f"doStep returned {STATUS_NAMES.get(status, status)}")
         detail = rt.slave.last_error_message()
         first_line = detail.strip().splitlines()[0] if detail.strip() else ""

@@ -115,7 +115,10 @@ class Scenario:
         if not system.exists():
             raise InputError(f"system {doc['system']!r} not found (looked in {path.parent})", file=file,
                              line=doc.lines["system"], expected="an .ssd/.ssp path relative to the scenario")
-        sc = cls(path=path, name=str(doc.get("name", path.stem)), description=str(doc.get("description", "")),
+        from orchestrator.outdir import safe_name
+
+        sc = cls(path=path, name=safe_name(str(doc.get("name", path.stem)), path.stem),
+                 description=str(doc.get("description", "")),
                  system=system, stop_time=v.positive("stop_time"), lines=dict(doc.lines))
         if "base_step" in doc:
             sc.base_step = v.positive("base_step")
@@ -196,7 +199,7 @@ class Scenario:
 
     # ------------------------------------------------------------------ running
     def simulation(self, overrides: dict[str, Any] | None = None, isolate: bool = False,
-                   direct: bool = False):  # noqa: ANN201
+                   direct: bool = False, step_timeout: float | None = None):  # noqa: ANN201
         from orchestrator.simulation import Simulation
 
         params = dict(self.parameters)
@@ -207,7 +210,8 @@ class Scenario:
         origins.update({k: (None, None) for k in overrides or {}})
         sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
                                   algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
-                                  direct=direct, ecco=self.ecco, parameter_origins=origins)
+                                  direct=direct, ecco=self.ecco, parameter_origins=origins,
+                                  step_timeout=step_timeout)
         self._check_against(sim.system)
         return sim
 
@@ -225,13 +229,18 @@ class Scenario:
             with gather:
                 line = getattr(tl, "line", None) or self.lines.get("operator")
                 _check_input(system, tl.instance, tl.variable, file, line)
+                for value in tl.values:
+                    _check_value(system, tl.instance, tl.variable, value, file, line)
         for ev in self.time_events:
             with gather:
                 _check_input(system, ev.action.instance, ev.action.variable, file, ev.action.line)
+                _check_value(system, ev.action.instance, ev.action.variable, ev.action.value, file,
+                             ev.action.line)
         for ev in self.condition_events:
             for a in ev.actions:
                 with gather:
                     _check_input(system, a.instance, a.variable, file, a.line)
+                    _check_value(system, a.instance, a.variable, a.value, file, a.line)
             for name in ev.when.names:
                 inst, _, var = name.partition(".")
                 if inst not in system.units or var not in system.units[inst].variables:
@@ -243,12 +252,25 @@ class Scenario:
 
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
-            direct: bool = False, realtime: Any = None, start_time: float | None = None):  # noqa: ANN201
+            direct: bool = False, realtime: Any = None, start_time: float | None = None,
+            step_timeout: float | None = None):  # noqa: ANN201
         """Run the scenario into ``out_dir``; the result has ``arrays``, ``kpis``, ``assertions``,
         ``summary`` and ``to_pandas()`` (:class:`orchestrator.simulation.RunResult`)."""
-        from orchestrator.simulation import write_summary
+        from orchestrator import outdir
 
-        sim = self.simulation(overrides, isolate, direct)
+        outdir.check_out_dir(out_dir, make=False)
+        sim = self.simulation(overrides, isolate, direct, step_timeout)
+        # the folder stays this run's until its summary, KPIs and plots are written
+        outdir.claim(out_dir)
+        try:
+            return self._run(sim, out_dir, stop_time, progress, plots, realtime, start_time)
+        finally:
+            outdir.release(out_dir)
+
+    def _run(self, sim: Any, out_dir: Path, stop_time: float | None, progress: Any, plots: bool,
+             realtime: Any, start_time: float | None):  # noqa: ANN202
+        from orchestrator.simulation import write_summary, write_summary_or_report
+
         stop = stop_time if stop_time is not None else self.stop_time
         for tl in self.timelines:
             var = sim.system.units[tl.instance].variables[tl.variable]
@@ -289,12 +311,15 @@ class Scenario:
         if plots:
             from orchestrator.plots import make_plots
 
-            summary["plots"] = [p.name for p in make_plots(arrays, Path(out_dir), self.name)]
-            write_summary(Path(out_dir), summary)  # the replay page takes its title from the scenario's name
-            replay = write_replay_if_possible(Path(out_dir))
-            if replay is not None:
-                summary["replay"] = replay.name
-        write_summary(Path(out_dir), summary)
+            try:
+                summary["plots"] = [p.name for p in make_plots(arrays, Path(out_dir), self.name)]
+                write_summary(Path(out_dir), summary)  # the replay page takes its title from the scenario's name
+                replay = write_replay_if_possible(Path(out_dir))
+                if replay is not None:
+                    summary["replay"] = replay.name
+            except OSError as exc:  # a full disk: the summary says so, where it still fits
+                summary.setdefault("warnings", []).append(f"plots not written: {exc.strerror or exc}")
+        result.summary_written = write_summary_or_report(Path(out_dir), summary)
         from orchestrator.simulation import RunResult
 
         return RunResult(result.status, summary, Path(out_dir), arrays, kpis, assertions)
@@ -370,6 +395,19 @@ def _without(doc: LineDict, keys: set[str]) -> LineDict:
     out.line = doc.line
     out.lines = {k: v for k, v in doc.lines.items() if k not in keys}
     return out
+
+
+def _check_value(system, instance: str, variable: str, value: Any, file: str,  # noqa: ANN001
+                 line: int | None) -> None:
+    """An Integer input takes whole numbers within 32 bits (fmi2Integer is a C int)."""
+    from orchestrator.system import INT32_MAX, INT32_MIN
+
+    var = system.units[instance].variables[variable]
+    if var.type_name != "Integer" or value is None or isinstance(value, bool):
+        return
+    if not (isinstance(value, (int, float)) and float(value).is_integer() and INT32_MIN <= value <= INT32_MAX):
+        raise InputError(f"value {value!r} for {instance}.{variable} is not a 32-bit integer", file=file, line=line,
+                         expected=f"a whole number from {INT32_MIN} to {INT32_MAX}")
 
 
 def _window(window: Any, file: str, line: int, name: str) -> tuple[float, float | None]:
@@ -523,7 +561,8 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
               f"{path} (base_step:, algorithm:, outputs:)", file=sys.stderr)
     result = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
                           isolate=getattr(args, "isolate", False), direct=getattr(args, "direct", False),
-                          realtime=realtime_from_args(args), start_time=getattr(args, "start_time", None))
+                          realtime=realtime_from_args(args), start_time=getattr(args, "start_time", None),
+                          step_timeout=getattr(args, "step_timeout", None))
     from orchestrator.cli import _report
 
     code = _report(result)

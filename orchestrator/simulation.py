@@ -14,7 +14,6 @@ import hashlib
 import json
 import math
 import platform
-import signal
 import time as _time
 import traceback
 from collections.abc import Iterable
@@ -25,6 +24,7 @@ import numpy as np
 
 from orchestrator import __version__
 from orchestrator.errors import InputError, SimulationError
+from orchestrator.interrupts import EXIT_INTERRUPTED, StopHandlers
 from orchestrator.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm, Manipulator, Observer
 from orchestrator.recording import CsvRecorder, MemoryRecorder
 from orchestrator.system import LoadedSystem, load_system
@@ -41,6 +41,7 @@ class RunResult:
     ``kpis`` the key performance indicators (over the scenario's windows, or over the whole run
     for a plain system run); ``assertions`` the scenario's assertions judged; ``summary`` what
     ``summary.json`` holds. ``to_pandas()`` gives the arrays as a DataFrame indexed by time.
+    ``summary_written`` is False when not even a short ``summary.json`` fitted on the disk.
 
     A scenario run's result still unpacks as the older ``(result, kpis, assertions)`` tuple.
     """
@@ -55,6 +56,7 @@ class RunResult:
         self._kpis = kpis
         self.assertions: list[dict[str, Any]] = list(assertions or [])
         self._load_mass = load_mass
+        self.summary_written = True
 
     @property
     def ok(self) -> bool:
@@ -125,7 +127,8 @@ class Simulation:
     """A checked system plus how to run it (algorithm, step sizes)."""
 
     def __init__(self, system: LoadedSystem, algorithm: str = "jacobi", extrapolate: bool = False,
-                 isolate: bool = False, direct: bool = False, ecco: dict[str, float] | None = None) -> None:
+                 isolate: bool = False, direct: bool = False, ecco: dict[str, float] | None = None,
+                 step_timeout: float | None = None) -> None:
         if algorithm not in ALGORITHMS:
             raise InputError(f"unknown algorithm {algorithm!r}", expected="one of " + ", ".join(ALGORITHMS))
         if extrapolate and algorithm != "jacobi":
@@ -137,13 +140,16 @@ class Simulation:
         self.isolate = isolate  # each FMU in its own process
         self.direct = direct  # PythonFMU units stepped as Python objects (the fast path)
         self.ecco = dict(ecco or {})  # EccoParameters fields; step limits default from the base step
+        # seconds an isolated unit may take for one doStep before its process is killed
+        self.step_timeout = step_timeout
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
                  step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
                  direct: bool = False, ecco: dict[str, float] | None = None,
-                 parameter_origins: dict[str, tuple[str | None, int | None]] | None = None) -> Simulation:
+                 parameter_origins: dict[str, tuple[str | None, int | None]] | None = None,
+                 step_timeout: float | None = None) -> Simulation:
         """Load and check the system at ``path`` with ``parameters`` (``{"crane.load.mass": 20000.0}``)
         on top of its own values; a wrong parameter is blamed on ``parameter_origins[name]``
         (file, line) when given, else on ``parameter_source``."""
@@ -152,7 +158,7 @@ class Simulation:
         from orchestrator.holding import apply_holding_efforts
 
         apply_holding_efforts(system, set(parameters or {}))  # the same start equilibrium on every route
-        return cls(system, algorithm, extrapolate, isolate, direct, ecco)
+        return cls(system, algorithm, extrapolate, isolate, direct, ecco, step_timeout)
 
     def _make_algorithm(self):  # noqa: ANN202
         if self.algorithm == "gauss-seidel":
@@ -187,11 +193,28 @@ class Simulation:
         if not stop > start:
             raise InputError(f"stop time {stop} is not after the start time {start}",
                              expected="a stop time > start time")
+        check_run_length(stop - start, self.system.base_step, self.system.file)
         out_path = Path(out_dir) if out_dir is not None else None
+        if out_path is None:
+            return self._run(stop, start, None, outputs, output_interval, manipulators, observers, keep_in_memory,
+                             extra_summary, progress)
+        from orchestrator import outdir
+
+        outdir.claim(out_path)
+        try:
+            outdir.mark_running(out_path)
+            return self._run(stop, start, out_path, outputs, output_interval, manipulators, observers,
+                             keep_in_memory, extra_summary, progress)
+        finally:
+            outdir.release(out_path)
+
+    def _run(self, stop: float, start: float, out_path: Path | None, outputs: list[str] | None,
+             output_interval: float | None,
+             manipulators: Iterable[Manipulator], observers: Iterable[Observer], keep_in_memory: bool,
+             extra_summary: dict[str, Any] | None, progress: Any) -> RunResult:
         all_observers: list[Observer] = []
         csv = None
         if out_path is not None:
-            out_path.mkdir(parents=True, exist_ok=True)
             csv = CsvRecorder(out_path / "results.csv", outputs, output_interval)
             all_observers.append(csv)
         memory = MemoryRecorder(outputs, output_interval) if keep_in_memory else None
@@ -207,12 +230,44 @@ class Simulation:
         if progress is not None:
             all_observers.append(progress)
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
-                              start_time=start, stop_time=stop, isolate=self.isolate, direct=self.direct)
+                              start_time=start, stop_time=stop, isolate=self.isolate, direct=self.direct,
+                              step_timeout=self.step_timeout)
         status, error = "completed", None
-        # Signals only set a flag: raising from a handler could land inside a unit's Python code
-        # (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
-        previous_handlers = _install_stop_handlers(execution)
         started = _time.perf_counter()
+
+        def emergency(message: str, in_call: tuple[str, str] | None) -> None:
+            # from a signal handler while a unit's call does not return: whole rows, the
+            # summary, no unit process left, and out
+            import sys
+
+            if out_path is None:
+                # nothing on disk to keep (the Python API without a folder): the caller's interpreter
+                # stays, and the interrupt goes where Ctrl-C would have gone
+                raise KeyboardInterrupt(message)
+            if csv is not None:
+                csv.flush_now()
+            for rt in execution.runtimes:
+                kill = getattr(rt.slave, "kill", None)
+                if kill is not None:
+                    kill()
+            err = {"message": message, "instance": in_call[0] if in_call else None,
+                   "call": in_call[1] if in_call else None, "time": execution.time}
+            try:
+                summary = self._summary(execution, "interrupted", err, stop, _time.perf_counter() - started, csv)
+            except Exception:  # noqa: BLE001 - a unit in an unknown state: the reason still gets out
+                summary = {"status": "interrupted", "error": err}
+            write_summary_or_report(out_path, summary)
+            from orchestrator.archive import remove_temporary
+
+            remove_temporary()
+            print(f"cranesim: run interrupted: {message}; results so far in {out_path}", file=sys.stderr)
+            from orchestrator.process import end_process
+
+            end_process(EXIT_INTERRUPTED)
+
+        # The first request only sets a flag: raising from a handler could land inside a unit's
+        # Python code (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
+        handlers = StopHandlers(execution.request_stop, emergency, lambda: execution.time).install()
         try:
             execution.initialize()
             execution.simulate_until(stop)
@@ -222,7 +277,7 @@ class Simulation:
         except SimulationError as exc:
             status = "failed"
             error = {"message": exc.message, "instance": exc.instance, "variable": exc.variable,
-                     "time": exc.time, "detail": exc.detail}
+                     "time": exc.time if exc.time is not None else execution.time, "detail": exc.detail}
         except KeyboardInterrupt:
             status, error = "interrupted", {"message": "interrupted by SIGINT (Ctrl-C)", "time": execution.time}
         except InputError:
@@ -234,7 +289,12 @@ class Simulation:
         finally:
             wall = _time.perf_counter() - started
             execution.terminate()
-            _restore_handlers(previous_handlers)
+            handlers.restore()
+        if csv is not None and csv.write_error is not None and status != "failed":
+            # the last rows met a full disk as the recorder closed
+            status = "failed"
+            error = {"message": f"cannot write results.csv: {csv.write_error}", "instance": None, "variable": None,
+                     "time": execution.time, "detail": None}
         summary = self._summary(execution, status, error, stop, wall, csv)
         summary.update(execution.unit_log.summary())
         if energy is not None:
@@ -255,7 +315,7 @@ class Simulation:
 
         result = RunResult(status, summary, out_path, arrays, load_mass=load_mass_of(self.system))
         if out_path is not None:
-            write_summary(out_path, summary)
+            result.summary_written = write_summary_or_report(out_path, summary)
         return result
 
     def _column_units(self, csv: CsvRecorder | None) -> dict[str, str | None] | None:
@@ -317,7 +377,11 @@ def _unit_of_column(system: LoadedSystem, column: str) -> str | None:
 def write_summary(out_dir: Path, summary: dict[str, Any]) -> None:
     path = Path(out_dir) / "summary.json"
     tmp = path.with_suffix(".json.partial")
-    tmp.write_text(json.dumps(summary, indent=2, default=_json_default), encoding="utf-8")
+    try:
+        tmp.write_text(json.dumps(summary, indent=2, default=_json_default), encoding="utf-8")
+    except OSError:
+        tmp.unlink(missing_ok=True)  # a full disk: no zero-byte leftover beside the last good summary
+        raise
     tmp.replace(path)
 
 
@@ -329,22 +393,52 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-_SIGNAL_NAMES = {signal.SIGINT: "SIGINT (Ctrl-C)", signal.SIGTERM: "SIGTERM"}
+MAX_BASE_STEPS = 10**9  # a run of more base steps is refused (1e9 steps take hours at the least)
 
 
-def _install_stop_handlers(execution: Execution) -> dict:
-    previous = {}
-    for sig, name in _SIGNAL_NAMES.items():
-        try:
-            previous[sig] = signal.signal(sig, lambda signum, frame, name=name: execution.request_stop(name))
-        except ValueError:  # not the main thread: the caller handles signals
-            pass
-    return previous
+def check_run_length(duration: float, base_step: float, file: str) -> None:
+    """Refuse a run whose count of base steps is not a sane number (a base step of 1e-300 s)."""
+    steps = duration / base_step
+    if not steps <= MAX_BASE_STEPS:
+        raise InputError(f"a run of {duration:g} s at a base step of {base_step:g} s is {steps:.3g} base steps",
+                         file=file, expected=f"at most {MAX_BASE_STEPS:.0e} base steps (a larger base step or a "
+                         "shorter stop time)")
 
 
-def _restore_handlers(previous: dict) -> None:
-    for sig, handler in previous.items():
-        try:
-            signal.signal(sig, handler)
-        except ValueError:
-            pass
+def write_summary_or_report(out_dir: Path, summary: dict[str, Any]) -> bool:
+    """Write ``summary.json``; when the disk refuses, a short form, else say so on stderr and
+    leave no partial file. True when a summary is on disk."""
+    import sys
+
+    try:
+        write_summary(out_dir, summary)
+        return True
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+    error = summary.get("error") or {}
+    short = {"status": summary.get("status"), "error": {"message": error.get("message"),
+                                                        "instance": error.get("instance"), "time": error.get("time")},
+             "end_time": summary.get("end_time"), "results_rows": summary.get("results_rows"),
+             "last_recorded_time": summary.get("last_recorded_time"), "note": f"summary shortened: {reason}"}
+    try:
+        write_summary(out_dir, short)
+        print(f"cranesim: summary.json shortened: {reason}", file=sys.stderr)
+        return True
+    except OSError:
+        pass
+    # Last, in place over the summary the run began with (its "running" mark reserved the space
+    # for this): not atomic, but a full disk has no room for a second file.
+    path = Path(out_dir) / "summary.json"
+    try:
+        text = json.dumps(short, default=_json_default).encode()
+        with open(path, "r+b") as f:
+            room = f.seek(0, 2)
+            if len(text) <= room:
+                f.seek(0)
+                f.write(text + b" " * (room - len(text)))  # JSON ends at whitespace
+                print(f"cranesim: summary.json shortened: {reason}", file=sys.stderr)
+                return True
+    except OSError:
+        pass
+    print(f"cranesim: cannot write {path}: {reason}", file=sys.stderr)
+    return False

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -114,14 +113,22 @@ def _unpack_dir(fmu_path: Path) -> Path:
     target = cache_dir().parent / "unpacked" / f"{fmu_path.stem}-{digest}"
     if (target / "modelDescription.xml").is_file():
         return target
-    partial = Path(tempfile.mkdtemp(prefix=f"cranesim_{fmu_path.stem}_"))
-    safe_extract(fmu_path, partial)
+    import shutil
+
+    from orchestrator.archive import forget_temporary, temporary_dir
+
     target.parent.mkdir(parents=True, exist_ok=True)
+    # beside the target (one file system, so the move is atomic), and removed at exit unless moved
+    partial = temporary_dir(f".partial-{fmu_path.stem}-", parent=target.parent)
+    try:
+        safe_extract(fmu_path, partial)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)  # a refused FMU leaves nothing behind
+        raise
     try:
         os.replace(partial, target)  # atomic: a concurrent run sees the whole folder or none
+        forget_temporary(partial)
     except OSError:
-        import shutil
-
         shutil.rmtree(partial, ignore_errors=True)  # another process won the race
     return target
 
@@ -143,26 +150,37 @@ def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
     key = (fmu_path, stat.st_size, stat.st_mtime_ns)
     if key not in _UNPACKED:
         unzip = _unpack_dir(fmu_path)
-        md_file = unzip / "modelDescription.xml"
-        if not md_file.is_file():
-            raise InputError("cannot read its modelDescription.xml: the FMU has none", file=str(fmu_path),
-                             expected="an FMU with modelDescription.xml at its top level")
-        # Our safe parser first: no entities, no DTD; and the FMI version before fmpy reads it.
-        root = parse_xml_bytes(md_file.read_bytes(), f"{fmu_path}!modelDescription.xml")
-        version = root.get("fmiVersion")
-        if version != "2.0" or root.find("CoSimulation") is None:
-            kind = "co-simulation" if root.find("CoSimulation") is not None else "model exchange only"
-            raise InputError(f"is FMI {version} {kind}", file=str(fmu_path),
-                             expected="an FMI 2.0 co-simulation FMU")
         try:
-            md = read_model_description(str(unzip / "modelDescription.xml"), validate=False)
-        except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad files
-            raise InputError(f"cannot read its modelDescription.xml: {exc}", file=str(fmu_path)) from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise InputError(f"is FMI {md.fmiVersion} {'co-simulation' if md.coSimulation else 'model exchange'}",
-                             file=str(fmu_path), expected="an FMI 2.0 co-simulation FMU")
-        _UNPACKED[key] = (md, unzip)
+            _UNPACKED[key] = _read_unpacked(fmu_path, unzip)
+        except InputError:
+            import shutil
+
+            shutil.rmtree(unzip, ignore_errors=True)  # a refused FMU leaves nothing in the unpack cache
+            raise
     return _UNPACKED[key]
+
+
+def _read_unpacked(fmu_path: Path, unzip: Path) -> tuple[ModelDescription, Path]:
+    """The checks of an unpacked FMU, before anything runs it."""
+    md_file = unzip / "modelDescription.xml"
+    if not md_file.is_file():
+        raise InputError("cannot read its modelDescription.xml: the FMU has none", file=str(fmu_path),
+                         expected="an FMU with modelDescription.xml at its top level")
+    # Our safe parser first: no entities, no DTD; and the FMI version before fmpy reads it.
+    root = parse_xml_bytes(md_file.read_bytes(), f"{fmu_path}!modelDescription.xml")
+    version = root.get("fmiVersion")
+    if version != "2.0" or root.find("CoSimulation") is None:
+        kind = "co-simulation" if root.find("CoSimulation") is not None else "model exchange only"
+        raise InputError(f"is FMI {version} {kind}", file=str(fmu_path),
+                         expected="an FMI 2.0 co-simulation FMU")
+    try:
+        md = read_model_description(str(unzip / "modelDescription.xml"), validate=False)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad files
+        raise InputError(f"cannot read its modelDescription.xml: {exc}", file=str(fmu_path)) from None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise InputError(f"is FMI {md.fmiVersion} {'co-simulation' if md.coSimulation else 'model exchange'}",
+                         file=str(fmu_path), expected="an FMI 2.0 co-simulation FMU")
+    return md, unzip
 
 
 def _limit(var, which: str) -> float | None:  # noqa: ANN001 - fmpy ScalarVariable
@@ -243,7 +261,13 @@ def _coerce(value: Any, var: VariableInfo, where: str, file: str, line: int | No
         if var.type_name == "Integer":
             if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
                 raise ValueError
-            return int(value)
+            out = int(value)
+            if not INT32_MIN <= out <= INT32_MAX:
+                # fmi2Integer is a C int: the unit would see the value cut to 32 bits
+                raise InputError(f"{where}: value {_short(value)} is beyond the 32-bit range of Integer variable "
+                                 f"{var.name!r}", file=file, line=line,
+                                 expected=f"an integer from {INT32_MIN} to {INT32_MAX}")
+            return out
         if var.type_name == "Boolean":
             if isinstance(value, str):
                 if value.lower() in ("true", "1"):
@@ -255,11 +279,22 @@ def _coerce(value: Any, var: VariableInfo, where: str, file: str, line: int | No
                 raise ValueError
             return bool(value)
         return str(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         expected = {"Real": "a finite number", "Integer": "an integer", "Boolean": "true or false"}.get(
             var.type_name, "text")
-        raise InputError(f"{where}: value {value!r} does not fit {var.type_name} variable {var.name!r}",
+        raise InputError(f"{where}: value {_short(value)} does not fit {var.type_name} variable {var.name!r}",
                          file=file, line=line, expected=expected) from None
+
+
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+
+
+def _short(value: Any) -> str:
+    """A value for a message: a huge integer by its size (its repr may even be refused)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        return f"of {value.bit_length()} bits"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:60] + f"... ({len(text)} characters)"
 
 
 def _is_multiple(step: float, base: float) -> int | None:
@@ -288,8 +323,23 @@ def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
         system.sums = sums
         _check_sums(system)
         return system
-    return check_structure(read_ssd(path), overrides, base_step, step_sizes, override_source,
+    structure = read_ssd(path)
+    _check_sources(structure)
+    return check_structure(structure, overrides, base_step, step_sizes, override_source,
                            override_origins=override_origins)
+
+
+def _check_sources(structure: SystemStructure) -> None:
+    """An SSD's component sources stay inside its folder (its package): no absolute paths, no
+    ``..``, as for ``.ssv`` bindings."""
+    for comp in structure.components:
+        source = comp.source or ""
+        plain = source[5:] if source.startswith("file:") else source
+        if plain.startswith(("/", "\\")) or (len(plain) > 1 and plain[1] == ":") or ".." in Path(plain).parts \
+                or ".." in plain.replace("\\", "/").split("/"):
+            raise InputError(f"component {comp.name!r} source {source!r} points outside the system folder",
+                             file=str(structure.path), line=comp.line,
+                             expected="a relative path inside the system folder (or package)")
 
 
 def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None = None,
@@ -302,6 +352,7 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     multiple of the base step is rounded to the nearest multiple, with a warning.
     """
     file = str(structure.path)
+    _check_size(structure, file)
     base_dir = structure.path.parent
     warnings: list[str] = []
     units: dict[str, UnitInstance] = {}
@@ -347,6 +398,27 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     _check_inputs_fed(structure, units, connections, file)
     bonds = _check_power_bonds(structure, units, connections, file)
     return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
+
+
+MAX_COMPONENTS = 1000  # a run instantiates each one: 1000 PythonFMU units take about 10 s to start
+
+
+def _check_size(structure: SystemStructure, file: str) -> None:
+    """Refuse a system with more components than a run can start in reasonable time."""
+    import os
+
+    raw = os.environ.get("CRANESIM_MAX_COMPONENTS", "")
+    try:
+        limit = int(raw) if raw.strip() else MAX_COMPONENTS
+    except ValueError:
+        limit = 0
+    if limit < 1:
+        raise InputError(f"CRANESIM_MAX_COMPONENTS={raw!r} is not a positive integer", place="environment",
+                         expected=f"a number of components (default {MAX_COMPONENTS})")
+    if len(structure.components) > limit:
+        raise InputError(f"the system has {len(structure.components)} components", file=file,
+                         line=structure.components[limit].line,
+                         expected=f"at most {limit} (CRANESIM_MAX_COMPONENTS)")
 
 
 def _collect(problems: list[InputError], check: Any, *args: Any) -> None:
