@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from orchestrator.aligned import AlignedValues
 from orchestrator.expressions import Expression
 
 if TYPE_CHECKING:
@@ -151,6 +152,9 @@ class EventManipulator:
                 execution.expose(instance, variable)
                 buf, index = rt.out_index[variable] if variable in rt.out_index else rt.in_index[variable]
                 self._slots[name] = (buf.values, index)
+        # a condition compares values of one time: a slower unit's as of its last completed step
+        self._aligned = AlignedValues(execution, [(name.partition(".")[0], buf, index)
+                                                  for name, (buf, index) in self._slots.items()])
 
     def next_action_step(self, execution: Execution) -> int | None:
         """The first base step from now at which :meth:`before_step` may act (None: never)."""
@@ -173,8 +177,8 @@ class EventManipulator:
         if self._slots is None:
             self._bind(execution)
         values = self._values
-        for name, (buf, index) in self._slots.items():
-            values[name] = buf[index]
+        for name, value in zip(self._slots, self._aligned.latch(step_index), strict=True):
+            values[name] = value
         for ev in self.condition_events:
             if ev.fired_at is None and ev.when(values):
                 ev.fired_at = time

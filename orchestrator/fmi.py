@@ -217,5 +217,16 @@ class SlaveInstance:
         return list(buffer.values)
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
-        self._fmu.setString(vrs, [v.encode() if isinstance(v, str) else v for v in values])
+        """fmi2SetString; the text goes as UTF-8 (fmpy's own setString encodes what it is given,
+        so it must not be handed bytes: passing it encoded text raised AttributeError)."""
+        encoded = [v.encode("utf-8") if isinstance(v, str) else bytes(v) for v in values]
+        vr_array = (ctypes.c_uint * len(vrs))(*vrs)
+        text_array = (ctypes.c_char_p * len(encoded))(*encoded)
+        self._check("fmi2SetString", self._fmu.dll.fmi2SetString(self.component, vr_array, len(vrs), text_array))
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        text_array = (ctypes.c_char_p * len(vrs))()
+        vr_array = (ctypes.c_uint * len(vrs))(*vrs)
+        self._check("fmi2GetString", self._fmu.dll.fmi2GetString(self.component, vr_array, len(vrs), text_array))
+        return [(v or b"").decode("utf-8", errors="replace") for v in text_array]
 

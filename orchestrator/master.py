@@ -950,6 +950,9 @@ class Execution:
         for rt in self.runtimes:
             self._guard(rt, lambda rt=rt: rt.slave.setup_experiment(self.start_time, self.stop_time))
             self._guard(rt, rt.slave.enter_initialization_mode)
+            # Sent again, as libcosim does: FMUs such as 20-sim's honour parameters only when
+            # they are set in initialization mode (KnuckleBoomCrane's mt0_init, Spring_Joint.k).
+            self._apply_start_values(rt)
         self.init_report = self._propagate_initial_values()
         for rt in self.runtimes:
             self._guard(rt, rt.set_inputs)

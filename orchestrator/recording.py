@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from orchestrator.aligned import AlignedValues
 from orchestrator.errors import InputError
 
 if TYPE_CHECKING:
@@ -44,25 +45,39 @@ def select_columns(execution: Execution, patterns: list[str] | None) -> list[tup
 
 
 class _Sampler:
+    """Rows every ``interval``: each value is its unit's from the last step it completed at or
+    before the row's time (libcosim's last-value reading; see :mod:`orchestrator.aligned`)."""
+
     def __init__(self, patterns: list[str] | None, interval: float | None) -> None:
         self.patterns = patterns
         self.interval = interval
         self.every = 1
+        self.row_every = 1
         self.columns: list[tuple[str, Any, int]] = []
+        self._aligned: AlignedValues | None = None
 
     def _setup(self, execution: Execution) -> None:
         self.columns = select_columns(execution, self.patterns)
         if self.interval:
             ratio = self.interval / execution.base_step
-            self.every = max(1, round(ratio))
-            if abs(ratio - self.every) > 1e-9 * max(1.0, ratio):
+            self.row_every = max(1, round(ratio))
+            if abs(ratio - self.row_every) > 1e-9 * max(1.0, ratio):
                 raise InputError(f"output interval {self.interval} is not a multiple of the base step "
                                  f"{execution.base_step}", place="outputs.interval",
                                  expected=f"a multiple of {execution.base_step} s")
-        for name, _, _ in self.columns:
+        self._aligned = AlignedValues(execution, [(name.partition(".")[0], buf, i) for name, buf, i in self.columns])
+        # called at the rows and at the step boundaries of the units latched between them
+        self.every = self._aligned.cadence(self.row_every)
+        for pos, (name, _, _) in enumerate(self.columns):
             instance, _, variable = name.partition(".")
-            # read at every self.every-th base step only: outputs nothing else reads are fetched then
-            execution.expose(instance, variable, every=self.every)
+            period = self._aligned.periods[pos]
+            # fetched only when read: at the rows, or at every step of a unit latched between them
+            execution.expose(instance, variable, every=self.row_every if self.row_every % period == 0 else period)
+
+    def _row(self, step_index: int) -> list[Any] | None:
+        """The row at ``step_index`` (None between rows); latches at every call."""
+        values = self._aligned.latch(step_index)
+        return values if step_index % self.row_every == 0 else None
 
 
 class CsvRecorder(_Sampler):
@@ -88,8 +103,11 @@ class CsvRecorder(_Sampler):
     def observe(self, execution: Execution, step_index: int, time: float) -> None:
         if step_index % self.every:
             return
+        values = self._row(step_index)
+        if values is None:
+            return
         row = [repr(time)]
-        row.extend([repr(float(buf[i])) for _, buf, i in self.columns])
+        row.extend([repr(float(v)) for v in values])
         self._pending.append(",".join(row) + "\n")
         self.rows += 1
         self.last_time = time
@@ -122,7 +140,9 @@ class MemoryRecorder(_Sampler):
 
     def observe(self, execution: Execution, step_index: int, time: float) -> None:
         if step_index % self.every == 0:
-            self._rows.append([time] + [float(buf[i]) for _, buf, i in self.columns])
+            values = self._row(step_index)
+            if values is not None:
+                self._rows.append([time] + [float(v) for v in values])
 
     def finish(self, execution: Execution) -> None:
         pass
