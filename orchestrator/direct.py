@@ -230,12 +230,13 @@ class DirectSlave:
             return [f"    {target} = {fetch}"]
         return [f"    {keep} = {fetch}", f"    {target} = {keep}"]
 
-    def inline_step(self, bind: Callable[[Any, str], str], h: float, index: int,
+    def inline_step(self, bind: Callable[[Any, str], str], h: str, index: int,
                     fail: Callable[[int, str], str] | None = None) -> list[str]:
-        """``fail(index, status)``: the statement ending the generated step (default: return the pair)."""
+        """``h``: the expression of the step size; ``fail(index, status)``: the statement ending the
+        generated step (default: return the pair)."""
         slave = bind(self.slave, "o")
         failure = fail(index, str(FMI_DISCARD)) if fail is not None else f"return ({index}, {FMI_DISCARD})"
-        return [f"    ok = {bind(self.slave.do_step, 'd')}(t, {h!r})",
+        return [f"    ok = {bind(self.slave.do_step, 'd')}(t, {h})",
                 f"    if {slave}.log_queue: {bind(self._drain_log, 'l')}()",
                 f"    if not ok: {failure}"]
 

@@ -69,7 +69,8 @@ class EnergyMonitor:
                            self._slot(execution, b.flow_side, b.effort_input, False))
             self.states.append(st)
         self._t = execution.time
-        self._clock = (execution.start_time, execution.base_step)
+        # the master's clock (Execution.time_at), so that batched and per-step times agree bit for bit
+        self._clock = (execution.clock_origin, execution.clock_step, execution.clock_scale)
         self._update, self._estimate, self._read = self._compile()
 
     def observe(self, execution: Execution, step_index: int, time: float) -> None:
@@ -208,11 +209,10 @@ class EnergyMonitor:
         values[:, :, 1:] = self._ring[:filled].reshape(rows, self._width)[:, self._gather].T.reshape(4, bonds, rows)
         e, f = values[0, :, 1:], values[1, :, 1:]
         pe, pf, hf, he = (values[q, :, :-1] for q in range(4))
-        start, base = self._clock
+        start, base, scale = self._clock
         times = self._times[:rows + 1]
         times[0] = self._t
-        np.multiply(self._steps[:rows] + self._ring_step, base, out=times[1:])
-        times[1:] += start
+        times[1:] = ((self._steps[:rows] + self._ring_step) * base + start) / scale
         half = 0.5 * np.diff(times)
         p_out = half * (pe + e) * hf
         # accumulate adds step after step, as observe does (numpy's sum would add in pairs)

@@ -33,9 +33,10 @@ def run_libcosim(ssp_path: str | Path, stop_time: float, variables: list[str] | 
         out = Path(tmp) / "series.npz"
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([str(_REPO_ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-        proc = subprocess.run([sys.executable, "-m", "orchestrator.libcosim_runner", str(ssp_path), repr(stop_time),
-                               json.dumps(variables), str(out), str(scenario or ""), "1" if every_step else ""], capture_output=True, text=True,
-                              env=env, timeout=timeout)
+        args = [str(ssp_path), repr(stop_time), json.dumps(variables), str(out), str(scenario or ""),
+                "1" if every_step else ""]
+        proc = subprocess.run([sys.executable, "-m", "orchestrator.libcosim_runner", *args], capture_output=True,
+                              text=True, env=env, timeout=timeout)
         if proc.returncode != 0:
             raise RuntimeError(f"libcosim run failed (exit {proc.returncode}): {proc.stderr[-3000:]}")
         with np.load(out) as data:

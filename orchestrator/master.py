@@ -458,7 +458,8 @@ class JacobiAlgorithm:
                 # one base step: returns None, or (unit index, status) for a failed FMI call (-1
                 # set, -2 get, else the doStep status) or (unit index, None) for a non-finite output
                 code = GeneratedCode(perf=_time.perf_counter)
-                by_signature[signature] = code.function("phase", ["t"], self.phase_lines(self._execution, j, code.bind))
+                by_signature[signature] = code.function("phase", ["t", "k"],
+                                                        self.phase_lines(self._execution, j, code.bind))
             phases.append(by_signature[signature])
         return phases
 
@@ -479,20 +480,21 @@ class JacobiAlgorithm:
         in the others."""
         due, periods = self._phase_plan(j)[:2]
         held_checks = not batched or j == 0
-        lines = _due_units_code(execution, due, bind, j, fail, local_stats, held_checks) if due else []
+        # the phase's first base step: ``k`` of a per-step phase function, k + j in a batch
+        first = f"k + {j}" if batched and j else "k"
+        lines = _due_units_code(execution, due, bind, j, fail, local_stats, held_checks, first) if due else []
         return lines + _transfer_lines([tr for p in periods for tr in self._by_period[p]], bind)
 
     def step(self, execution: Execution) -> None:
         k = execution.step_index
-        base = execution.base_step
-        t = execution.start_time + k * base
+        t = execution.time_at(k)
         if self._cycle:
             phases = self._phases
             if phases is None:
                 phases = self._phases = self._build_phases()
             # transfers inside the phase (a Sum's latching) see the step counter after the step
             execution.step_index = k + 1
-            failed = phases[k % self._cycle](t)
+            failed = phases[k % self._cycle](t, k)
             if failed is not None:
                 self.step_failed(execution, k, *failed)
             return
@@ -500,7 +502,7 @@ class JacobiAlgorithm:
             if k % unit.decimation == 0:
                 if self._extrapolated:
                     self._extrapolate_into(unit, k, unit.decimation)
-                status = unit.step(t, unit.decimation * base)
+                status = unit.step(t, execution.time_at(k + unit.decimation) - t)
                 if status > FMI_WARNING or status < 0:
                     execution.fail_step(unit, status, t)
         k += 1
@@ -521,10 +523,9 @@ class JacobiAlgorithm:
         k + 1): ``status`` None for a non-finite output, else the failed call's (see
         :meth:`_build_phases`)."""
         rt = execution.runtimes[index]
-        base = execution.base_step
-        t = execution.start_time + k * base
+        t = execution.time_at(k)
         if status is None:
-            end = t + rt.decimation * base
+            end = execution.time_at(k + rt.decimation)
             execution.raise_non_finite(rt, end)
             # finite values whose sum overflows: near 1e308, no physical quantity in SI
             raise SimulationError(f"outputs beyond the floating-point range at t={end:g} s", instance=rt.name,
@@ -541,7 +542,7 @@ class JacobiAlgorithm:
             tr.target_buffer[tr.target_index] = v1 + (v1 - v0) * (midpoint - k1) / (k1 - k0)
 
 
-def _unit_step_parts(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str], str], phase: int,
+def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str], str], phase: int,
                      execution: Execution, fail: Callable[[int, str], str],
                      held_checks: bool = True) -> tuple[list[str], list[str], list[str]]:
     """A unit's step as (what the master decides before, the unit's calls, what the master
@@ -580,7 +581,7 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str
     if inline:
         calls += slave.inline_step(bind, h, i, fail)
     else:
-        calls += [f"    st = {bind(rt._do_step, 'd')}(t, {h!r})", f"    if st > 1 or st < 0: {fail(i, 'st')}"]
+        calls += [f"    st = {bind(rt._do_step, 'd')}(t, {h})", f"    if st > 1 or st < 0: {fail(i, 'st')}"]
     for n, (piece, call) in enumerate(zip(get_slices, get_calls, strict=True)):
         buffer, start, stop = piece
         kept = f"got{i}_{n}" if buffer.type_name == "Real" else None
@@ -602,7 +603,8 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: float, bind: Callable[[Any, str
 
 def _due_units_code(execution: Execution, due: list[int] | tuple[int, ...], bind: Callable[[Any, str], str],
                     phase: int, fail: Callable[[int, str], str] = _return_failure,
-                    local_stats: list[tuple[str, str, str]] | None = None, held_checks: bool = True) -> list[str]:
+                    local_stats: list[tuple[str, str, str]] | None = None, held_checks: bool = True,
+                    first: str = "k") -> list[str]:
     """The steps of the units due in a phase: the master decides what to send, then the
     units' calls (set inputs, doStep, get outputs; inlined where the slave can) run back to
     back, each timed as its unit's between two clock readings, then the master checks what
@@ -615,10 +617,13 @@ def _due_units_code(execution: Execution, due: list[int] | tuple[int, ...], bind
     ``fail(unit index, status)`` is the statement ending the step on a failure; with
     ``local_stats`` (per unit, names of the step count, seconds and longest step) the
     statistics accumulate in locals of the generated function instead of the unit's
-    :class:`UnitStats`; ``held_checks``: see :func:`_unit_step_parts`."""
+    :class:`UnitStats`; ``held_checks``: see :func:`_unit_step_parts`; ``first``: the expression of
+    the phase's base step index (a unit's step is the difference of the clock's readings at
+    its ends, see :meth:`Execution.time_at`)."""
     runtimes = execution.runtimes
-    parts = [_unit_step_parts(runtimes[i], i, runtimes[i].decimation * execution.base_step, bind, phase,
-                              execution, fail, held_checks) for i in due]
+    ends = [execution.clock_expression(f"{first} + {runtimes[i].decimation}") for i in due]
+    parts = [_unit_step_parts(runtimes[i], i, f"{end} - t", bind, phase, execution, fail, held_checks)
+             for i, end in zip(due, ends, strict=True)]
     lines = [line for before, _calls, _after in parts for line in before]
     lines.append("    p0 = perf()")
     for n, (_before, calls, _after) in enumerate(parts):
@@ -649,14 +654,13 @@ class GaussSeidelAlgorithm:
 
     def step(self, execution: Execution) -> None:
         k = execution.step_index
-        base = execution.base_step
-        t = execution.start_time + k * base
+        t = execution.time_at(k)
         for unit in execution.runtimes:
             if k % unit.decimation == 0:
                 for tr in self._incoming[id(unit)]:
                     tr.apply()
                 execution.apply_manipulations_for(unit)
-                status = unit.step(t, unit.decimation * base)
+                status = unit.step(t, execution.time_at(k + unit.decimation) - t)
                 if status > FMI_WARNING or status < 0:
                     execution.fail_step(unit, status, t)
         execution.step_index = k + 1
@@ -801,6 +805,18 @@ def _dependency_order(runtimes: list[UnitRuntime], transfers: list[Transfer]) ->
     return order
 
 
+def _clock_of(start: float, base: float) -> tuple[Any, Any, float]:
+    """(origin, step, scale) of the clock t(k) = (origin + k * step) / scale: integer
+    nanoseconds as in libcosim where start and base step are whole nanoseconds (to 1e-6 ns;
+    libcosim truncates the base step, cranesim rounds it: 3e-4 s is 299999.99999999994 ns as a
+    double), else the plain start + k * base."""
+    ns = [x * 1e9 for x in (start, base)]
+    whole = [round(x) for x in ns]
+    if whole[1] >= 1 and all(abs(x - n) <= 1e-6 for x, n in zip(ns, whole, strict=True)):
+        return whole[0], whole[1], 1e9
+    return start, base, 1.0
+
+
 @dataclass
 class InitReport:
     iterations: int
@@ -830,6 +846,7 @@ class Execution:
         self.manipulators = list(manipulators)
         self.base_step = system.base_step
         self.start_time = system.structure.start_time if start_time is None else start_time
+        self.clock_origin, self.clock_step, self.clock_scale = _clock_of(self.start_time, self.base_step)
         self.stop_time = stop_time if stop_time is not None else system.structure.stop_time
         self.step_index = 0
         self.clock: float | None = None
@@ -855,7 +872,19 @@ class Execution:
     def time(self) -> float:
         if self.clock is not None:  # a variable-step algorithm keeps its own clock
             return self.clock
-        return self.start_time + self.step_index * self.base_step
+        return (self.clock_origin + self.step_index * self.clock_step) / self.clock_scale
+
+    def time_at(self, k: int) -> float:
+        """The time of base step ``k``, read as libcosim reads its clock: integer nanoseconds
+        divided by 1e9 (k * 1e-4 and k * 100000 / 1e9 differ in the last bit, which a chaotic
+        model such as libcosim's 20-sim crane turns into 1e-7 within two seconds). A unit's step
+        is the difference of the readings at its ends. Start and base step that are no whole
+        number of nanoseconds keep start + k * base."""
+        return (self.clock_origin + k * self.clock_step) / self.clock_scale
+
+    def clock_expression(self, k: str) -> str:
+        """:meth:`time_at` as an expression of generated code, ``k`` the step index's expression."""
+        return f"(({self.clock_origin!r} + ({k}) * {self.clock_step!r}) / {self.clock_scale!r})"
 
     # ------------------------------------------------------------------ set-up
     def instantiate(self) -> None:
@@ -1138,7 +1167,7 @@ class Execution:
                         self.raise_non_finite(rt)
         if self.observers:
             k = self.step_index
-            t_now = self.clock if self.clock is not None else self.start_time + k * self.base_step
+            t_now = self.clock if self.clock is not None else self.time_at(k)
             for obs in self.observers:
                 obs.observe(self, k, t_now)
 
@@ -1220,7 +1249,8 @@ class Execution:
         function ``batch(k, end)``, returning None or (step, unit index, status) of a failure."""
         algorithm = self.algorithm
         cycle = algorithm.batch_cycle()
-        code = GeneratedCode(ex=self, start=self.start_time, base=self.base_step, perf=_time.perf_counter)
+        code = GeneratedCode(ex=self, start=self.clock_origin, base=self.clock_step, scale=self.clock_scale,
+                             perf=_time.perf_counter)
         bind = code.bind
         before: list[str] = []
         after: list[str] = []
@@ -1253,7 +1283,7 @@ class Execution:
                                           lambda i, status, j=j: f"fail = (k + {j}, {i}, {status}); break",
                                           local_stats, batched=True)
             body += overrides
-            body.append(f"    t = start + (k + {j + 1}) * base")
+            body.append(f"    t = (start + (k + {j + 1}) * base) / scale")
             for every, each in inline:
                 if every is None:
                     body += each
@@ -1262,7 +1292,7 @@ class Execution:
                 elif (j + 1) % every == 0:  # a batch starts at a cycle boundary
                     body.append("    " + each.format(j=j + 1))
         body += [f"    k += {cycle}", "    if ex.stop_reason is not None: break"]
-        lines = before + ["    fail = None", "    t = start + k * base", "    try:", "        while k < end:"]
+        lines = before + ["    fail = None", "    t = (start + k * base) / scale", "    try:", "        while k < end:"]
         lines += ["        " + line for line in body]
         lines += ["    finally:"] + ["    " + line for line in after]
         lines += ["    return fail"]
