@@ -110,6 +110,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     sim = Simulation.from_ssd(target, overrides, base_step=args.base_step, algorithm=args.algorithm,
                               extrapolate=args.extrapolate, isolate=args.isolate, direct=args.direct)
+    if not args.quiet:
+        for warning in sim.system.warnings:
+            print(f"cranesim: warning: {warning}", file=sys.stderr)
     stop = args.stop_time if args.stop_time is not None else sim.system.structure.stop_time
     if stop is None:
         raise InputError("the system has no DefaultExperiment stopTime", file=str(target),

@@ -332,7 +332,10 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
                              expected="a parameter or an input")
         units[instance].start_values[var_name] = _coerce(value, var, key, override_source, None)
     connections = _check_connections(structure, units, file)
-    _check_inputs_fed(structure, units, connections, file)
+    idle = _check_inputs_fed(structure, units, connections, file)
+    if idle:
+        warnings.append("inputs neither connected nor given a value run with their FMU's start value: "
+                        + ", ".join(idle))
     bonds = _check_power_bonds(structure, units, connections, file)
     return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
 
@@ -408,16 +411,22 @@ def _end(c: Connection, which: str, structure: SystemStructure, units: dict[str,
 
 
 def _check_inputs_fed(structure: SystemStructure, units: dict[str, UnitInstance],
-                      connections: list[ResolvedConnection], file: str) -> None:
+                      connections: list[ResolvedConnection], file: str) -> list[str]:
+    """Declared inputs that are neither connected nor given a value, as ``instance.input``: they
+    run with the FMU's start value, as in libcosim. One without a start value is refused."""
     fed = {(c.target, c.target_variable) for c in connections}
+    idle = []
     for comp in structure.components:
         for conn in comp.connectors:
             if conn.kind != "input":
                 continue
             if (comp.name, conn.name) not in fed and conn.name not in units[comp.name].start_values:
-                raise InputError(f"input {comp.name}.{conn.name} is neither connected nor given a value",
-                                 file=file, line=conn.line,
-                                 expected="a connection ending at it or a parameter binding")
+                if units[comp.name].variables[conn.name].start is None:
+                    raise InputError(f"input {comp.name}.{conn.name} is neither connected nor given a value, "
+                                     "and its FMU gives it no start value", file=file, line=conn.line,
+                                     expected="a connection ending at it or a parameter binding")
+                idle.append(f"{comp.name}.{conn.name}")
+    return idle
 
 
 def _check_sums(system: LoadedSystem) -> None:

@@ -156,10 +156,43 @@ def test_connected_twice_input_is_refused(system_builder):
         Simulation.from_ssd(system_builder.write(0.01, 0.1))
 
 
-def test_unconnected_input_without_value_is_refused(system_builder):
-    system_builder.add("a", "TestOscillator", 0.01)
-    with pytest.raises(InputError, match="neither connected nor given a value"):
-        Simulation.from_ssd(system_builder.write(0.01, 0.1))
+def test_unconnected_input_with_a_start_value_runs_with_it_and_a_warning_naming_it(system_builder):
+    # libcosim runs such an input with its start value; so does cranesim, saying so
+    system_builder.add("a", "TestOscillator", 0.01, {"x0": 1.0, "stiffness": 1.0, "mass": 1.0,
+                                                      "coupling_stiffness": 0.5})
+    sim = Simulation.from_ssd(system_builder.write(0.01, 0.1))
+    assert any("a.x_other" in w and "start value" in w for w in sim.system.warnings), sim.system.warnings
+    result = sim.run(stop_time=0.1)
+    assert result.ok
+    assert any("a.x_other" in w for w in result.summary["warnings"])
+    # x_other held at its start value 0: the oscillator swings about 0 with k_eff = k + k_c
+    import numpy as np
+
+    t = result.arrays["time"]
+    assert np.allclose(result.arrays["a.x"], np.cos(np.sqrt(1.5) * t), rtol=0, atol=1e-6)
+
+
+def test_unconnected_input_without_a_start_value_is_refused(system_builder, tmp_path_factory):
+    import zipfile
+
+    native = system_builder.fmus["NativeOscillator"]
+    nostart = tmp_path_factory.mktemp("nostart") / "NoStart.fmu"
+    with zipfile.ZipFile(native) as src, zipfile.ZipFile(nostart, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'name="x_other" valueReference="5" causality="input" '
+                                    b'variability="continuous"><Real start="0" unit="m"/>',
+                                    b'name="x_other" valueReference="5" causality="input" '
+                                    b'variability="continuous"><Real unit="m"/>')
+                assert b'<Real unit="m"/>' in data
+            dst.writestr(item, data)
+    system_builder.fmus = {**system_builder.fmus, "NoStart": nostart}
+    system_builder.add("a", "NoStart", 0.01)
+    ssd = system_builder.write(0.01, 0.1)
+    with pytest.raises(InputError, match="neither connected nor given a value") as info:
+        Simulation.from_ssd(ssd)
+    assert str(ssd) in str(info.value) and "no start value" in str(info.value)
 
 
 def test_unit_mismatch_across_a_connection_needs_a_transformation(system_builder):
