@@ -7,8 +7,10 @@ step sizes and the base step use the Open Simulation Platform annotations, whose
 
 from __future__ import annotations
 
+import contextlib
 import math
 import zipfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -136,6 +138,8 @@ class SystemStructure:
     base_step: float | None = None
     power_bonds: list[PowerBond] = field(default_factory=list)
     path: Path | None = None
+    # what messages call the file when ``path`` is a temporary copy (``X.ssp!SystemStructure.ssd``)
+    label: str | None = None
 
     def component(self, name: str) -> Component | None:
         for c in self.components:
@@ -401,6 +405,21 @@ def safe_extract(archive: Path, dest: Path) -> None:
         zf.extractall(dest)
 
 
+@contextlib.contextmanager
+def package_names(package: Path, folder: Path) -> Iterator[None]:
+    """Errors about files extracted from ``package`` into ``folder`` name them as
+    ``package!inner/path``, not by the temporary folder the user never saw."""
+    try:
+        yield
+    except InputError as exc:
+        inside = str(folder)
+        for attribute in ("file", "message"):
+            text = getattr(exc, attribute)
+            if text and inside in text:
+                setattr(exc, attribute, text.replace(inside + "/", f"{package}!").replace(inside, str(package)))
+        raise InputError(exc.message, file=exc.file, line=exc.line, place=exc.place, expected=exc.expected) from None
+
+
 def read_ssd(path: str | Path, extract_dir: Path | None = None) -> SystemStructure:
     """Read a ``SystemStructure.ssd`` file, or an ``.ssp`` package (extracted to ``extract_dir``)."""
     path = Path(path)
@@ -414,8 +433,10 @@ def read_ssd(path: str | Path, extract_dir: Path | None = None) -> SystemStructu
         ssd_path = dest / "SystemStructure.ssd"
         if not ssd_path.is_file():
             raise InputError("package has no SystemStructure.ssd at its top level", file=str(path))
-        system = read_ssd(ssd_path)
+        with package_names(path, dest):
+            system = read_ssd(ssd_path)
         system.path = ssd_path
+        system.label = f"{path}!SystemStructure.ssd"
         return system
     if path.is_dir():
         path = path / "SystemStructure.ssd"

@@ -248,7 +248,13 @@ def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
         system.sums = sums
         _check_sums(system)
         return system
-    return check_structure(read_ssd(path), overrides, base_step, step_sizes, override_source)
+    structure = read_ssd(path)
+    if structure.label is None:
+        return check_structure(structure, overrides, base_step, step_sizes, override_source)
+    from orchestrator.ssp import package_names
+
+    with package_names(path, structure.path.parent):
+        return check_structure(structure, overrides, base_step, step_sizes, override_source)
 
 
 def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None = None,
@@ -259,7 +265,7 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     ``round_step_sizes`` follows libcosim for OSP configurations: a step size that is not a
     multiple of the base step is rounded to the nearest multiple, with a warning.
     """
-    file = str(structure.path)
+    file = structure.label or str(structure.path)
     base_dir = structure.path.parent
     warnings: list[str] = []
     units: dict[str, UnitInstance] = {}

@@ -1,0 +1,207 @@
+"""libcosim's own test files (tests/data/libcosim, copied from its repository) run in cranesim
+as they are, and give what libcosim gives at every base step.
+
+The reference reading is libcosim's last-value observer after every base step: each unit's
+values from its last completed step. Both tools then make the same FMI calls with the same
+doubles in the same order, so agreement is expected to the last bit; 1e-9 of each signal's
+range is the project's bound for "the same trajectory" (docs/architecture.md). Where libcosim
+cannot be the reference, a plain fmpy loop (tests/fmpy_reference.py) is.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy_reference import RefUnit, plain_loop
+
+from orchestrator.errors import InputError
+from orchestrator.libcosim_runner import compare_with_libcosim, run_libcosim
+from orchestrator.simulation import Simulation
+
+CORPUS = Path(__file__).resolve().parent / "data" / "libcosim"
+FMI2 = CORPUS / "fmi2"
+DEMO_SSD = CORPUS / "ssp" / "demo" / "SystemStructure.ssd"
+G = 9.81
+
+
+def _osp(folder: Path, simulators: str, base: float, connections: str = "", algorithm: str = "fixedStep",
+         name: str = "OspSystemStructure.xml") -> Path:
+    path = folder / name
+    path.write_text(f"""<?xml version="1.0" encoding="UTF-8"?>
+<OspSystemStructure xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">
+    <BaseStepSize>{base!r}</BaseStepSize>
+    <Algorithm>{algorithm}</Algorithm>
+    <Simulators>{simulators}</Simulators>
+    <Connections>{connections}</Connections>
+</OspSystemStructure>
+""", encoding="utf-8")
+    return path
+
+
+def _agree_at_every_base_step(path: Path, stop: float, base: float) -> dict[str, float]:
+    """Worst difference per variable between cranesim's rows and libcosim's last values, after
+    checking that every base step was compared."""
+    ours = Simulation.from_ssd(path).run(stop_time=stop).arrays
+    theirs = run_libcosim(path, stop, every_step=True)
+    steps = int(round(stop / base))
+    names = [k for k in theirs if not k.startswith("__") and not k.endswith(".__time")]
+    assert names, "libcosim recorded nothing"
+    for name in names:
+        assert len(theirs[name]) == steps, name
+        assert np.all(np.isfinite(theirs[name])), name
+    assert len(ours["time"]) == steps + 1
+    worst = compare_with_libcosim(ours, theirs)
+    assert set(worst) == set(names), set(names) - set(worst)
+    return worst
+
+
+def _chassis(solver: str) -> str:
+    return f"""
+        <Simulator name="chassis" source="{FMI2 / 'quarter_truck' / 'Chassis.fmu'}">
+            <InitialValues>
+                <InitialValue variable="solverType"><String value="{solver}"/></InitialValue>
+                <InitialValue variable="timeStep"><Real value="0.001"/></InitialValue>
+                <InitialValue variable="inGravityField"><Boolean value="true"/></InitialValue>
+            </InitialValues>
+        </Simulator>"""
+
+
+@pytest.mark.parametrize("solver", ["Euler", "RK4"])
+def test_a_string_start_value_reaches_the_fmu_and_chooses_its_solver(tmp_path, solver):
+    # Free fall in the chassis's own integrator (1 ms steps, force input at its start value 0):
+    # RK4 is exact for the quadratic, explicit Euler lags by g t dt / 2 (x_n = g dt^2 n(n-1)/2).
+    # 1e-9 m covers a thousand rounded additions of numbers near 5.
+    path = _osp(tmp_path, _chassis(solver), 0.01)
+    result = Simulation.from_ssd(path).run(stop_time=1.0)
+    assert result.ok, result.summary.get("error")
+    t, x = result.arrays["time"], result.arrays["chassis.position"]
+    exact = -0.5 * G * t ** 2
+    lag = 0.5 * G * t * 0.001 if solver == "Euler" else 0.0
+    assert np.allclose(x, exact + lag, rtol=0, atol=1e-9), np.max(np.abs(x - exact - lag))
+
+
+def test_a_slower_units_row_holds_its_last_completed_value_as_libcosim_reports_it(tmp_path):
+    # StateInitExample integrates 1 from x0 = 10; at 0.02 s steps on a 0.01 s base its value at
+    # t = 0.01 is still the one of t = 0 (the step to 0.02 has not completed there)
+    sims = f"""
+        <Simulator name="example" source="{FMI2 / 'StateInitExample.fmu'}" stepSize="0.02">
+            <InitialValues>
+                <InitialValue variable="Parameters.Integrator1_x0"><Real value="10.0"/></InitialValue>
+            </InitialValues>
+        </Simulator>
+        <Simulator name="dq" source="{FMI2 / 'Dahlquist.fmu'}"/>"""
+    path = _osp(tmp_path, sims, 0.01)
+    arrays = Simulation.from_ssd(path).run(stop_time=0.1).arrays
+    t, x = arrays["time"], arrays["example.Integrator_out1"]
+    held = 0.02 * np.floor(np.round(t / 0.02, 9))
+    assert np.allclose(x, 10.0 + held, rtol=0, atol=1e-12), list(zip(t, x, strict=True))[:4]
+    worst = _agree_at_every_base_step(path, 1.0, 0.01)
+    assert max(worst.values()) < 1e-9, worst
+
+
+def test_a_slower_units_row_in_results_csv_holds_its_last_completed_value(tmp_path):
+    sims = f"""
+        <Simulator name="example" source="{FMI2 / 'StateInitExample.fmu'}" stepSize="0.03">
+            <InitialValues>
+                <InitialValue variable="Parameters.Integrator1_x0"><Real value="10.0"/></InitialValue>
+            </InitialValues>
+        </Simulator>
+        <Simulator name="dq" source="{FMI2 / 'Dahlquist.fmu'}"/>"""
+    path = _osp(tmp_path, sims, 0.01)
+    from orchestrator.recording import read_csv
+
+    for interval in (None, 0.02):  # rows at every base step, and at every second one
+        out = tmp_path / f"out{interval}"
+        assert Simulation.from_ssd(path).run(stop_time=0.3, out_dir=out, output_interval=interval).ok
+        rows = read_csv(out / "results.csv")
+        t = rows["time"]
+        assert np.allclose(rows["example.Integrator_out1"], 10.0 + 0.03 * np.floor(np.round(t / 0.03, 9)),
+                           rtol=0, atol=1e-12), interval
+
+
+def test_libcosims_demo_ssp_runs_with_its_parameters_sent_in_initialization_mode():
+    # The 20-sim KnuckleBoomCrane honours mt0_init and Spring_Joint.k only when they are set in
+    # initialization mode; libcosim sends them there (and before).
+    worst = _agree_at_every_base_step(DEMO_SSD, 1.0, 1e-4)
+    assert max(worst.values()) < 1e-9, worst
+
+
+def test_libcosims_demo_ssp_matches_a_plain_fmpy_loop():
+    conns = [("CraneController", f"p_Crane.e[{i}]", "KnuckleBoomCrane", f"p_Crane.e[{i}]") for i in (1, 2, 3)]
+    conns += [("KnuckleBoomCrane", f"{v}[{i}]", "CraneController", f"{v}[{i}]")
+              for v in ("p_Crane.f", "Act_Limits") for i in (1, 2, 3)]
+    units = [RefUnit("CraneController", FMI2 / "CraneController.fmu"),
+             RefUnit("KnuckleBoomCrane", FMI2 / "KnuckleBoomCrane.fmu", 1, {"Spring_Joint.k": 0.005, "mt0_init": 69.0})]
+    reference = plain_loop(units, conns, 1e-4, 1.0)
+    ours = Simulation.from_ssd(DEMO_SSD).run(stop_time=1.0).arrays
+    assert np.array_equal(ours["time"], reference["time"])
+    compared = [k for k in reference if k != "time"]
+    assert len(compared) == 9
+    for name in compared:
+        scale = np.max(np.abs(reference[name]))
+        assert np.max(np.abs(ours[name] - reference[name])) <= 1e-9 * scale, name
+    # and without the values the crane is another crane: the test can tell
+    bare = plain_loop([units[0], RefUnit("KnuckleBoomCrane", FMI2 / "KnuckleBoomCrane.fmu")], conns, 1e-4, 1.0)
+    apart = {name: float(np.max(np.abs(bare[name] - reference[name])) / np.max(np.abs(reference[name])))
+             for name in compared}
+    assert max(apart.values()) > 1e-3, apart
+
+
+def _package(folder: Path, ssd_text: str, name: str = "demo.ssp") -> Path:
+    ssp = folder / name
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd_text)
+        zf.write(FMI2 / "StateInitExample.fmu", "resources/StateInitExample.fmu")
+    return ssp
+
+
+_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription name="sie" version="1.0"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">
+  <ssd:System name="sie">
+    <ssd:Elements>
+      <ssd:Component name="example" source="resources/StateInitExample.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="{output}" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+  </ssd:System>
+  <ssd:DefaultExperiment>
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.01"/></osp:Algorithm>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+"""
+
+
+def _cranesim(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_validate_names_the_ssp_package_and_the_line_not_a_temporary_path(tmp_path):
+    good = _package(tmp_path, _SSD.format(output="Integrator_out1"), "good.ssp")
+    done = _cranesim("validate", str(good))
+    assert done.returncode == 0, done.stderr
+    assert f"{good}!SystemStructure.ssd: valid" in done.stdout
+    bad = _package(tmp_path, _SSD.format(output="Integrator_out2"), "bad.ssp")
+    done = _cranesim("validate", str(bad))
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    assert lines[0].startswith(f"cranesim: error: {bad}!SystemStructure.ssd:10: "), lines
+    assert "cranesim_ssp_" not in done.stderr and "Integrator_out1" in done.stderr
+    with pytest.raises(InputError) as info:
+        Simulation.from_ssd(bad)
+    assert "/tmp/cranesim_ssp_" not in str(info.value)
