@@ -274,14 +274,29 @@ def _signal_index(signal: str, file: str, line: int | None) -> int:
     raise InputError(f"signal {signal!r} of a Sum", file=file, line=line, expected="in[0], in[1], ... or out")
 
 
+def osp_model_description(fmu: Path, config: Path) -> Path | None:
+    """Where libcosim finds an FMU's variable groups: ``<modelName>_OspModelDescription.xml``
+    beside the FMU, else beside the ``OspSystemStructure.xml`` (None: in neither place)."""
+    from orchestrator.system import describe_fmu
+
+    name = f"{describe_fmu(fmu)[0].modelName}_OspModelDescription.xml"
+    for folder in (fmu.parent, config.parent):
+        if (folder / name).is_file():
+            return folder / name
+    return None
+
+
 def _group_variables(fmu_of: dict[str, Path], sim: str, group: str, file: str, line: int | None) -> list[str]:
     if sim not in fmu_of:
         raise InputError(f"simulator {sim!r} is not defined", file=file, line=line)
     fmu = fmu_of[sim]
-    md_path = fmu.parent / f"{fmu.stem}_OspModelDescription.xml"
-    if not md_path.is_file():
-        raise InputError(f"variable group {group!r} of {sim!r} needs {md_path.name} beside the FMU", file=file,
-                         line=line)
+    md_path = osp_model_description(fmu, Path(file))
+    if md_path is None:
+        from orchestrator.system import describe_fmu
+
+        name = f"{describe_fmu(fmu)[0].modelName}_OspModelDescription.xml"
+        raise InputError(f"variable group {group!r} of {sim!r} needs {name} (named after the FMU's modelName)",
+                         file=file, line=line, expected=f"it beside {fmu} or beside {file}")
     groups = read_model_groups(md_path)
     if group not in groups:
         raise InputError(f"{md_path.name} has no variable group {group!r}", file=file, line=line,

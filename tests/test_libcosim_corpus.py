@@ -205,3 +205,36 @@ def test_validate_names_the_ssp_package_and_the_line_not_a_temporary_path(tmp_pa
     with pytest.raises(InputError) as info:
         Simulation.from_ssd(bad)
     assert "/tmp/cranesim_ssp_" not in str(info.value)
+
+
+def test_variable_groups_come_from_the_model_name_file_beside_the_fmu_then_beside_the_configuration(tmp_path):
+    # libcosim's OspSystemStructure_Bond.xml without its FMI 1.0 identities: KnuckleBoomCrane's
+    # groups lie beside its FMU, CraneController's beside the configuration (msmi/)
+    (tmp_path / "CraneController_OspModelDescription.xml").write_bytes(
+        (CORPUS / "msmi" / "CraneController_OspModelDescription.xml").read_bytes())
+    sims = f"""
+        <Simulator name="CraneController" source="{FMI2 / 'CraneController.fmu'}" stepSize="2e-4">
+            <InitialValues>
+                <InitialValue variable="cl1_min"><Real value="2.2"/></InitialValue>
+                <InitialValue variable="cl1_max"><Real value="3.8"/></InitialValue>
+            </InitialValues>
+        </Simulator>
+        <Simulator name="KnuckleBoomCrane" source="{FMI2 / 'KnuckleBoomCrane.fmu'}" stepSize="2e-4"/>"""
+    groups = """
+        <VariableGroupConnection>
+            <VariableGroup simulator="KnuckleBoomCrane" name="actuatorLimits"/>
+            <VariableGroup simulator="CraneController" name="actuatorLimits"/>
+        </VariableGroupConnection>
+        <VariableGroupConnection>
+            <VariableGroup simulator="KnuckleBoomCrane" name="linear mechanical port"/>
+            <VariableGroup simulator="CraneController" name="linear mechanical port"/>
+        </VariableGroupConnection>"""
+    path = _osp(tmp_path, sims, 1e-4, groups)
+    sim = Simulation.from_ssd(path)
+    assert len(sim.system.connections) == 9
+    worst = _agree_at_every_base_step(path, 0.5, 1e-4)
+    assert max(worst.values()) < 1e-9, worst
+    (tmp_path / "CraneController_OspModelDescription.xml").unlink()
+    with pytest.raises(InputError, match="needs CraneController_OspModelDescription.xml") as info:
+        Simulation.from_ssd(path)
+    assert f"{path}:" in str(info.value)
