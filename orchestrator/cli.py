@@ -109,7 +109,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.simulation import Simulation
 
     sim = Simulation.from_ssd(target, overrides, base_step=args.base_step, algorithm=args.algorithm,
-                              extrapolate=args.extrapolate, isolate=args.isolate, direct=args.direct)
+                              extrapolate=args.extrapolate, isolate=args.isolate, direct=args.direct,
+                              parameter_set=args.parameter_set)
     if not args.quiet:
         for warning in sim.system.warnings:
             print(f"cranesim: warning: {warning}", file=sys.stderr)
@@ -282,6 +283,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--stop-time", type=float)
     run.add_argument("--base-step", type=float)
     run.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="set a parameter (repeatable)")
+    run.add_argument("--parameter-set", metavar="NAME",
+                     help="read several ParameterBindings as libcosim does: only the sets named NAME "
+                          "('' : each component's first); default: SSP 1.0, all apply, later ones win")
     run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default="jacobi")
     run.add_argument("--extrapolate", action="store_true", help="linear extrapolation of held inputs")
     run.add_argument("--output", action="append", metavar="PATTERN", help="glob of variables to record")

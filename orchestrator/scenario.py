@@ -43,7 +43,7 @@ from orchestrator.kpis import KPI_NAMES, compute_kpis, signals_needed
 from orchestrator.yaml_lines import LineDict, LineList, check_keys, load_mapping
 
 _FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "ecco",
-           "parameters", "initial", "operator", "events", "outputs", "kpis", "assert")
+           "parameter_set", "parameters", "initial", "operator", "events", "outputs", "kpis", "assert")
 _ECCO_FIELDS = ("initial_step", "min_step", "max_step", "abs_tolerance", "rel_tolerance", "safety_factor", "p_gain",
                 "i_gain", "min_change_rate", "max_change_rate", "rollback", "max_retries")
 
@@ -65,6 +65,7 @@ class Scenario:
     step_sizes: dict[str, float] = field(default_factory=dict)
     algorithm: str = "jacobi"
     ecco: dict[str, float] = field(default_factory=dict)
+    parameter_set: str | None = None  # libcosim's reading of several ParameterBindings (Simulation.from_ssd)
     parameters: dict[str, Any] = field(default_factory=dict)
     timelines: list[Timeline] = field(default_factory=list)
     time_events: list[TimeEvent] = field(default_factory=list)
@@ -100,6 +101,11 @@ class Scenario:
             sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
         if "algorithm" in doc:
             sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
+        if "parameter_set" in doc:
+            if not isinstance(doc["parameter_set"], str):
+                raise InputError("parameter_set must be text", file=file, line=doc.lines["parameter_set"],
+                                 expected="the name of a parameter set, or '' for each component's first binding")
+            sc.parameter_set = doc["parameter_set"]
         if "ecco" in doc:
             ecco = v.mapping("ecco")
             check_keys(ecco, _ECCO_FIELDS, file, "ecco")
@@ -177,9 +183,16 @@ class Scenario:
 
         params = dict(self.parameters)
         params.update(overrides or {})
-        sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
-                                  algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
-                                  direct=direct, ecco=self.ecco)
+        try:
+            sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
+                                      algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
+                                      direct=direct, ecco=self.ecco, parameter_set=self.parameter_set)
+        except InputError as exc:
+            if exc.file == str(self.path) and exc.line is None and "parameter_set" in self.lines \
+                    and "parameter set" in exc.message:
+                raise InputError(exc.message, file=exc.file, line=self.lines["parameter_set"],
+                                 expected=exc.expected) from None
+            raise
         self._check_against(sim.system)
         apply_holding_efforts(sim.system, set(params))
         return sim

@@ -73,9 +73,13 @@ class Simulation:
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
                  step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
-                 direct: bool = False, ecco: dict[str, float] | None = None) -> Simulation:
+                 direct: bool = False, ecco: dict[str, float] | None = None,
+                 parameter_set: str | None = None) -> Simulation:
+        """``parameter_set``: None reads several ParameterBindings of a component as SSP 1.0
+        does (all apply, later ones win); a name picks libcosim's named set, "" its default
+        (each component's first binding)."""
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
-                             override_source=parameter_source)
+                             override_source=parameter_source, parameter_set=parameter_set)
         return cls(system, algorithm, extrapolate, isolate, direct, ecco)
 
     def _make_algorithm(self):  # noqa: ANN202

@@ -92,10 +92,21 @@ class Component:
                 return c
         return None
 
-    def parameter_values(self) -> dict[str, Parameter]:
-        """Bound parameter values by variable name; later bindings override earlier ones."""
+    def parameter_values(self, parameter_set: str | None = None) -> dict[str, Parameter]:
+        """Bound parameter values by variable name.
+
+        ``None`` reads the bindings as SSP 1.0 says: all of them apply, a later binding's
+        value taking priority. A name reads them as libcosim does: only the bindings whose
+        parameter set has that name; the empty name is libcosim's default set, each
+        component's first binding (see README, "System files")."""
         values: dict[str, Parameter] = {}
-        for binding in self.bindings:
+        if parameter_set is None:
+            bindings = self.bindings
+        elif parameter_set == "":
+            bindings = self.bindings[:1]
+        else:
+            bindings = [b for b in self.bindings if b.values.name == parameter_set]
+        for binding in bindings:
             for p in binding.values.parameters:
                 name = p.name[len(binding.prefix):] if binding.prefix and p.name.startswith(binding.prefix) else p.name
                 values[name] = p

@@ -235,31 +235,35 @@ def _is_multiple(step: float, base: float) -> int | None:
 
 def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
                 base_step: float | None = None, step_sizes: dict[str, float] | None = None,
-                override_source: str = "--set") -> LoadedSystem:
+                override_source: str = "--set", parameter_set: str | None = None) -> LoadedSystem:
     """Read and check a system (``.ssd``, ``.ssp`` or ``OspSystemStructure.xml``);
-    ``overrides`` maps ``instance.variable`` to a value."""
+    ``overrides`` maps ``instance.variable`` to a value; ``parameter_set``: see
+    :meth:`orchestrator.ssp.Component.parameter_values`."""
     path = Path(path)
     if path.suffix.lower() == ".xml" and path.name != "SystemStructure.ssd":
         from orchestrator.osp import read_osp_system
 
         structure, sums = read_osp_system(path)
         system = check_structure(structure, overrides, base_step, step_sizes, override_source,
-                                 round_step_sizes=True)
+                                 round_step_sizes=True, parameter_set=parameter_set)
         system.sums = sums
         _check_sums(system)
         return system
     structure = read_ssd(path)
     if structure.label is None:
-        return check_structure(structure, overrides, base_step, step_sizes, override_source)
+        return check_structure(structure, overrides, base_step, step_sizes, override_source,
+                               parameter_set=parameter_set)
     from orchestrator.ssp import package_names
 
     with package_names(path, structure.path.parent):
-        return check_structure(structure, overrides, base_step, step_sizes, override_source)
+        return check_structure(structure, overrides, base_step, step_sizes, override_source,
+                               parameter_set=parameter_set)
 
 
 def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None = None,
                     base_step: float | None = None, step_sizes: dict[str, float] | None = None,
-                    override_source: str = "--set", round_step_sizes: bool = False) -> LoadedSystem:
+                    override_source: str = "--set", round_step_sizes: bool = False,
+                    parameter_set: str | None = None) -> LoadedSystem:
     """Resolve the FMUs of a read system and check everything that can be checked before a run.
 
     ``round_step_sizes`` follows libcosim for OSP configurations: a step size that is not a
@@ -274,6 +278,8 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
         if structure.component(name) is None:
             raise InputError(f"step size given for unknown instance {name!r}", file=override_source,
                              expected="one of " + ", ".join(c.name for c in structure.components))
+    _check_parameter_set(structure, parameter_set, file, "--parameter-set" if override_source == "--set"
+                         else override_source)
     hinted = [step_sizes.get(c.name, c.step_size) for c in structure.components]
     base = base_step or structure.base_step or min((h for h in hinted if h), default=None)
     if base is None or not (base > 0 and math.isfinite(base)):
@@ -306,7 +312,7 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
             if c.unit and var.unit and not _same_unit(c.unit, var.unit):
                 raise InputError(f"connector {comp.name}.{c.name} has unit {c.unit!r} but the FMU says "
                                  f"{var.unit!r}", file=file, line=c.line, expected=repr(var.unit))
-        for pname, param in comp.parameter_values().items():
+        for pname, param in comp.parameter_values(parameter_set).items():
             var = variables.get(pname)
             if var is None:
                 raise InputError(f"parameter binding for {comp.name}.{pname}: no such variable in {fmu_path.name}",
@@ -344,6 +350,15 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
                         + ", ".join(idle))
     bonds = _check_power_bonds(structure, units, connections, file)
     return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
+
+
+def _check_parameter_set(structure: SystemStructure, name: str | None, file: str, source: str) -> None:
+    if not name:
+        return
+    names = sorted({b.values.name for c in structure.components for b in c.bindings if b.values.name})
+    if name not in names:
+        raise InputError(f"{source} names parameter set {name!r}, which no ParameterBinding of {file} has",
+                         file=source, expected="one of " + (", ".join(repr(n) for n in names) or "(no named sets)"))
 
 
 def _same_unit(a: str, b: str) -> bool:

@@ -238,3 +238,103 @@ def test_variable_groups_come_from_the_model_name_file_beside_the_fmu_then_besid
     with pytest.raises(InputError, match="needs CraneController_OspModelDescription.xml") as info:
         Simulation.from_ssd(path)
     assert f"{path}:" in str(info.value)
+
+
+_TWO_SETS = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription name="sets" version="1.0"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">
+  <ssd:System name="sets">
+    <ssd:Elements>
+      <ssd:Component name="example" source="StateInitExample.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="Integrator_out1" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding><ssd:ParameterValues>
+            <ssv:ParameterSet version="1.0" name="calm"><ssv:Parameters>
+              <ssv:Parameter name="Parameters.Integrator1_x0"><ssv:Real value="10"/></ssv:Parameter>
+              <ssv:Parameter name="Parameters.Constant_Value"><ssv:Real value="2"/></ssv:Parameter>
+            </ssv:Parameters></ssv:ParameterSet>
+          </ssd:ParameterValues></ssd:ParameterBinding>
+          <ssd:ParameterBinding><ssd:ParameterValues>
+            <ssv:ParameterSet version="1.0" name="rough"><ssv:Parameters>
+              <ssv:Parameter name="Parameters.Integrator1_x0"><ssv:Real value="20"/></ssv:Parameter>
+            </ssv:Parameters></ssv:ParameterSet>
+          </ssd:ParameterValues></ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+    </ssd:Elements>
+  </ssd:System>
+  <ssd:DefaultExperiment>
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.01"/></osp:Algorithm>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+"""
+
+
+def _two_sets(folder: Path) -> Path:
+    import shutil
+
+    shutil.copy2(FMI2 / "StateInitExample.fmu", folder / "StateInitExample.fmu")
+    path = folder / "SystemStructure.ssd"
+    path.write_text(_TWO_SETS, encoding="utf-8")
+    return path
+
+
+def _start_and_slope(arrays: dict[str, np.ndarray]) -> tuple[float, float]:
+    x, t = arrays["example.Integrator_out1"], arrays["time"]
+    return float(x[0]), float((x[-1] - x[0]) / (t[-1] - t[0]))
+
+
+def test_several_parameter_bindings_follow_ssp_1_0_by_default_all_apply_and_later_ones_win(tmp_path):
+    # x0 from the second binding, the constant slope from the first (the second does not set it)
+    arrays = Simulation.from_ssd(_two_sets(tmp_path)).run(stop_time=0.5).arrays
+    start, slope = _start_and_slope(arrays)
+    assert start == 20.0 and abs(slope - 2.0) < 1e-12
+
+
+def test_a_named_parameter_set_reads_the_bindings_as_libcosim_does(tmp_path):
+    ssd = _two_sets(tmp_path)
+    # each run in its own process: StateInitExample keeps its parameters in globals shared by
+    # its instances in one process (a later instance starts from an earlier one's values)
+    calm, rough, first = (Simulation.from_ssd(ssd, parameter_set=name, isolate=True).run(stop_time=0.5).arrays
+                          for name in ("calm", "rough", ""))
+    assert _start_and_slope(calm) == pytest.approx((10.0, 2.0), abs=1e-12)
+    assert _start_and_slope(rough) == pytest.approx((20.0, 1.0), abs=1e-12)  # the FMU's own slope
+    assert _start_and_slope(first) == _start_and_slope(calm)
+    # libcosim's default set is each component's first binding: the same rows as parameter_set=""
+    theirs = run_libcosim(ssd, 0.5, every_step=True)
+    assert len(theirs["example.Integrator_out1"]) == 50
+    assert max(compare_with_libcosim(first, theirs).values()) < 1e-9
+    assert max(compare_with_libcosim(Simulation.from_ssd(ssd).run(stop_time=0.5).arrays, theirs).values()) > 0.1
+
+
+def test_an_unknown_parameter_set_is_refused_naming_the_sets_there_are(tmp_path):
+    ssd = _two_sets(tmp_path)
+    done = _cranesim("run", str(ssd), "--parameter-set", "stormy", "--out", str(tmp_path / "out"), "--quiet")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "'stormy'" in done.stderr and "'calm', 'rough'" in done.stderr and str(ssd) in done.stderr
+    done = _cranesim("run", str(ssd), "--parameter-set", "calm", "--stop-time", "0.1", "--out",
+                     str(tmp_path / "out"), "--quiet")
+    assert done.returncode == 0, done.stderr
+
+
+def test_a_scenario_chooses_a_parameter_set_by_its_parameter_set_key(tmp_path):
+    ssd = _two_sets(tmp_path)
+    from orchestrator.scenario import Scenario
+
+    path = tmp_path / "calm.yaml"
+    path.write_text(f"system: {ssd.name}\nstop_time: 0.5\nparameter_set: calm\n", encoding="utf-8")
+    result = Scenario.load(path).simulation().run(stop_time=0.5)
+    assert _start_and_slope(result.arrays) == pytest.approx((10.0, 2.0), abs=1e-12)
+    path.write_text(f"system: {ssd.name}\nstop_time: 0.5\nparameter_set: stormy\n", encoding="utf-8")
+    with pytest.raises(InputError, match="stormy") as info:
+        Scenario.load(path).simulation()
+    assert f"{path}:3:" in str(info.value)
