@@ -34,7 +34,7 @@ def _serve(conn, md_path: str, unzip_dir: str, instance_name: str) -> None:  # n
     from orchestrator.fmi import SlaveInstance
 
     md = read_model_description(md_path, validate=False)
-    slave = SlaveInstance(md, Path(unzip_dir), instance_name)
+    slave = SlaveInstance.open(md, Path(unzip_dir), instance_name)
     get_buffers: dict[str, Buffer] = {}
     set_buffers: dict[str, Buffer] = {}
     sent_logs = 0

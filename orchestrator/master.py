@@ -888,7 +888,7 @@ class Execution:
 
     # ------------------------------------------------------------------ set-up
     def instantiate(self) -> None:
-        slave_type = SlaveInstance
+        slave_type = SlaveInstance.open
         if self.isolate:
             from orchestrator.isolation import RemoteSlave
 

@@ -146,17 +146,19 @@ def describe_fmu(fmu_path: Path) -> tuple[ModelDescription, Path]:
         # Our safe parser first: no entities, no DTD; and the FMI version before fmpy reads it.
         root = parse_xml_bytes(md_file.read_bytes(), f"{fmu_path}!modelDescription.xml")
         version = root.get("fmiVersion")
-        if version != "2.0" or root.find("CoSimulation") is None:
-            kind = "co-simulation" if root.find("CoSimulation") is not None else "model exchange only"
+        # FMI 1.0 co-simulation declares itself by an <Implementation> (CoSimulation_StandAlone/_Tool)
+        cosim = root.find("CoSimulation") is not None if version == "2.0" else root.find("Implementation") is not None
+        if version not in ("1.0", "2.0") or not cosim:
+            kind = "co-simulation" if cosim else "model exchange only"
             raise InputError(f"is FMI {version} {kind}", file=str(fmu_path),
-                             expected="an FMI 2.0 co-simulation FMU")
+                             expected="an FMI 2.0 or FMI 1.0 co-simulation FMU")
         try:
             md = read_model_description(str(unzip / "modelDescription.xml"), validate=False)
         except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad files
             raise InputError(f"cannot read its modelDescription.xml: {exc}", file=str(fmu_path)) from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
+        if md.fmiVersion not in ("1.0", "2.0") or md.coSimulation is None:
             raise InputError(f"is FMI {md.fmiVersion} {'co-simulation' if md.coSimulation else 'model exchange'}",
-                             file=str(fmu_path), expected="an FMI 2.0 co-simulation FMU")
+                             file=str(fmu_path), expected="an FMI 2.0 or FMI 1.0 co-simulation FMU")
         _UNPACKED[key] = (md, unzip)
     return _UNPACKED[key]
 
@@ -167,7 +169,11 @@ def variables_of(md: ModelDescription) -> dict[str, VariableInfo]:
         if v.type not in ("Real", "Integer", "Boolean", "String", "Enumeration"):
             continue
         type_name = "Integer" if v.type == "Enumeration" else v.type
-        out[v.name] = VariableInfo(v.name, v.valueReference, type_name, v.causality, v.variability,
+        causality, variability = v.causality, v.variability
+        if md.fmiVersion == "1.0" and variability == "parameter":
+            # FMI 1.0 marks a parameter by its variability; FMI 2.0 by its causality
+            causality, variability = "parameter", "fixed"
+        out[v.name] = VariableInfo(v.name, v.valueReference, type_name, causality, variability,
                                    _unit_of(md, v), v.start)
     return out
 

@@ -94,8 +94,8 @@ def test_yaml_object_tags_are_refused(tmp_path):
 @pytest.mark.parametrize("kind, message", [
     ("not_zip", "not a zip archive"),
     ("no_description", "cannot read its modelDescription.xml"),
-    ("model_exchange_only", "expected an FMI 2.0 co-simulation FMU"),
-    ("fmi1", "expected an FMI 2.0 co-simulation FMU"),
+    ("model_exchange_only", "expected an FMI 2.0 or FMI 1.0 co-simulation FMU"),
+    ("fmi1", "is FMI 1.0 model exchange only; expected an FMI 2.0 or FMI 1.0 co-simulation FMU"),
 ])
 def test_broken_fmus_are_named_with_exit_2(tmp_path, kind, message):
     fmu = tmp_path / "Broken.fmu"

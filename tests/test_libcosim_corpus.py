@@ -338,3 +338,92 @@ def test_a_scenario_chooses_a_parameter_set_by_its_parameter_set_key(tmp_path):
     with pytest.raises(InputError, match="stormy") as info:
         Scenario.load(path).simulation()
     assert f"{path}:3:" in str(info.value)
+
+
+FMI1_IDENTITY = CORPUS / "fmi1" / "identity.fmu"
+
+
+def test_an_fmi1_cosimulation_fmu_runs_and_passes_each_type_through(tmp_path):
+    # identity.fmu copies each input to the output of its type; a LinearTransformation on the way
+    # between two of them checks that values cross units (0.1 * 5 + 123.4)
+    sims = f"""
+        <Simulator name="first" source="{FMI1_IDENTITY}">
+            <InitialValues>
+                <InitialValue variable="realIn"><Real value="5.0"/></InitialValue>
+                <InitialValue variable="integerIn"><Integer value="-7"/></InitialValue>
+                <InitialValue variable="booleanIn"><Boolean value="true"/></InitialValue>
+                <InitialValue variable="stringIn"><String value="hello"/></InitialValue>
+            </InitialValues>
+        </Simulator>
+        <Simulator name="second" source="{FMI1_IDENTITY}"/>"""
+    path = tmp_path / "OspSystemStructure.xml"
+    _osp(tmp_path, sims, 0.1)
+    text = path.read_text().replace("<Connections></Connections>", """
+    <Functions><LinearTransformation name="scale" factor="0.1" offset="123.4"/></Functions>
+    <Connections>
+        <SignalConnection><Variable simulator="first" name="realOut"/><Signal function="scale" name="in"/></SignalConnection>
+        <SignalConnection><Signal function="scale" name="out"/><Variable simulator="second" name="realIn"/></SignalConnection>
+        <VariableConnection><Variable simulator="first" name="integerOut"/><Variable simulator="second" name="integerIn"/></VariableConnection>
+        <VariableConnection><Variable simulator="first" name="booleanOut"/><Variable simulator="second" name="booleanIn"/></VariableConnection>
+    </Connections>""")
+    path.write_text(text)
+    result = Simulation.from_ssd(path).run(stop_time=0.5)
+    assert result.ok, result.summary.get("error")
+    a = result.arrays
+    assert np.all(a["first.realOut"] == 5.0) and np.all(a["first.integerOut"] == -7)
+    assert np.all(a["first.booleanOut"] == 1.0)
+    assert np.allclose(a["second.realOut"][1:], 0.1 * 5.0 + 123.4, rtol=1e-15)
+    assert np.all(a["second.integerOut"][1:] == -7) and np.all(a["second.booleanOut"][1:] == 1.0)
+    worst = _agree_at_every_base_step(path, 0.5, 0.1)
+    assert max(worst.values()) < 1e-9, worst
+
+
+def test_an_fmi1_slave_takes_and_gives_back_a_string():
+    from orchestrator.fmi import SlaveInstance
+    from orchestrator.system import describe_fmu, variables_of
+
+    md, unzip = describe_fmu(FMI1_IDENTITY)
+    variables = variables_of(md)
+    slave = SlaveInstance.open(md, unzip, "strings")
+    slave.instantiate()
+    slave.set_string([variables["stringIn"].vr], ["Grüße"])
+    slave.setup_experiment(0.0, 1.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    slave.bind_do_step()(0.0, 0.1)
+    assert slave.get_string([variables["stringOut"].vr]) == ["Grüße"]
+    slave.terminate()
+    slave.free()
+
+
+def test_libcosims_bond_configuration_with_fmi1_identities_matches_libcosim_at_every_base_step():
+    # OspSystemStructure_Bond.xml as it is: FMI 1.0 identities at 2.03e-4 s (rounded to 2e-4 as
+    # libcosim does), CraneController's groups beside the configuration
+    path = CORPUS / "msmi" / "OspSystemStructure_Bond.xml"
+    sim = Simulation.from_ssd(path)
+    assert sum("rounded" in w for w in sim.system.warnings) == 2
+    worst = _agree_at_every_base_step(path, 0.5, 1e-4)
+    assert {"TrueIdentity.realOut", "KnuckleBoomCrane.p_Crane.f[2]"} <= set(worst)
+    assert max(worst.values()) < 1e-9, worst
+
+
+def test_libcosims_full_configuration_ends_where_its_crane_turns_non_finite_as_libcosim_shows(tmp_path):
+    # OspSystemStructure.xml (start 0.01 s, a Sum of the crane's three velocities into one input,
+    # a LinearTransformation, FMI 1.0 identities): the crane's own outputs turn NaN at 1.204 s in
+    # both tools. cranesim ends the run there with the reason; every row before agrees.
+    path = CORPUS / "msmi" / "OspSystemStructure.xml"
+    result = Simulation.from_ssd(path).run(stop_time=1.5, out_dir=tmp_path / "out")
+    assert not result.ok
+    error = result.summary["error"]
+    assert error["instance"] == "KnuckleBoomCrane" and "not finite" in error["message"]
+    assert abs(error["time"] - 1.204) < 1e-3
+    theirs = run_libcosim(path, 1.5, every_step=True)
+    nan_at = theirs["KnuckleBoomCrane.p_Crane.f[1].__time"][np.flatnonzero(np.isnan(theirs["KnuckleBoomCrane.p_Crane.f[1]"]))[0]]
+    assert abs(nan_at - error["time"]) < 1e-9
+    from orchestrator.recording import read_csv
+
+    rows = read_csv(tmp_path / "out" / "results.csv")
+    assert rows["time"][0] == 0.01 and len(rows["time"]) > 11000
+    worst = compare_with_libcosim(rows, theirs)
+    assert len(worst) == len([k for k in theirs if not k.startswith("__") and not k.endswith(".__time")])
+    assert max(worst.values()) < 1e-9, worst
