@@ -358,14 +358,22 @@ def test_an_fmi1_cosimulation_fmu_runs_and_passes_each_type_through(tmp_path):
         <Simulator name="second" source="{FMI1_IDENTITY}"/>"""
     path = tmp_path / "OspSystemStructure.xml"
     _osp(tmp_path, sims, 0.1)
-    text = path.read_text().replace("<Connections></Connections>", """
-    <Functions><LinearTransformation name="scale" factor="0.1" offset="123.4"/></Functions>
-    <Connections>
-        <SignalConnection><Variable simulator="first" name="realOut"/><Signal function="scale" name="in"/></SignalConnection>
-        <SignalConnection><Signal function="scale" name="out"/><Variable simulator="second" name="realIn"/></SignalConnection>
-        <VariableConnection><Variable simulator="first" name="integerOut"/><Variable simulator="second" name="integerIn"/></VariableConnection>
-        <VariableConnection><Variable simulator="first" name="booleanOut"/><Variable simulator="second" name="booleanIn"/></VariableConnection>
-    </Connections>""")
+    def signal(a: str, b: str) -> str:
+        return f"<SignalConnection>{a}{b}</SignalConnection>"
+
+    def variable(sim: str, name: str) -> str:
+        return f'<Variable simulator="{sim}" name="{name}"/>'
+
+    connections = [
+        signal(variable("first", "realOut"), '<Signal function="scale" name="in"/>'),
+        signal('<Signal function="scale" name="out"/>', variable("second", "realIn")),
+        *(f"<VariableConnection>{variable('first', t + 'Out')}{variable('second', t + 'In')}</VariableConnection>"
+          for t in ("integer", "boolean")),
+    ]
+    text = path.read_text().replace(
+        "<Connections></Connections>",
+        '<Functions><LinearTransformation name="scale" factor="0.1" offset="123.4"/></Functions>\n'
+        f"    <Connections>{''.join(connections)}</Connections>")
     path.write_text(text)
     result = Simulation.from_ssd(path).run(stop_time=0.5)
     assert result.ok, result.summary.get("error")
@@ -418,7 +426,8 @@ def test_libcosims_full_configuration_ends_where_its_crane_turns_non_finite_as_l
     assert error["instance"] == "KnuckleBoomCrane" and "not finite" in error["message"]
     assert abs(error["time"] - 1.204) < 1e-3
     theirs = run_libcosim(path, 1.5, every_step=True)
-    nan_at = theirs["KnuckleBoomCrane.p_Crane.f[1].__time"][np.flatnonzero(np.isnan(theirs["KnuckleBoomCrane.p_Crane.f[1]"]))[0]]
+    f1 = "KnuckleBoomCrane.p_Crane.f[1]"
+    nan_at = theirs[f"{f1}.__time"][np.flatnonzero(np.isnan(theirs[f1]))[0]]
     assert abs(nan_at - error["time"]) < 1e-9
     from orchestrator.recording import read_csv
 
