@@ -286,7 +286,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--parameter-set", metavar="NAME",
                      help="read several ParameterBindings as libcosim does: only the sets named NAME "
                           "('' : each component's first); default: SSP 1.0, all apply, later ones win")
-    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default="jacobi")
+    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default=None,
+                     help="default: the one the system file asks for, else jacobi")
     run.add_argument("--extrapolate", action="store_true", help="linear extrapolation of held inputs")
     run.add_argument("--output", action="append", metavar="PATTERN", help="glob of variables to record")
     run.add_argument("--output-interval", type=float)

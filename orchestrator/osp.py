@@ -22,6 +22,7 @@ from orchestrator.ssp import (
     Parameter,
     ParameterBinding,
     ParameterSet,
+    PowerBond,
     SystemStructure,
     parse_xml_bytes,
 )
@@ -107,10 +108,13 @@ def read_osp_system(path: str | Path):  # noqa: ANN201 - (SystemStructure, list[
             raise InputError(f"{what} {el.text!r} is not a number", file=file, line=el.sourceline) from None
 
     algorithm = text("Algorithm")
-    if algorithm is not None and (algorithm.text or "").strip() != "fixedStep":
+    if algorithm is not None and (algorithm.text or "").strip() not in ("fixedStep", "ecco"):
         raise InputError(f"algorithm {algorithm.text!r} is not supported", file=file, line=algorithm.sourceline,
-                         expected="fixedStep")
+                         expected="fixedStep or ecco")
     structure = SystemStructure(name=path.stem, system_name=path.parent.name or "osp")
+    if algorithm is not None and algorithm.text.strip() == "ecco":
+        structure.algorithm = "ecco"
+        structure.ecco = _ecco_configuration(root.find(_q("EccoConfiguration")), algorithm, file)
     structure.path = path
     structure.start_time = number(text("StartTime"), "StartTime") or 0.0
     structure.stop_time = number(text("EndTime"), "EndTime")
@@ -181,6 +185,7 @@ def read_osp_system(path: str | Path):  # noqa: ANN201 - (SystemStructure, list[
         raise InputError(f"connection {a[0]}.{a[1]} ({ca}) - {b[0]}.{b[1]} ({cb}) joins no output to an input",
                          file=file, line=line, expected="one output and one input")
 
+    bond_connections: dict[str, list[tuple[tuple[str, str], tuple[str, str], int | None]]] = {}
     lt_in: dict[str, tuple[str, str]] = {}
     lt_out: dict[str, list[tuple[str, str, int | None]]] = {}
     sum_in: dict[str, dict[int, tuple[str, str]]] = {}
@@ -196,6 +201,8 @@ def read_osp_system(path: str | Path):  # noqa: ANN201 - (SystemStructure, list[
                 raise InputError("<VariableConnection> needs two <Variable>s", file=file, line=line)
             src, dst = directed(ends[0], ends[1], line)
             structure.connections.append(Connection(src[0], src[1], dst[0], dst[1], line=line))
+            if conn.get("powerBond"):
+                bond_connections.setdefault(conn.get("powerBond"), []).append((src, dst, line))
         elif kind == "VariableGroupConnection":
             ends = [(g.get("simulator"), g.get("name")) for g in conn.iterfind(_q("VariableGroup"))]
             if len(ends) != 2:
@@ -259,10 +266,59 @@ def read_osp_system(path: str | Path):  # noqa: ANN201 - (SystemStructure, list[
         for inst, var, line in targets:
             sums.append(SumConnection(inst, var, [(i, v, 1.0, 0.0) for i, v in (inputs[n] for n in range(count))],
                                       line))
+    structure.power_bonds = _power_bonds(bond_connections, file)
     for comp in structure.components:
         sum_targets = {(s.target, s.target_variable) for s in sums}
         comp.connectors = [c for name, c in connectors[comp.name].items() if (comp.name, name) not in sum_targets]
     return structure, sums
+
+
+# <EccoConfiguration> element -> orchestrator.master.EccoParameters field
+_ECCO_ELEMENTS = {"SafetyFactor": "safety_factor", "StepSize": "initial_step", "MinimumStepSize": "min_step",
+                  "MaximumStepSize": "max_step", "MinimumChangeRate": "min_change_rate",
+                  "MaximumChangeRate": "max_change_rate", "ProportionalGain": "p_gain", "IntegralGain": "i_gain",
+                  "RelativeTolerance": "rel_tolerance", "AbsoluteTolerance": "abs_tolerance"}
+
+
+def _ecco_configuration(config: etree._Element | None, algorithm: etree._Element, file: str) -> dict[str, float]:
+    """ECCO parameters of an OSP file, read as libcosim reads them (``libcosim``: its error
+    estimate and nanosecond steps, see :mod:`orchestrator.ecco_osp`)."""
+    if config is None:
+        raise InputError("algorithm ecco needs an <EccoConfiguration>", file=file, line=algorithm.sourceline,
+                         expected="<EccoConfiguration> with " + ", ".join(_ECCO_ELEMENTS))
+    out: dict[str, float] = {"libcosim": 1.0}
+    for tag, key in _ECCO_ELEMENTS.items():
+        el = config.find(_q(tag))
+        if el is None:
+            raise InputError(f"<EccoConfiguration> has no <{tag}>", file=file, line=config.sourceline,
+                             expected="each of " + ", ".join(_ECCO_ELEMENTS))
+        try:
+            value = float((el.text or "").strip())
+        except ValueError:
+            raise InputError(f"<{tag}> {el.text!r} is not a number", file=file, line=el.sourceline) from None
+        if not value > 0 or value != value or value == float("inf"):
+            raise InputError(f"<{tag}> is {el.text.strip()}", file=file, line=el.sourceline,
+                             expected="a positive number")
+        out[key] = value
+    return out
+
+
+def _power_bonds(connections: dict[str, list[tuple[tuple[str, str], tuple[str, str], int | None]]],
+                 file: str) -> list[PowerBond]:
+    """Each ``powerBond`` name joins two connections going opposite ways between two simulators:
+    the second's source gives the effort, the first's the flow (libcosim pairs the first
+    connection's input with the second's output)."""
+    bonds = []
+    for name, pair in connections.items():
+        if len(pair) != 2:
+            raise InputError(f"power bond {name!r} has {len(pair)} connection(s)", file=file, line=pair[0][2],
+                             expected="two VariableConnections with this powerBond, one each way")
+        (src1, dst1, line), (src2, dst2, _) = pair
+        if not (src1[0] == dst2[0] and src2[0] == dst1[0] and src1[0] != src2[0]):
+            raise InputError(f"power bond {name!r} does not join two simulators both ways", file=file, line=line,
+                             expected="one connection from A to B and one from B to A")
+        bonds.append(PowerBond(name, src2, src1, line))
+    return bonds
 
 
 def _signal_index(signal: str, file: str, line: int | None) -> int:

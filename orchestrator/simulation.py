@@ -71,16 +71,18 @@ class Simulation:
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
-                 step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
+                 step_sizes: dict[str, float] | None = None, algorithm: str | None = None,
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
                  direct: bool = False, ecco: dict[str, float] | None = None,
                  parameter_set: str | None = None) -> Simulation:
         """``parameter_set``: None reads several ParameterBindings of a component as SSP 1.0
         does (all apply, later ones win); a name picks libcosim's named set, "" its default
-        (each component's first binding)."""
+        (each component's first binding). ``algorithm`` None: the one the file asks for (an OSP
+        ``<Algorithm>``), else jacobi."""
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
                              override_source=parameter_source, parameter_set=parameter_set)
-        return cls(system, algorithm, extrapolate, isolate, direct, ecco)
+        chosen = algorithm or system.structure.algorithm or "jacobi"
+        return cls(system, chosen, extrapolate, isolate, direct, {**system.structure.ecco, **(ecco or {})})
 
     def _make_algorithm(self):  # noqa: ANN202
         if self.algorithm == "gauss-seidel":
@@ -91,7 +93,13 @@ class Simulation:
             base = self.system.base_step
             fields = {"initial_step": base, "min_step": base, "max_step": 100 * base}
             fields.update(self.ecco)
+            # an OSP file's ECCO runs as libcosim runs it (orchestrator.ecco_osp)
+            as_libcosim = fields.pop("libcosim", 0.0)
             try:
+                if as_libcosim:
+                    from orchestrator.ecco_osp import LibcosimEccoAlgorithm
+
+                    return LibcosimEccoAlgorithm(EccoParameters(**fields))
                 return EccoAlgorithm(EccoParameters(**fields))
             except TypeError as exc:
                 raise InputError(f"ECCO parameters: {exc}", expected="initial_step, min_step, max_step, "

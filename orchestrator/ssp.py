@@ -151,6 +151,10 @@ class SystemStructure:
     path: Path | None = None
     # what messages call the file when ``path`` is a temporary copy (``X.ssp!SystemStructure.ssd``)
     label: str | None = None
+    # the master algorithm the file asks for (an OSP <Algorithm>) and its ECCO parameters
+    # (orchestrator.master.EccoParameters fields, from an OSP <EccoConfiguration>)
+    algorithm: str | None = None
+    ecco: dict[str, float] = field(default_factory=dict)
 
     def component(self, name: str) -> Component | None:
         for c in self.components:

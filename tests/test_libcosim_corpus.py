@@ -436,3 +436,51 @@ def test_libcosims_full_configuration_ends_where_its_crane_turns_non_finite_as_l
     worst = compare_with_libcosim(rows, theirs)
     assert len(worst) == len([k for k in theirs if not k.startswith("__") and not k.endswith(".__time")])
     assert max(worst.values()) < 1e-9, worst
+
+
+QUARTER_TRUCK = FMI2 / "quarter_truck" / "OspSystemStructure.xml"
+
+
+def test_libcosims_quarter_truck_runs_unmodified_with_its_ecco_configuration_as_in_libcosim():
+    # <Algorithm>ecco</Algorithm>, <EccoConfiguration>, powerBond connections and String start
+    # values, as the file is: the same macro steps as libcosim's and the same values after each
+    sim = Simulation.from_ssd(QUARTER_TRUCK)
+    assert sim.algorithm == "ecco" and [b.name for b in sim.system.bonds] == ["wheelchassis"]
+    result = sim.run(stop_time=0.3)
+    assert result.ok, result.summary.get("error")
+    ours = result.arrays
+    theirs = run_libcosim(QUARTER_TRUCK, 0.3, every_step=True)
+    t_theirs = theirs["chassis.position.__time"]
+    steps = np.diff(ours["time"])
+    assert steps.min() < 0.5e-4 and steps.max() > 1.2e-4  # the step size did move
+    n = len(ours["time"]) - 1  # libcosim's last step may pass the stop time; cranesim's ends on it
+    assert len(t_theirs) in (n, n + 1)
+    # the same instants, in whole nanoseconds (libcosim's clock)
+    assert np.array_equal(np.round(ours["time"][1:n] * 1e9), np.round(t_theirs[:n - 1] * 1e9))
+    worst = compare_with_libcosim(ours, theirs)
+    assert set(worst) == {k for k in theirs if not k.startswith("__") and not k.endswith(".__time")}
+    assert max(worst.values()) < 1e-9, worst
+    assert result.summary["macro_steps"]["count"] == n
+    assert "wheelchassis" in result.summary["power_bonds"]
+
+
+@pytest.mark.parametrize(("edit", "message", "line"), [
+    ("<SafetyFactor>0.99</SafetyFactor>", "<EccoConfiguration> has no <SafetyFactor>", 43),
+    ("<MinimumStepSize>0.00001</MinimumStepSize>", "<MinimumStepSize> 'fast'", 46),
+    ('<VariableConnection powerBond="wheelchassis">\n            <Variable simulator="wheel" '
+     'name="out_spring_damper_f"', "power bond 'wheelchassis' has 1 connection(s)", 34),
+])
+def test_a_broken_ecco_configuration_is_refused_naming_the_line(tmp_path, edit, message, line):
+    import shutil
+
+    for f in (FMI2 / "quarter_truck").iterdir():
+        shutil.copy2(f, tmp_path / f.name)
+    path = tmp_path / "OspSystemStructure.xml"
+    text = path.read_text()
+    assert edit in text
+    replacement = {"<MinimumStepSize>0.00001</MinimumStepSize>": "<MinimumStepSize>fast</MinimumStepSize>"}.get(
+        edit, "" if "Safety" in edit else edit.replace(' powerBond="wheelchassis"', ""))
+    path.write_text(text.replace(edit, replacement))
+    with pytest.raises(InputError) as info:
+        Simulation.from_ssd(path)
+    assert str(info.value).startswith(f"{path}:{line}: {message}"), str(info.value)
