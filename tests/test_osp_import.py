@@ -103,7 +103,8 @@ def test_non_multiple_step_size_is_rounded_like_libcosim_with_a_warning(tmp_path
 
 
 @pytest.mark.parametrize("body, message", [
-    ("<Algorithm>ecco</Algorithm>", "is not supported"),
+    ("<Algorithm>magic</Algorithm>", "is not supported; expected fixedStep or ecco"),
+    ("<Algorithm>ecco</Algorithm>", "algorithm ecco needs an <EccoConfiguration>"),
     (SIMULATORS + "<Connections><VariableConnection><Variable simulator='a' name='x'/>"
      "<Variable simulator='b' name='x'/></VariableConnection></Connections>", "joins no output to an input"),
     (SIMULATORS + "<Connections><VariableConnection><Variable simulator='zz' name='x'/>"
