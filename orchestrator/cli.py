@@ -97,6 +97,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     target = Path(args.target)
     overrides = dict(_parse_assignment(s) for s in args.set or [])
     if target.suffix.lower() in (".yaml", ".yml"):
+        if getattr(args, "scenario", None):
+            raise InputError("--scenario adds a libcosim scenario to a system file; a scenario YAML has its own "
+                             "events", file=str(args.scenario), expected="cranesim run SYSTEM --scenario FILE.json")
         try:
             from orchestrator.scenario import run_scenario_file
         except ImportError:
@@ -115,6 +118,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         for warning in sim.system.warnings:
             print(f"cranesim: warning: {warning}", file=sys.stderr)
     stop = args.stop_time if args.stop_time is not None else sim.system.structure.stop_time
+    scenario_manipulators, scenario_summary = _libcosim_scenario(args, sim)
+    if stop is None:
+        stop = scenario_summary.get("end")
     if stop is None:
         raise InputError("the system has no DefaultExperiment stopTime", file=str(target),
                          expected="--stop-time SECONDS")
@@ -126,7 +132,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = sim.run(stop_time=stop, out_dir=out_dir, outputs=args.output or None,
                      output_interval=args.output_interval, keep_in_memory=False, progress=progress,
                      observers=list(realtime.observers) if realtime else (),
-                     manipulators=list(realtime.manipulators) if realtime else ())
+                     manipulators=scenario_manipulators + (list(realtime.manipulators) if realtime else []),
+                     extra_summary=scenario_summary.get("summary"))
     if realtime is not None:
         from orchestrator.simulation import write_summary
 
@@ -136,6 +143,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     write_replay_if_possible(out_dir)
     return _report(result)
+
+
+def _libcosim_scenario(args: argparse.Namespace, sim) -> tuple[list, dict[str, Any]]:  # noqa: ANN001
+    """``--scenario file.json``: libcosim's scenario events as manipulators (and its end time)."""
+    if not getattr(args, "scenario", None):
+        return [], {}
+    from orchestrator.events import EventLog, EventManipulator
+    from orchestrator.libcosim_scenario import load_libcosim_scenario
+
+    events, end = load_libcosim_scenario(args.scenario, sim.system)
+    log = EventLog()
+    summary = {"scenario": str(args.scenario), "events": log.fired}
+    return [EventManipulator(events, [], log)], {"end": end, "summary": summary}
 
 
 def _report(result) -> int:  # noqa: ANN001
@@ -290,6 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="default: the one the system file asks for, else jacobi")
     run.add_argument("--extrapolate", action="store_true", help="linear extrapolation of held inputs")
     run.add_argument("--output", action="append", metavar="PATTERN", help="glob of variables to record")
+    run.add_argument("--scenario", metavar="FILE.json", help="a libcosim scenario file (time events) for a system")
     run.add_argument("--output-interval", type=float)
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--isolate", action="store_true",

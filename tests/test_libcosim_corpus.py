@@ -484,3 +484,73 @@ def test_a_broken_ecco_configuration_is_refused_naming_the_line(tmp_path, edit, 
     with pytest.raises(InputError) as info:
         Simulation.from_ssd(path)
     assert str(info.value).startswith(f"{path}:{line}: {message}"), str(info.value)
+
+
+_SCENARIO = """{
+  "defaults": {"model": "v", "variable": "input[0]", "action": "override"},
+  "events": [
+    {"time": 0.2, "value": 2.5},
+    {"time": 0.3, "model": "w", "action": "bias", "value": 1.0},
+    {"time": 0.35, "variable": "input[1]", "value": -4.0},
+    {"time": 0.5, "action": "reset"},
+    {"time": 0.6, "model": "w", "action": "reset"}
+  ],
+  "end": 1.0
+}
+"""
+
+
+def test_a_libcosim_scenario_file_runs_on_a_system_as_in_libcosim(tmp_path):
+    # vector.fmu copies inputs to outputs; v (0.02 s) feeds w (0.01 s). Overrides, a bias on a
+    # connected input and resets, with the defaults filling what an event leaves out.
+    sims = f"""
+        <Simulator name="v" source="{FMI2 / 'vector.fmu'}" stepSize="0.02"/>
+        <Simulator name="w" source="{FMI2 / 'vector.fmu'}"/>"""
+    conns = """<VariableConnection><Variable simulator="v" name="output[0]"/>
+        <Variable simulator="w" name="input[0]"/></VariableConnection>"""
+    path = _osp(tmp_path, sims, 0.01, conns)
+    scenario = tmp_path / "events.json"
+    scenario.write_text(_SCENARIO)
+    done = _cranesim("run", str(path), "--scenario", str(scenario), "--out", str(tmp_path / "out"), "--quiet")
+    assert done.returncode == 0, done.stderr
+    from orchestrator.recording import read_csv
+
+    rows = read_csv(tmp_path / "out" / "results.csv")
+    assert rows["time"][-1] == pytest.approx(1.0)  # the scenario's end: the system has no stop time
+    t = rows["time"]
+
+    def at(time: float, name: str) -> float:
+        return float(rows[name][np.argmin(np.abs(t - time))])
+
+    assert at(0.1, "v.output[0]") == 0.0 and at(0.25, "v.output[0]") == 2.5 and at(0.55, "v.output[0]") == 0.0
+    assert at(0.32, "w.output[0]") == 3.5 and at(0.7, "w.output[0]") == 0.0 and at(0.4, "v.output[1]") == -4.0
+    theirs = run_libcosim(path, 1.0, scenario=scenario, every_step=True)
+    assert len(theirs["w.output[0]"]) == 100
+    worst = compare_with_libcosim(rows, theirs)
+    assert len(worst) == 6 and max(worst.values()) < 1e-9, worst
+    import json
+
+    fired = json.loads((tmp_path / "out" / "summary.json").read_text())["events"]
+    assert [e["time"] for e in fired] == pytest.approx([0.2, 0.3, 0.35, 0.5, 0.6])
+
+
+def test_libcosims_own_scenario_file_is_read_and_its_output_override_refused_by_line(tmp_path):
+    # libcosim's scenario1.json overrides outputs (realOut) too: cranesim acts on inputs only
+    from orchestrator.libcosim_scenario import load_libcosim_scenario
+
+    sims = f"""<Simulator name="slave uno" source="{FMI1_IDENTITY}"/>"""
+    system = Simulation.from_ssd(_osp(tmp_path, sims, 0.1)).system
+    source = CORPUS / "scenarios" / "scenario1.json"
+    with pytest.raises(InputError) as info:
+        load_libcosim_scenario(source, system)
+    assert str(info.value).startswith(f"{source}:14: slave uno.realOut is an output"), str(info.value)
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"events": [\n  {"time": 0.1,}\n]}')
+    with pytest.raises(InputError, match=f"{broken}:2: is not valid JSON"):
+        load_libcosim_scenario(broken, system)
+    unknown = tmp_path / "unknown.json"
+    unknown.write_text('{"events": [\n  {"time": 0.1, "model": "slave dos", "variable": "realIn",'
+                       ' "action": "override", "value": 1}\n]}')
+    with pytest.raises(InputError, match=f"{unknown}:2: model 'slave dos' is not a simulator") as info:
+        load_libcosim_scenario(unknown, system)
+    assert "slave uno" in str(info.value)
