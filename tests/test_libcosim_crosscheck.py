@@ -1,5 +1,7 @@
 """The same SSD through libcosim (libcosimpy, from_ssp_file) and through our master in
-Jacobi mode gives the same trajectories (1e-9 relative to each signal's range)."""
+Jacobi mode gives the same trajectories (1e-9 relative to each signal's range), compared at
+every base step: libcosim read by a last-value observer after each one, cranesim's rows
+holding each unit's last completed values (a slower unit's between its steps too)."""
 
 from __future__ import annotations
 
@@ -12,8 +14,11 @@ from orchestrator.ssp import Parameter, ParameterSet, write_ssv
 
 
 def _agree(ssd, stop):
-    ours = Simulation.from_ssd(ssd).run(stop_time=stop).arrays
-    theirs = run_libcosim(ssd, stop)
+    sim = Simulation.from_ssd(ssd)
+    ours = sim.run(stop_time=stop).arrays
+    theirs = run_libcosim(ssd, stop, every_step=True)
+    steps = round(stop / sim.system.base_step)
+    assert all(len(v) == steps for k, v in theirs.items() if not k.startswith("__") and not k.endswith("__time"))
     worst = compare_with_libcosim(ours, theirs)
     assert worst, "no variable compared"
     return worst
