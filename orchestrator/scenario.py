@@ -4,6 +4,8 @@
     stop_time: 60
     base_step: 0.001                             # optional
     step_sizes: {control: 0.01}                  # optional, per instance
+    parameter_set: calm                          # optional: libcosim's reading of several
+                                                 # ParameterBindings (Simulation.from_ssd)
     parameters: {ship.heave.amplitude: 1.0}
     initial: {crane.boom.angle0: 0.6}            # initial conditions (start values)
     operator:                                    # piecewise-linear [time, value] points
