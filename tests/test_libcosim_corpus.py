@@ -554,3 +554,26 @@ def test_libcosims_own_scenario_file_is_read_and_its_output_override_refused_by_
     with pytest.raises(InputError, match=f"{unknown}:2: model 'slave dos' is not a simulator") as info:
         load_libcosim_scenario(unknown, system)
     assert "slave uno" in str(info.value)
+
+
+def test_a_condition_on_a_slower_unit_fires_when_its_completed_value_meets_it(tmp_path):
+    # x = 10 + t in 0.02 s steps on a 0.01 s base: x >= 10.05 first holds for the value completed
+    # at t = 0.06 (the step to 0.06 has been taken at 0.04, but is not complete there)
+    sims = f"""
+        <Simulator name="example" source="{FMI2 / 'StateInitExample.fmu'}" stepSize="0.02">
+            <InitialValues>
+                <InitialValue variable="Parameters.Integrator1_x0"><Real value="10.0"/></InitialValue>
+            </InitialValues>
+        </Simulator>
+        <Simulator name="w" source="{FMI2 / 'vector.fmu'}"/>"""
+    _osp(tmp_path, sims, 0.01)
+    scenario = tmp_path / "when.yaml"
+    scenario.write_text("system: OspSystemStructure.xml\nstop_time: 0.2\nevents:\n"
+                        "  - {when: 'example.Integrator_out1 >= 10.05', model: w, variable: 'input[0]', "
+                        "action: override, value: 1.0}\n", encoding="utf-8")
+    from orchestrator.scenario import Scenario
+
+    result, _kpis, _assertions = Scenario.load(scenario).run(tmp_path / "out", plots=False)
+    assert result.ok, result.summary.get("error")
+    fired = [e for e in result.summary["events"] if e["kind"] == "condition"]
+    assert len(fired) == 1 and fired[0]["time"] == pytest.approx(0.06, abs=1e-12), fired
