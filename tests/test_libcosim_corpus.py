@@ -27,6 +27,10 @@ CORPUS = Path(__file__).resolve().parent / "data" / "libcosim"
 FMI2 = CORPUS / "fmi2"
 DEMO_SSD = CORPUS / "ssp" / "demo" / "SystemStructure.ssd"
 G = 9.81
+# StateInitExample keeps its parameters in globals that its instances in one process share: an
+# instance starts from the values an earlier one was given. Runs that rely on its own defaults
+# (the constant 1 it integrates) run it in a process of its own (isolate=True).
+SHARED_GLOBALS = "StateInitExample.fmu"
 
 
 def _osp(folder: Path, simulators: str, base: float, connections: str = "", algorithm: str = "fixedStep",
@@ -43,10 +47,10 @@ def _osp(folder: Path, simulators: str, base: float, connections: str = "", algo
     return path
 
 
-def _agree_at_every_base_step(path: Path, stop: float, base: float) -> dict[str, float]:
+def _agree_at_every_base_step(path: Path, stop: float, base: float, isolate: bool = False) -> dict[str, float]:
     """Worst difference per variable between cranesim's rows and libcosim's last values, after
-    checking that every base step was compared."""
-    ours = Simulation.from_ssd(path).run(stop_time=stop).arrays
+    checking that every base step was compared (``isolate``: see :data:`SHARED_GLOBALS`)."""
+    ours = Simulation.from_ssd(path, isolate=isolate).run(stop_time=stop).arrays
     theirs = run_libcosim(path, stop, every_step=True)
     steps = int(round(stop / base))
     names = [k for k in theirs if not k.startswith("__") and not k.endswith(".__time")]
@@ -96,11 +100,11 @@ def test_a_slower_units_row_holds_its_last_completed_value_as_libcosim_reports_i
         </Simulator>
         <Simulator name="dq" source="{FMI2 / 'Dahlquist.fmu'}"/>"""
     path = _osp(tmp_path, sims, 0.01)
-    arrays = Simulation.from_ssd(path).run(stop_time=0.1).arrays
+    arrays = Simulation.from_ssd(path, isolate=True).run(stop_time=0.1).arrays
     t, x = arrays["time"], arrays["example.Integrator_out1"]
     held = 0.02 * np.floor(np.round(t / 0.02, 9))
     assert np.allclose(x, 10.0 + held, rtol=0, atol=1e-12), list(zip(t, x, strict=True))[:4]
-    worst = _agree_at_every_base_step(path, 1.0, 0.01)
+    worst = _agree_at_every_base_step(path, 1.0, 0.01, isolate=True)
     assert max(worst.values()) < 1e-9, worst
 
 
@@ -117,7 +121,7 @@ def test_a_slower_units_row_in_results_csv_holds_its_last_completed_value(tmp_pa
 
     for interval in (None, 0.02):  # rows at every base step, and at every second one
         out = tmp_path / f"out{interval}"
-        assert Simulation.from_ssd(path).run(stop_time=0.3, out_dir=out, output_interval=interval).ok
+        assert Simulation.from_ssd(path, isolate=True).run(stop_time=0.3, out_dir=out, output_interval=interval).ok
         rows = read_csv(out / "results.csv")
         t = rows["time"]
         assert np.allclose(rows["example.Integrator_out1"], 10.0 + 0.03 * np.floor(np.round(t / 0.03, 9)),
@@ -302,8 +306,7 @@ def test_several_parameter_bindings_follow_ssp_1_0_by_default_all_apply_and_late
 
 def test_a_named_parameter_set_reads_the_bindings_as_libcosim_does(tmp_path):
     ssd = _two_sets(tmp_path)
-    # each run in its own process: StateInitExample keeps its parameters in globals shared by
-    # its instances in one process (a later instance starts from an earlier one's values)
+    # each run in its own process (SHARED_GLOBALS)
     calm, rough, first = (Simulation.from_ssd(ssd, parameter_set=name, isolate=True).run(stop_time=0.5).arrays
                           for name in ("calm", "rough", ""))
     assert _start_and_slope(calm) == pytest.approx((10.0, 2.0), abs=1e-12)
@@ -573,7 +576,22 @@ def test_a_condition_on_a_slower_unit_fires_when_its_completed_value_meets_it(tm
                         "action: override, value: 1.0}\n", encoding="utf-8")
     from orchestrator.scenario import Scenario
 
-    result, _kpis, _assertions = Scenario.load(scenario).run(tmp_path / "out", plots=False)
+    result, _kpis, _assertions = Scenario.load(scenario).run(tmp_path / "out", plots=False, isolate=True)
     assert result.ok, result.summary.get("error")
     fired = [e for e in result.summary["events"] if e["kind"] == "condition"]
     assert len(fired) == 1 and fired[0]["time"] == pytest.approx(0.06, abs=1e-12), fired
+
+
+def test_libcosims_dahlquist_and_state_init_configurations_run_as_they_are_and_match_their_analytic_results():
+    # Dahlquist (Reference FMUs): x' = -k x by forward Euler in its own fixed 0.1 s steps, so
+    # x = (1 - 0.1 k)^n after n of them (k = 1); StateInitExample integrates its constant 1 from
+    # x0 = 10. Exact arithmetic up to rounding: 1e-12.
+    dq = CORPUS / "msmi" / "OspSystemStructure_Dahlquist.xml"
+    arrays = Simulation.from_ssd(dq).run(stop_time=1.0).arrays
+    t = arrays["time"]
+    assert np.allclose(arrays["dq.x"], 0.9 ** np.floor(np.round(t / 0.1, 9)), rtol=0, atol=1e-12)
+    assert max(_agree_at_every_base_step(dq, 1.0, 0.01).values()) < 1e-9
+    sie = CORPUS / "msmi" / "OspSystemStructure_StateInitExample.xml"
+    arrays = Simulation.from_ssd(sie, isolate=True).run(stop_time=1.0).arrays
+    assert np.allclose(arrays["example.Integrator_out1"], 10.0 + arrays["time"], rtol=0, atol=1e-12)
+    assert max(_agree_at_every_base_step(sie, 1.0, 0.01, isolate=True).values()) < 1e-9
