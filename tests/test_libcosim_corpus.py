@@ -135,14 +135,15 @@ def test_libcosims_demo_ssp_runs_with_its_parameters_sent_in_initialization_mode
     assert max(worst.values()) < 1e-9, worst
 
 
-def test_libcosims_demo_ssp_matches_a_plain_fmpy_loop():
+def test_libcosims_demo_ssp_matches_a_plain_fmpy_loop_beyond_five_seconds():
+    # the plain loop is the reference where libcosim is not (it may turn the 20-sim crane NaN)
     conns = [("CraneController", f"p_Crane.e[{i}]", "KnuckleBoomCrane", f"p_Crane.e[{i}]") for i in (1, 2, 3)]
     conns += [("KnuckleBoomCrane", f"{v}[{i}]", "CraneController", f"{v}[{i}]")
               for v in ("p_Crane.f", "Act_Limits") for i in (1, 2, 3)]
     units = [RefUnit("CraneController", FMI2 / "CraneController.fmu"),
              RefUnit("KnuckleBoomCrane", FMI2 / "KnuckleBoomCrane.fmu", 1, {"Spring_Joint.k": 0.005, "mt0_init": 69.0})]
-    reference = plain_loop(units, conns, 1e-4, 1.0)
-    ours = Simulation.from_ssd(DEMO_SSD).run(stop_time=1.0).arrays
+    reference = plain_loop(units, conns, 1e-4, 6.0)
+    ours = Simulation.from_ssd(DEMO_SSD).run(stop_time=6.0).arrays
     assert np.array_equal(ours["time"], reference["time"])
     compared = [k for k in reference if k != "time"]
     assert len(compared) == 9
@@ -151,7 +152,7 @@ def test_libcosims_demo_ssp_matches_a_plain_fmpy_loop():
         assert np.max(np.abs(ours[name] - reference[name])) <= 1e-9 * scale, name
     # and without the values the crane is another crane: the test can tell
     bare = plain_loop([units[0], RefUnit("KnuckleBoomCrane", FMI2 / "KnuckleBoomCrane.fmu")], conns, 1e-4, 1.0)
-    apart = {name: float(np.max(np.abs(bare[name] - reference[name])) / np.max(np.abs(reference[name])))
+    apart = {name: float(np.max(np.abs(bare[name] - reference[name][:10001])) / np.max(np.abs(reference[name])))
              for name in compared}
     assert max(apart.values()) > 1e-3, apart
 
