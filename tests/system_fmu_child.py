@@ -77,12 +77,16 @@ class Driver:
 def _run(driver: Driver, spec: dict, t0: float, t1: float, record: dict[str, list]) -> None:
     h = spec["step"]
     n0, n1 = round(t0 / h), round(t1 / h)
+    # the host's clock reads as cranesim's and libcosim's, integer nanoseconds / 1e9: the
+    # timelines are sampled at the same doubles as in the reference run (n * 0.01 is an ulp off
+    # for some n, which the stiff hydraulics turn into 1e-6)
+    h_ns = round(h * 1e9)
     for n in range(n0, n1):
-        t = n * h
+        t = n * h_ns / 1e9
         for name, points in spec.get("timelines", {}).items():
             driver.set(name, value_at(points, t))
-        driver.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        record.setdefault("time", []).append((n + 1) * h)
+        driver.slave.doStep(currentCommunicationPoint=t, communicationStepSize=(n + 1) * h_ns / 1e9 - t)
+        record.setdefault("time", []).append((n + 1) * h_ns / 1e9)
         for name in spec["outputs"]:
             record.setdefault(name, []).append(driver.get(name))
 
