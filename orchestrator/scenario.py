@@ -65,7 +65,7 @@ class Scenario:
     stop_time: float
     base_step: float | None = None
     step_sizes: dict[str, float] = field(default_factory=dict)
-    algorithm: str = "jacobi"
+    algorithm: str | None = None  # None: what the system file asks for (an OSP <Algorithm>), else jacobi
     ecco: dict[str, float] = field(default_factory=dict)
     parameter_set: str | None = None  # libcosim's reading of several ParameterBindings (Simulation.from_ssd)
     parameters: dict[str, Any] = field(default_factory=dict)

@@ -596,3 +596,13 @@ def test_libcosims_dahlquist_and_state_init_configurations_run_as_they_are_and_m
     arrays = Simulation.from_ssd(sie, isolate=True).run(stop_time=1.0).arrays
     assert np.allclose(arrays["example.Integrator_out1"], 10.0 + arrays["time"], rtol=0, atol=1e-12)
     assert max(_agree_at_every_base_step(sie, 1.0, 0.01, isolate=True).values()) < 1e-9
+
+
+def test_a_scenario_on_an_osp_ecco_file_keeps_the_files_algorithm_unless_it_names_one(tmp_path):
+    from orchestrator.scenario import Scenario
+
+    path = tmp_path / "truck.yaml"
+    path.write_text(f"system: {QUARTER_TRUCK}\nstop_time: 0.1\n", encoding="utf-8")
+    assert Scenario.load(path).simulation().algorithm == "ecco"
+    path.write_text(f"system: {QUARTER_TRUCK}\nstop_time: 0.1\nalgorithm: jacobi\n", encoding="utf-8")
+    assert Scenario.load(path).simulation().algorithm == "jacobi"
