@@ -363,7 +363,7 @@ def _check_parameter_set(structure: SystemStructure, name: str | None, file: str
         return
     names = sorted({b.values.name for c in structure.components for b in c.bindings if b.values.name})
     if name not in names:
-        raise InputError(f"{source} names parameter set {name!r}, which no ParameterBinding of {file} has",
+        raise InputError(f"parameter set {name!r} is named by no ParameterBinding of {file}",
                          file=source, expected="one of " + (", ".join(repr(n) for n in names) or "(no named sets)"))
 
 
