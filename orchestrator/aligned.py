@@ -24,34 +24,38 @@ def unit_period(execution: Execution, instance: str) -> int:
 
 
 class AlignedValues:
-    """Values of ``(buffer, index)`` slots latched at their units' step boundaries.
+    """Values of ``(buffer, index)`` slots as of their units' last completed steps, for reads
+    every ``every`` base steps.
 
-    ``slots`` holds (instance, buffer, index); :meth:`latch` at base step k refreshes the slots
-    of every unit whose step ends at k, and must be called at every multiple of
-    :attr:`cadence` (:meth:`read_every` tells a sampler of every n steps how often that is).
+    ``slots`` holds (instance, buffer, index). A slot whose unit is at a step boundary at every
+    read is read from its buffer; the others are latched by :meth:`latch` at their units'
+    boundaries, which must be called at every multiple of :attr:`cadence`.
     """
 
-    def __init__(self, execution: Execution, slots: list[tuple[str, Any, int]]) -> None:
-        self.values: list[Any] = [buf[i] for _, buf, i in slots]
-        groups: dict[int, list[tuple[int, Any, int]]] = {}
-        for pos, (instance, buf, i) in enumerate(slots):
-            groups.setdefault(unit_period(execution, instance), []).append((pos, buf, i))
-        self.periods = {pos: d for d, members in groups.items() for pos, _, _ in members}
-        self._groups = sorted(groups.items())
+    def __init__(self, execution: Execution, slots: list[tuple[str, Any, int]], every: int = 1) -> None:
+        self._latched: list[Any] = []
+        self._slow: dict[int, list[tuple[int, Any, int]]] = {}
+        self.sources: list[tuple[Any, int]] = []  # where read() takes each value from
+        self.periods: list[int] = []
+        for instance, buf, i in slots:
+            d = unit_period(execution, instance)
+            self.periods.append(d)
+            if every % d == 0:
+                self.sources.append((buf, i))
+            else:
+                j = len(self._latched)
+                self._latched.append(buf[i])
+                self._slow.setdefault(d, []).append((j, buf, i))
+                self.sources.append((self._latched, j))
+        self.cadence = math.gcd(every, *self._slow)
+        self.latched = [every % d != 0 for d in self.periods]
 
-    def latched_periods(self, every: int) -> list[int]:
-        """The unit periods that a sampler reading every ``every`` base steps must latch between
-        its reads (a period dividing ``every`` is at a boundary at each read)."""
-        return [d for d, _ in self._groups if every % d]
-
-    def cadence(self, every: int) -> int:
-        """How often (base steps) :meth:`latch` must run for rows every ``every`` base steps."""
-        return math.gcd(every, *self.latched_periods(every))
-
-    def latch(self, k: int) -> list[Any]:
-        values = self.values
-        for d, members in self._groups:
+    def latch(self, k: int) -> None:
+        latched = self._latched
+        for d, members in self._slow.items():
             if k % d == 0:
-                for pos, buf, i in members:
-                    values[pos] = buf[i]
-        return values
+                for j, buf, i in members:
+                    latched[j] = buf[i]
+
+    def read(self) -> list[Any]:
+        return [values[j] for values, j in self.sources]

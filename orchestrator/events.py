@@ -177,7 +177,8 @@ class EventManipulator:
         if self._slots is None:
             self._bind(execution)
         values = self._values
-        for name, value in zip(self._slots, self._aligned.latch(step_index), strict=True):
+        self._aligned.latch(step_index)
+        for name, value in zip(self._slots, self._aligned.read(), strict=True):
             values[name] = value
         for ev in self.condition_events:
             if ev.fired_at is None and ev.when(values):

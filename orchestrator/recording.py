@@ -65,19 +65,21 @@ class _Sampler:
                 raise InputError(f"output interval {self.interval} is not a multiple of the base step "
                                  f"{execution.base_step}", place="outputs.interval",
                                  expected=f"a multiple of {execution.base_step} s")
-        self._aligned = AlignedValues(execution, [(name.partition(".")[0], buf, i) for name, buf, i in self.columns])
+        self._aligned = AlignedValues(execution, [(name.partition(".")[0], buf, i) for name, buf, i in self.columns],
+                                      self.row_every)
         # called at the rows and at the step boundaries of the units latched between them
-        self.every = self._aligned.cadence(self.row_every)
+        self.every = self._aligned.cadence
         for pos, (name, _, _) in enumerate(self.columns):
             instance, _, variable = name.partition(".")
-            period = self._aligned.periods[pos]
             # fetched only when read: at the rows, or at every step of a unit latched between them
-            execution.expose(instance, variable, every=self.row_every if self.row_every % period == 0 else period)
+            period = self._aligned.periods[pos] if self._aligned.latched[pos] else self.row_every
+            execution.expose(instance, variable, every=period)
 
     def _row(self, step_index: int) -> list[Any] | None:
         """The row at ``step_index`` (None between rows); latches at every call."""
-        values = self._aligned.latch(step_index)
-        return values if step_index % self.row_every == 0 else None
+        aligned = self._aligned
+        aligned.latch(step_index)
+        return aligned.read() if step_index % self.row_every == 0 else None
 
 
 class CsvRecorder(_Sampler):
