@@ -59,3 +59,10 @@ class AlignedValues:
 
     def read(self) -> list[Any]:
         return [values[j] for values, j in self.sources]
+
+    def saved(self) -> list[Any]:
+        """The latched values (part of a saved FMU state: a restore must bring them back too)."""
+        return list(self._latched)
+
+    def restore(self, values: list[Any]) -> None:
+        self._latched[:] = values

@@ -29,6 +29,7 @@ FMUs. Semantics (docs/architecture.md):
 from __future__ import annotations
 
 import json
+import math
 import traceback
 from pathlib import Path
 from typing import Any
@@ -97,6 +98,8 @@ class OffshoreCrane(CranesimSlave):
             self._sent[attr] = value
         for _attr, instance, variable in self._outputs:
             execution.expose(instance, variable)
+        self._latch = _OutputLatch([(instance, variable) for _attr, instance, variable in self._outputs])
+        execution.observers.append(self._latch)
         execution.initialize()
         self._execution = execution
         self._read_outputs()
@@ -144,9 +147,10 @@ class OffshoreCrane(CranesimSlave):
             self._execution = None
 
     def _read_outputs(self) -> None:
-        value = self._execution.value
-        for attr, instance, variable in self._outputs:
-            setattr(self, attr, value(instance, variable))
+        # each output as of its inner unit's last completed step (a slower unit's between its
+        # steps too), as a results row holds it
+        for (attr, _instance, _variable), value in zip(self._outputs, self._latch.read(), strict=True):
+            setattr(self, attr, value)
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict[str, Any]:
@@ -156,6 +160,7 @@ class OffshoreCrane(CranesimSlave):
         state["sent"] = dict(self._sent)
         state["failed"] = self._failed
         state["execution"] = None if self._execution is None else save_execution(self._execution)
+        state["latched"] = None if self._execution is None else self._latch.saved()
         return state
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
@@ -166,3 +171,43 @@ class OffshoreCrane(CranesimSlave):
         self._failed = state["failed"]
         if state["execution"] is not None and self._execution is not None:
             restore_execution(self._execution, state["execution"])
+            self._latch.restore(state["latched"])
+
+
+class _OutputLatch:
+    """An inner observer keeping the exposed outputs as of their units' last completed steps
+    (see :mod:`orchestrator.aligned`); called only at the steps where a slower unit completes."""
+
+    def __init__(self, names: list[tuple[str, str]]) -> None:
+        self.names = names
+        self.every = 1
+        self._aligned: Any = None
+
+    def start(self, execution: Any) -> None:
+        from orchestrator.aligned import AlignedValues
+
+        slots = []
+        for instance, variable in self.names:
+            rt = execution.by_name[instance]
+            buf, index = rt.out_index[variable] if variable in rt.out_index else rt.in_index[variable]
+            slots.append((instance, buf.values, index))
+        self._aligned = AlignedValues(execution, slots)
+        # called at the slower units' step boundaries only (the reads come from the outer steps);
+        # with nothing to latch, never
+        slow = [d for d, latched in zip(self._aligned.periods, self._aligned.latched, strict=True) if latched]
+        self.every = math.gcd(*slow) if slow else 1 << 30
+
+    def observe(self, execution: Any, step_index: int, time: float) -> None:
+        self._aligned.latch(step_index)
+
+    def finish(self, execution: Any) -> None:
+        pass
+
+    def read(self) -> list[Any]:
+        return self._aligned.read()
+
+    def saved(self) -> list[Any]:
+        return self._aligned.saved()
+
+    def restore(self, values: list[Any]) -> None:
+        self._aligned.restore(values)

@@ -67,13 +67,14 @@ def drive(mode: str, fmu: Path, spec: dict, tmp_path: Path, timeout: float = 600
         return {k: data[k] for k in data.files}, proc.stdout
 
 
-def reference(ssd: Path, parameters: dict, timelines: dict, stop_time: float, outputs: list[str]) -> dict:
+def reference(ssd: Path, parameters: dict, timelines: dict, stop_time: float, outputs: list[str],
+              interval: float = OUTER_STEP) -> dict:
     """cranesim's master on the same system, parameters and operator timeline."""
     sim = Simulation.from_ssd(ssd, parameters=parameters)
     apply_holding_efforts(sim.system, set())
     lines = [Timeline(*name.split(".", 1), [p[0] for p in points], [p[1] for p in points])
              for name, points in timelines.items()]
-    result = sim.run(stop_time=stop_time, outputs=outputs, output_interval=OUTER_STEP,
+    result = sim.run(stop_time=stop_time, outputs=outputs, output_interval=interval,
                      manipulators=[TimelineManipulator(lines)])
     assert result.ok, result.summary.get("error")
     return result.arrays
@@ -125,6 +126,20 @@ def test_the_system_fmu_driven_by_fmpy_equals_cranesim_run_on_the_demo_at_every_
     assert_parity(fmu_arrays, ref, COMPARED)
     # the demo did what it does: hoisted, moved out, compensated
     assert fmu_arrays["crane.tip.x"][-1] - fmu_arrays["crane.tip.x"][0] > 3.0
+
+
+def test_outer_steps_finer_than_the_slower_inner_units_give_their_last_completed_values(ideal_fmu, tmp_path):
+    # 2 ms outer steps on the 1 ms crane and the 10 ms ship: ship.heave holds the value of the
+    # ship's last completed step for five outer steps, as a results row at 2 ms holds it
+    step, stop = 0.002, 1.0
+    spec = {"stop_time": stop, "step": step, "parameters": DEMO_PARAMETERS, "timelines": DEMO_TIMELINES,
+            "outputs": COMPARED}
+    fmu_arrays, _ = drive("run", ideal_fmu, spec, tmp_path)
+    assert len(fmu_arrays["time"]) == round(stop / step)
+    ref = reference(IDEAL, DEMO_PARAMETERS, DEMO_TIMELINES, stop, COMPARED, interval=step)
+    assert_parity(fmu_arrays, ref, COMPARED)
+    heave = fmu_arrays["ship.heave"]
+    assert np.all(heave[0:4] == heave[0]) and heave[4] != heave[3]  # changes at 0.01 s, the 5th row
 
 
 def test_the_system_fmu_starts_at_rest_with_a_changed_payload(ideal_fmu, tmp_path):
