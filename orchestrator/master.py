@@ -807,12 +807,12 @@ def _dependency_order(runtimes: list[UnitRuntime], transfers: list[Transfer]) ->
 
 def _clock_of(start: float, base: float) -> tuple[Any, Any, float]:
     """(origin, step, scale) of the clock t(k) = (origin + k * step) / scale: integer
-    nanoseconds as in libcosim where start and base step are whole nanoseconds (to 1e-6 ns;
-    libcosim truncates the base step, cranesim rounds it: 3e-4 s is 299999.99999999994 ns as a
-    double), else the plain start + k * base."""
+    nanoseconds as in libcosim where start and base step are whole nanoseconds (up to the
+    rounding of the product; libcosim truncates the base step, cranesim rounds it: 3e-4 s is
+    299999.99999999994 ns as a double), else the plain start + k * base."""
     ns = [x * 1e9 for x in (start, base)]
     whole = [round(x) for x in ns]
-    if whole[1] >= 1 and all(abs(x - n) <= 1e-6 for x, n in zip(ns, whole, strict=True)):
+    if whole[1] >= 1 and all(abs(x - n) <= max(1e-6, 1e-12 * abs(x)) for x, n in zip(ns, whole, strict=True)):
         return whole[0], whole[1], 1e9
     return start, base, 1.0
 

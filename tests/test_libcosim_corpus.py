@@ -606,3 +606,15 @@ def test_a_scenario_on_an_osp_ecco_file_keeps_the_files_algorithm_unless_it_name
     assert Scenario.load(path).simulation().algorithm == "ecco"
     path.write_text(f"system: {QUARTER_TRUCK}\nstop_time: 0.1\nalgorithm: jacobi\n", encoding="utf-8")
     assert Scenario.load(path).simulation().algorithm == "jacobi"
+
+
+def test_the_masters_clock_reads_whole_nanoseconds_as_libcosims_does():
+    from orchestrator.master import _clock_of
+
+    origin, step, scale = _clock_of(0.01, 1e-4)
+    assert (origin, step, scale) == (10_000_000, 100_000, 1e9)
+    # k * 1e-4 and k * 100000 / 1e9 differ in the last bit for some k: the clock gives the latter
+    k = next(k for k in range(1, 1000) if k * 1e-4 != k * 100_000 / 1e9)
+    assert (origin + k * step) / scale == (10_000_000 + k * 100_000) / 1e9
+    assert _clock_of(0.0, 3e-4)[1] == 300_000  # rounded (libcosim truncates it to 299999 ns)
+    assert _clock_of(0.0, 1 / 3) == (0.0, 1 / 3, 1.0)  # no whole number of ns: start + k * base
