@@ -70,6 +70,7 @@ class OffshoreCrane(CranesimSlave):
         self._base_step = float(self._interface["base_step"])
         self._start_time = 0.0
         self._execution: Any = None
+        self._output_attrs: list[str] | None = None
         self._sent: dict[str, Any] = {}
         self._failed: str | None = None
 
@@ -148,9 +149,13 @@ class OffshoreCrane(CranesimSlave):
 
     def _read_outputs(self) -> None:
         # each output as of its inner unit's last completed step (a slower unit's between its
-        # steps too), as a results row holds it
-        for (attr, _instance, _variable), value in zip(self._outputs, self._latch.read(), strict=True):
-            setattr(self, attr, value)
+        # steps too), as a results row holds it; the latch reads the master's buffers through
+        # slots resolved once. Outputs are plain instance attributes (declare() sets them): one
+        # dict update sets them all.
+        attrs = self._output_attrs
+        if attrs is None:
+            attrs = self._output_attrs = [attr for attr, _instance, _variable in self._outputs]
+        self.__dict__.update(zip(attrs, self._latch.read(), strict=True))
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict[str, Any]:
