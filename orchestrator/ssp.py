@@ -428,11 +428,18 @@ def package_names(package: Path, folder: Path) -> Iterator[None]:
         yield
     except InputError as exc:
         inside = str(folder)
-        for attribute in ("file", "message"):
-            text = getattr(exc, attribute)
-            if text and inside in text:
-                setattr(exc, attribute, text.replace(inside + "/", f"{package}!").replace(inside, str(package)))
-        raise InputError(exc.message, file=exc.file, line=exc.line, place=exc.place, expected=exc.expected) from None
+
+        def renamed(error: InputError) -> InputError:
+            texts = [getattr(error, a) for a in ("file", "message", "expected")]
+            texts = [t.replace(inside + "/", f"{package}!").replace(inside, str(package)) if t else t
+                     for t in texts]
+            return InputError(texts[1], file=texts[0], line=error.line, place=error.place, expected=texts[2])
+
+        from orchestrator.errors import InputErrors
+
+        if isinstance(exc, InputErrors):
+            raise InputErrors([renamed(p) for p in exc.problems]) from None
+        raise renamed(exc) from None
 
 
 def read_ssd(path: str | Path, extract_dir: Path | None = None) -> SystemStructure:
