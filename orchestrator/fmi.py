@@ -226,16 +226,6 @@ class SlaveInstance:
         self._check(f"fmi2Get{type_name}", self.bind_get(buffer)())
         return list(buffer.values)
 
-    @classmethod
-    def open(cls, model_description: ModelDescription, unzip_dir: Path, instance_name: str,
-             log_sink: Callable[[LogRecord], None] | None = None) -> SlaveInstance:
-        """The slave for an FMU's FMI version (FMI 1.0: :class:`orchestrator.fmi1.Fmi1SlaveInstance`)."""
-        if model_description.fmiVersion == "1.0":
-            from orchestrator.fmi1 import Fmi1SlaveInstance
-
-            return Fmi1SlaveInstance(model_description, unzip_dir, instance_name, log_sink)
-        return cls(model_description, unzip_dir, instance_name, log_sink)
-
     def set_string(self, vrs: list[int], values: list[str]) -> None:
         """fmi2SetString; the text goes as UTF-8 (fmpy's own setString encodes what it is given,
         so it must not be handed bytes: passing it encoded text raised AttributeError)."""

@@ -158,3 +158,12 @@ class Fmi1SlaveInstance(SlaveInstance):
         self._check("fmiGetString", self._raw("GetString")(self._component_address(), ctypes.addressof(vr_array),
                                                           len(vrs), ctypes.addressof(text)))
         return [(v or b"").decode("utf-8", errors="replace") for v in text]
+
+
+def open_slave(model_description: ModelDescription, unzip_dir: Path, instance_name: str,
+               log_sink: Callable[[LogRecord], None] | None = None) -> SlaveInstance:
+    """The slave for an FMU's FMI version: :class:`Fmi1SlaveInstance` for FMI 1.0, else
+    :class:`orchestrator.fmi.SlaveInstance` (it lives here so that fmi.py needs no fmi1)."""
+    if model_description.fmiVersion == "1.0":
+        return Fmi1SlaveInstance(model_description, unzip_dir, instance_name, log_sink)
+    return SlaveInstance(model_description, unzip_dir, instance_name, log_sink)

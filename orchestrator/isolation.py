@@ -31,10 +31,10 @@ class UnitProcessDied(Exception):
 def _serve(conn, md_path: str, unzip_dir: str, instance_name: str) -> None:  # noqa: ANN001 - child entry point
     from fmpy import read_model_description
 
-    from orchestrator.fmi import SlaveInstance
+    from orchestrator.fmi1 import open_slave
 
     md = read_model_description(md_path, validate=False)
-    slave = SlaveInstance.open(md, Path(unzip_dir), instance_name)
+    slave = open_slave(md, Path(unzip_dir), instance_name)
     get_buffers: dict[str, Buffer] = {}
     set_buffers: dict[str, Buffer] = {}
     sent_logs = 0

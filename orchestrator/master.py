@@ -891,7 +891,9 @@ class Execution:
 
     # ------------------------------------------------------------------ set-up
     def instantiate(self) -> None:
-        slave_type = SlaveInstance.open
+        from orchestrator.fmi1 import open_slave
+
+        slave_type = open_slave
         if self.isolate:
             from orchestrator.isolation import RemoteSlave
 

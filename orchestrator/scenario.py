@@ -4,8 +4,6 @@
     stop_time: 60
     base_step: 0.001                             # optional
     step_sizes: {control: 0.01}                  # optional, per instance
-    parameter_set: calm                          # optional: libcosim's reading of several
-                                                 # ParameterBindings (Simulation.from_ssd)
     parameters: {ship.heave.amplitude: 1.0}
     initial: {crane.boom.angle0: 0.6}            # initial conditions (start values)
     operator:                                    # piecewise-linear [time, value] points
@@ -16,6 +14,9 @@
     outputs: {interval: 0.01, variables: ["crane.*", "control.*"]}
     kpis: {window: [20, 60]}
     assert: ["heave_compensation_efficiency > 0.95"]
+
+``parameter_set: NAME`` (optional) reads several ParameterBindings of a component as libcosim
+does: only the sets of that name ('' : each component's first; see Simulation.from_ssd).
 
 Every mistake is an :class:`InputError` naming the file, the line and the field.
 """
@@ -529,7 +530,7 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
     from orchestrator.realtime import realtime_from_args
 
     ignored = [flag for flag, given in (("--base-step", getattr(args, "base_step", None) is not None),
-                                        ("--algorithm", getattr(args, "algorithm", "jacobi") != "jacobi"),
+                                        ("--algorithm", getattr(args, "algorithm", None) not in (None, "jacobi")),
                                         ("--extrapolate", getattr(args, "extrapolate", False)),
                                         ("--output", bool(getattr(args, "output", None))),
                                         ("--output-interval", getattr(args, "output_interval", None) is not None))

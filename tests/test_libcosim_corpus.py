@@ -391,12 +391,12 @@ def test_an_fmi1_cosimulation_fmu_runs_and_passes_each_type_through(tmp_path):
 
 
 def test_an_fmi1_slave_takes_and_gives_back_a_string():
-    from orchestrator.fmi import SlaveInstance
+    from orchestrator.fmi1 import open_slave
     from orchestrator.system import describe_fmu, variables_of
 
     md, unzip = describe_fmu(FMI1_IDENTITY)
     variables = variables_of(md)
-    slave = SlaveInstance.open(md, unzip, "strings")
+    slave = open_slave(md, unzip, "strings")
     slave.instantiate()
     slave.set_string([variables["stringIn"].vr], ["Grüße"])
     slave.setup_experiment(0.0, 1.0)
