@@ -186,6 +186,37 @@ def test_the_deck_accelerates_exactly_as_prescribed():
         model.inputs.heave, model.inputs.roll, model.inputs.pitch)[2], abs=1e-9)
 
 
+@pytest.mark.parametrize("every", [1, 10], ids=["deck sampled every 1 ms", "every 10 ms"])
+def test_the_lean_step_follows_the_substep_path_to_the_deck_extrapolation_error(every):
+    w = 2 * math.pi / 10.0
+
+    def drive(t, inp):  # the deck as a slower ship unit samples it, held in between
+        ts = math.floor(round(t / 0.001) / every) * every * 0.001
+        inp.heave, inp.heave_rate, inp.heave_acc = math.sin(w * ts), w * math.cos(w * ts), -w * w * math.sin(w * ts)
+        inp.roll, inp.roll_rate, inp.roll_acc = 0.05 * inp.heave, 0.05 * inp.heave_rate, 0.05 * inp.heave_acc
+
+    def run(lean):
+        model = CraneMultibodyModel(P)
+        model.inputs.wire_length = 20.0
+        drive(0.0, model.inputs)
+        model.reset(*v.OVER_SIDE, 0.03, 0.0)
+        if not lean:  # every step through the general path: the deck joints written at its start
+            model._lean = False
+            model._update_lean()
+        hold = v.hold_at(model, stiffness=1e8, damping=1e7)
+        return v.simulate(model, 8.0, hold=hold, drive=drive, record=("load_z", "load_x", "wire_tension", "base_z"))
+
+    lean, general = run(True), run(False)
+    # The two differ only in where a new deck sample's extrapolation error (jerk T^2 / 2 in
+    # velocity: 1.2e-5 m/s for a 1 m / 10 s heave sampled every 10 ms) meets the joints: at the
+    # step's start or at the previous one's end. 1e-7 m and 1 N (1e-5 of the weight) bound that
+    # one-step shift; measured 3e-10 m and 0.002 N (1 ms), 5e-9 m and 0.03 N (10 ms).
+    assert np.max(np.abs(lean["load_z"] - general["load_z"])) < 1e-7
+    assert np.max(np.abs(lean["load_x"] - general["load_x"])) < 1e-7
+    assert np.max(np.abs(lean["wire_tension"] - general["wire_tension"])) < 1.0
+    assert np.array_equal(lean["base_z"], general["base_z"])  # the deck itself as prescribed, exactly
+
+
 def test_roll_and_pitch_move_the_crane_base_as_the_rotation_prescribes():
     omega = 2 * math.pi / 12.0
 
@@ -250,6 +281,30 @@ def test_divergence_is_reported_not_hidden():
             model.step(0.001)
 
 
+def test_a_step_size_off_by_rounding_is_the_same_step():
+    # libcosim's 1 ms steps from its nanosecond clock, as doubles: 0.001 give or take an ulp
+    jittered = (0.001, 0.0009999999999999992, 0.0010000000000000009)
+
+    def run(sizes):
+        model = CraneMultibodyModel(P)
+        model.inputs.wire_length = 20.0
+        model.inputs.heave_acc = 0.3
+        model.reset(*v.OVER_SIDE, 0.03, 0.0)
+        hold = v.hold_at(model, stiffness=1e8, damping=1e7)
+        zs = []
+        for i in range(500):
+            hold.apply(model)
+            model.step(sizes[i % len(sizes)])
+            zs.append(model.outputs.load_z)
+        return model, np.array(zs)
+
+    exact, z_exact = run((0.001,))
+    model, z = run(jittered)
+    assert model.model.opt.timestep == 0.001  # MuJoCo kept the first step's h: the path of 1 ms exactly
+    # only the deck's age moves by the ulps (the heave's extrapolation): 1e-12 m after 0.5 s
+    assert np.max(np.abs(z - z_exact)) < 1e-12
+
+
 def test_substeps_split_a_long_communication_step():
     model = CraneMultibodyModel(replace(P, locked=True))
     model.inputs.wire_length = 20.0
@@ -260,3 +315,43 @@ def test_substeps_split_a_long_communication_step():
     assert model.model.opt.timestep == pytest.approx(0.0025 / 3)  # 3 equal substeps, none longer than 1 ms
     model.step(0.0005)
     assert model.model.opt.timestep == pytest.approx(0.0005)
+
+
+# ---------------------------------------------------------------------- slack and snap
+@pytest.mark.parametrize("locked", [False, True], ids=["free crane", "locked crane"])
+def test_a_wire_going_slack_and_snapping_taut_without_damping_conserves_energy(locked):
+    r = v.slack_snap(replace(P, wire_damping_ratio=0.0), locked=locked)
+    slack = r["distance"] < r["length"]
+    # it really goes slack and taut again, several times (each bounce returns to the slack length)
+    assert np.count_nonzero(np.diff(slack.astype(int)) == 1) >= 3
+    # The energy the snaps exchange: the fall through the slack and the peak stretch, as strain.
+    exchanged = P.load_mass * P.gravity * (0.5 + np.max(r["distance"] - r["length"]))
+    e, t = r["energy"], r["time"]
+    # No drift: the mean over the last second against the first, 0.2 % of the exchange
+    # (measured 0.008 % free, 0.02 % locked). A wire that pulled while slack, pushed, or took
+    # its law from another step than MuJoCo's force would gain or lose its work every snap.
+    assert abs(e[t > 5.0].mean() - e[(t > 0.0) & (t <= 1.0)].mean()) < 0.002 * exchanged
+    # Bounded on the way: semi-implicit Euler's energy error oscillates with each vibration,
+    # (w h) / 2 of its energy (the bounce: w = 23.5 rad/s, 1.2 % at h = 1 ms; the free crane's
+    # stiff holding cylinders ring faster) plus, at each switch inside a step, a step's work of
+    # the jump in force: 3 % (measured 2.0 % free, 0.9 % locked).
+    assert np.max(np.abs(e - e[0])) < 0.03 * exchanged
+
+
+@pytest.mark.parametrize("locked", [False, True], ids=["free crane", "locked crane"])
+def test_a_snapping_damped_wire_never_pulls_while_slack_and_only_takes_energy_out(locked):
+    r = v.slack_snap(P, locked=locked)
+    slack = r["distance"] <= r["length"]
+    assert np.count_nonzero(slack) > 100 and np.count_nonzero(~slack) > 100
+    # MuJoCo applies the force of a step's start state: a step that began slack applied none,
+    # damper included (an undamped spring-only clamp would pull while the slack wire closes)
+    assert np.all(r["applied"][1:][slack[:-1]] == 0.0)
+    assert np.all(r["tension"][1:][slack[1:]] == 0.0)  # row 0: the outputs from before the drop
+    assert np.all(r["applied"] >= 0.0) and np.all(r["tension"] >= 0.0)  # a wire never pushes
+    # The damper can only take energy out: above the start, the energy may rise by no more than
+    # the undamped run's integration error (3 % of the exchange, as above; measured: it never
+    # rises), and the bounces die down (the damper works on every snap: 71-77 % of the
+    # exchange gone after six seconds).
+    exchanged = P.load_mass * P.gravity * (0.5 + np.max(r["distance"] - r["length"]))
+    assert np.max(r["energy"] - r["energy"][0]) < 0.03 * exchanged
+    assert r["energy"][-1] < r["energy"][0] - 0.2 * exchanged

@@ -35,10 +35,21 @@ class CircuitSlave(CranesimSlave):
           description="A pressure is below cavitation.pressure (absolute): the oil cannot follow")
         for name, unit, description, minimum, default in parameters:
             d(name, "parameter", default, unit=unit, description=description, minimum=minimum)
+        d("solver.kernel", "parameter", "c",
+          description="Circuit kernel: c (generated C, Rodas3, one call per step) or python (the reference)")
+        d("solver.restart", "parameter", False,
+          description="Python kernel: restart the integrator at every input change (slower, the accurate reference)")
+        d("solver.atol_scale", "parameter", 1.0, unit="1", minimum=0.0,
+          description="Factor on the circuit's absolute tolerances (10 Pa for a pressure), for tight reference runs")
         self._model: Any = None
         self._state: Any = None
         self._error: str | None = None
         self._cavitating = False
+
+    @classmethod
+    def native_models(cls) -> list[Any]:
+        """The compiled circuits whose C kernels ``cranesim build`` puts into the FMU (default parameters)."""
+        return [cls.model_class().compiled]
 
     # hooks a unit provides
     def _parameters(self) -> Any:
@@ -64,6 +75,8 @@ class CircuitSlave(CranesimSlave):
             self._model = self.model_class(self._parameters())
             self._state = self._model.make_state(self._inputs())
             self._error = None
+            for note in getattr(self._model, "kernel_notes", ()):
+                self.log(note, Fmi2Status.warning)
             self._publish()
         except Exception as exc:  # noqa: BLE001 - an exception here would become fmi2Fatal
             self._model = self._state = None
