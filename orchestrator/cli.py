@@ -133,6 +133,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     target = Path(args.target)
     overrides = dict(_parse_assignment(s) for s in args.set or [])
     if target.suffix.lower() in (".yaml", ".yml"):
+        if getattr(args, "scenario", None):
+            raise InputError("--scenario adds a libcosim scenario to a system file; a scenario YAML has its own "
+                             "events", file=str(args.scenario), expected="cranesim run SYSTEM --scenario FILE.json")
         try:
             from orchestrator.scenario import run_scenario_file
         except ImportError:
@@ -149,8 +152,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         outdir.check_out_dir(args.out, make=False)
     sim = Simulation.from_ssd(target, overrides, base_step=args.base_step, algorithm=args.algorithm,
                               extrapolate=args.extrapolate, isolate=args.isolate, direct=args.direct,
-                              step_timeout=args.step_timeout)
+                              step_timeout=args.step_timeout, parameter_set=args.parameter_set)
+    if not args.quiet:
+        for warning in sim.system.warnings:
+            print(f"cranesim: warning: {warning}", file=sys.stderr)
     stop = args.stop_time if args.stop_time is not None else sim.system.structure.stop_time
+    scenario_manipulators, scenario_summary = _libcosim_scenario(args, sim)
+    if stop is None:
+        stop = scenario_summary.get("end")
     if stop is None:
         raise InputError("the system has no DefaultExperiment stopTime", file=str(target),
                          expected="--stop-time SECONDS")
@@ -163,7 +172,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = sim.run(stop_time=stop, start_time=args.start_time, out_dir=out_dir, outputs=args.output or None,
                      output_interval=args.output_interval, keep_in_memory=False, progress=progress,
                      observers=list(realtime.observers) if realtime else (),
-                     manipulators=list(realtime.manipulators) if realtime else ())
+                     manipulators=scenario_manipulators + (list(realtime.manipulators) if realtime else []),
+                     extra_summary=scenario_summary.get("summary"))
     if realtime is not None:
         from orchestrator.simulation import write_summary_or_report
 
@@ -173,6 +183,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     write_replay_if_possible(out_dir)
     return _report(result)
+
+
+def _libcosim_scenario(args: argparse.Namespace, sim) -> tuple[list, dict[str, Any]]:  # noqa: ANN001
+    """``--scenario file.json``: libcosim's scenario events as manipulators (and its end time)."""
+    if not getattr(args, "scenario", None):
+        return [], {}
+    from orchestrator.events import EventLog, EventManipulator
+    from orchestrator.libcosim_scenario import load_libcosim_scenario
+
+    events, end = load_libcosim_scenario(args.scenario, sim.system)
+    log = EventLog()
+    summary = {"scenario": str(args.scenario), "events": log.fired}
+    return [EventManipulator(events, [], log)], {"end": end, "summary": summary}
 
 
 def _report(result) -> int:  # noqa: ANN001
@@ -390,13 +413,19 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE",
                      help="set a parameter or input start value in the variable's SI unit, e.g. "
                           "crane.load.mass=20000 (repeatable; default: the system's and scenario's values)")
-    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default="jacobi",
-                     help="master algorithm of a system run (default: jacobi; a scenario has its algorithm:)")
+    run.add_argument("--parameter-set", metavar="NAME",
+                     help="read several ParameterBindings as libcosim does: only the sets named NAME "
+                          "('' : each component's first; default: SSP 1.0, all apply, later ones win)")
+    run.add_argument("--algorithm", choices=["jacobi", "gauss-seidel", "ecco"], default=None,
+                     help="master algorithm of a system run (default: the one the system file asks for, "
+                          "else jacobi; a scenario has its algorithm:)")
     run.add_argument("--extrapolate", action="store_true",
                      help="linear extrapolation of held inputs (jacobi only; default: off, inputs held)")
     run.add_argument("--output", action="append", metavar="PATTERN",
                      help="glob of instance.variable to record, e.g. 'crane.load.*' (repeatable; default: "
                           "every output)")
+    run.add_argument("--scenario", metavar="FILE.json",
+                     help="a libcosim scenario file (time events) for a system (default: none)")
     run.add_argument("--output-interval", type=_positive_seconds, metavar="SECONDS",
                      help="recording interval in s, a multiple of the base step (default: every base step)")
     run.add_argument("--quiet", action="store_true", help="no progress bar (default: shown on a terminal)")

@@ -15,6 +15,9 @@
     kpis: {window: [20, 60]}
     assert: ["heave_compensation_efficiency > 0.95"]
 
+``parameter_set: NAME`` (optional) reads several ParameterBindings of a component as libcosim
+does: only the sets of that name ('' : each component's first; see Simulation.from_ssd).
+
 Every mistake is an :class:`InputError` naming the file, the line and the field.
 """
 
@@ -44,7 +47,7 @@ from orchestrator.kpis import KPI_NAMES, signals_needed
 from orchestrator.yaml_lines import LineDict, LineList, check_keys, load_mapping
 
 _FIELDS = ("name", "description", "system", "stop_time", "base_step", "step_sizes", "algorithm", "ecco",
-           "parameters", "initial", "operator", "events", "outputs", "kpis", "assert")
+           "parameter_set", "parameters", "initial", "operator", "events", "outputs", "kpis", "assert")
 _ECCO_FIELDS = ("initial_step", "min_step", "max_step", "abs_tolerance", "rel_tolerance", "safety_factor", "p_gain",
                 "i_gain", "min_change_rate", "max_change_rate", "rollback", "max_retries")
 
@@ -64,8 +67,9 @@ class Scenario:
     stop_time: float
     base_step: float | None = None
     step_sizes: dict[str, float] = field(default_factory=dict)
-    algorithm: str = "jacobi"
+    algorithm: str | None = None  # None: what the system file asks for (an OSP <Algorithm>), else jacobi
     ecco: dict[str, float] = field(default_factory=dict)
+    parameter_set: str | None = None  # libcosim's reading of several ParameterBindings (Simulation.from_ssd)
     parameters: dict[str, Any] = field(default_factory=dict)
     timelines: list[Timeline] = field(default_factory=list)
     time_events: list[TimeEvent] = field(default_factory=list)
@@ -126,6 +130,11 @@ class Scenario:
             sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
         if "algorithm" in doc:
             sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
+        if "parameter_set" in doc:
+            if not isinstance(doc["parameter_set"], str):
+                raise InputError("parameter_set must be text", file=file, line=doc.lines["parameter_set"],
+                                 expected="the name of a parameter set, or '' for each component's first binding")
+            sc.parameter_set = doc["parameter_set"]
         if "ecco" in doc:
             ecco = v.mapping("ecco")
             check_keys(ecco, _ECCO_FIELDS, file, "ecco")
@@ -208,10 +217,17 @@ class Scenario:
         origins: dict[str, tuple[str | None, int | None]] = {
             k: (str(self.path), self.parameter_lines.get(k)) for k in self.parameters}
         origins.update({k: (None, None) for k in overrides or {}})
-        sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
-                                  algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
-                                  direct=direct, ecco=self.ecco, parameter_origins=origins,
-                                  step_timeout=step_timeout)
+        try:
+            sim = Simulation.from_ssd(self.system, params, base_step=self.base_step, step_sizes=self.step_sizes,
+                                      algorithm=self.algorithm, parameter_source=str(self.path), isolate=isolate,
+                                      direct=direct, ecco=self.ecco, parameter_origins=origins,
+                                      step_timeout=step_timeout, parameter_set=self.parameter_set)
+        except InputError as exc:
+            if exc.file == str(self.path) and exc.line is None and "parameter_set" in self.lines \
+                    and "parameter set" in exc.message:
+                raise InputError(exc.message, file=exc.file, line=self.lines["parameter_set"],
+                                 expected=exc.expected) from None
+            raise
         self._check_against(sim.system)
         return sim
 
@@ -551,7 +567,7 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
     from orchestrator.realtime import realtime_from_args
 
     ignored = [flag for flag, given in (("--base-step", getattr(args, "base_step", None) is not None),
-                                        ("--algorithm", getattr(args, "algorithm", "jacobi") != "jacobi"),
+                                        ("--algorithm", getattr(args, "algorithm", None) not in (None, "jacobi")),
                                         ("--extrapolate", getattr(args, "extrapolate", False)),
                                         ("--output", bool(getattr(args, "output", None))),
                                         ("--output-interval", getattr(args, "output_interval", None) is not None))

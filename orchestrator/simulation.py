@@ -145,20 +145,28 @@ class Simulation:
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
-                 step_sizes: dict[str, float] | None = None, algorithm: str = "jacobi",
+                 step_sizes: dict[str, float] | None = None, algorithm: str | None = None,
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
                  direct: bool = False, ecco: dict[str, float] | None = None,
                  parameter_origins: dict[str, tuple[str | None, int | None]] | None = None,
-                 step_timeout: float | None = None) -> Simulation:
+                 step_timeout: float | None = None, parameter_set: str | None = None) -> Simulation:
         """Load and check the system at ``path`` with ``parameters`` (``{"crane.load.mass": 20000.0}``)
         on top of its own values; a wrong parameter is blamed on ``parameter_origins[name]``
-        (file, line) when given, else on ``parameter_source``."""
+        (file, line) when given, else on ``parameter_source``.
+
+        ``parameter_set``: None reads several ParameterBindings of a component as SSP 1.0 does
+        (all apply, later ones win); a name picks libcosim's named set, "" its default (each
+        component's first binding). ``algorithm`` None: the one the file asks for (an OSP
+        ``<Algorithm>``), else jacobi."""
         system = load_system(path, parameters, base_step=base_step, step_sizes=step_sizes,
-                             override_source=parameter_source, override_origins=parameter_origins)
+                             override_source=parameter_source, override_origins=parameter_origins,
+                             parameter_set=parameter_set)
         from orchestrator.holding import apply_holding_efforts
 
         apply_holding_efforts(system, set(parameters or {}))  # the same start equilibrium on every route
-        return cls(system, algorithm, extrapolate, isolate, direct, ecco, step_timeout)
+        chosen = algorithm or system.structure.algorithm or "jacobi"
+        return cls(system, chosen, extrapolate, isolate, direct, {**system.structure.ecco, **(ecco or {})},
+                   step_timeout)
 
     def _make_algorithm(self):  # noqa: ANN202
         if self.algorithm == "gauss-seidel":
@@ -169,7 +177,13 @@ class Simulation:
             base = self.system.base_step
             fields = {"initial_step": base, "min_step": base, "max_step": 100 * base}
             fields.update(self.ecco)
+            # an OSP file's ECCO runs as libcosim runs it (orchestrator.ecco_osp)
+            as_libcosim = fields.pop("libcosim", 0.0)
             try:
+                if as_libcosim:
+                    from orchestrator.ecco_osp import LibcosimEccoAlgorithm
+
+                    return LibcosimEccoAlgorithm(EccoParameters(**fields))
                 return EccoAlgorithm(EccoParameters(**fields))
             except TypeError as exc:
                 raise InputError(f"ECCO parameters: {exc}", expected="initial_step, min_step, max_step, "

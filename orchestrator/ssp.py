@@ -7,7 +7,9 @@ step sizes and the base step use the Open Simulation Platform annotations, whose
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -86,10 +88,21 @@ class Component:
                 return c
         return None
 
-    def parameter_values(self) -> dict[str, Parameter]:
-        """Bound parameter values by variable name; later bindings override earlier ones."""
+    def parameter_values(self, parameter_set: str | None = None) -> dict[str, Parameter]:
+        """Bound parameter values by variable name.
+
+        ``None`` reads the bindings as SSP 1.0 says: all of them apply, a later binding's
+        value taking priority. A name reads them as libcosim does: only the bindings whose
+        parameter set has that name; the empty name is libcosim's default set, each
+        component's first binding (see README, "System files")."""
         values: dict[str, Parameter] = {}
-        for binding in self.bindings:
+        if parameter_set is None:
+            bindings = self.bindings
+        elif parameter_set == "":
+            bindings = self.bindings[:1]
+        else:
+            bindings = [b for b in self.bindings if b.values.name == parameter_set]
+        for binding in bindings:
             for p in binding.values.parameters:
                 name = p.name[len(binding.prefix):] if binding.prefix and p.name.startswith(binding.prefix) else p.name
                 values[name] = p
@@ -132,6 +145,12 @@ class SystemStructure:
     base_step: float | None = None
     power_bonds: list[PowerBond] = field(default_factory=list)
     path: Path | None = None
+    # what messages call the file when ``path`` is a temporary copy (``X.ssp!SystemStructure.ssd``)
+    label: str | None = None
+    # the master algorithm the file asks for (an OSP <Algorithm>) and its ECCO parameters
+    # (orchestrator.master.EccoParameters fields, from an OSP <EccoConfiguration>)
+    algorithm: str | None = None
+    ecco: dict[str, float] = field(default_factory=dict)
 
     def component(self, name: str) -> Component | None:
         for c in self.components:
@@ -374,6 +393,28 @@ def safe_extract(archive: Path, dest: Path) -> None:
     extract(archive, dest)
 
 
+@contextlib.contextmanager
+def package_names(package: Path, folder: Path) -> Iterator[None]:
+    """Errors about files extracted from ``package`` into ``folder`` name them as
+    ``package!inner/path``, not by the temporary folder the user never saw."""
+    try:
+        yield
+    except InputError as exc:
+        inside = str(folder)
+
+        def renamed(error: InputError) -> InputError:
+            texts = [getattr(error, a) for a in ("file", "message", "expected")]
+            texts = [t.replace(inside + "/", f"{package}!").replace(inside, str(package)) if t else t
+                     for t in texts]
+            return InputError(texts[1], file=texts[0], line=error.line, place=error.place, expected=texts[2])
+
+        from orchestrator.errors import InputErrors
+
+        if isinstance(exc, InputErrors):
+            raise InputErrors([renamed(p) for p in exc.problems]) from None
+        raise renamed(exc) from None
+
+
 def read_ssd(path: str | Path, extract_dir: Path | None = None) -> SystemStructure:
     """Read a ``SystemStructure.ssd`` file, or an ``.ssp`` package (extracted to ``extract_dir``)."""
     path = Path(path)
@@ -387,8 +428,10 @@ def read_ssd(path: str | Path, extract_dir: Path | None = None) -> SystemStructu
         ssd_path = dest / "SystemStructure.ssd"
         if not ssd_path.is_file():
             raise InputError("package has no SystemStructure.ssd at its top level", file=str(path))
-        system = read_ssd(ssd_path)
+        with package_names(path, dest):
+            system = read_ssd(ssd_path)
         system.path = ssd_path
+        system.label = f"{path}!SystemStructure.ssd"
         return system
     if path.is_dir():
         path = path / "SystemStructure.ssd"

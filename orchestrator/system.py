@@ -169,17 +169,19 @@ def _read_unpacked(fmu_path: Path, unzip: Path) -> tuple[ModelDescription, Path]
     # Our safe parser first: no entities, no DTD; and the FMI version before fmpy reads it.
     root = parse_xml_bytes(md_file.read_bytes(), f"{fmu_path}!modelDescription.xml")
     version = root.get("fmiVersion")
-    if version != "2.0" or root.find("CoSimulation") is None:
-        kind = "co-simulation" if root.find("CoSimulation") is not None else "model exchange only"
+    # FMI 1.0 co-simulation declares itself by an <Implementation> (CoSimulation_StandAlone/_Tool)
+    cosim = root.find("CoSimulation") is not None if version == "2.0" else root.find("Implementation") is not None
+    if version not in ("1.0", "2.0") or not cosim:
+        kind = "co-simulation" if cosim else "model exchange only"
         raise InputError(f"is FMI {version} {kind}", file=str(fmu_path),
-                         expected="an FMI 2.0 co-simulation FMU")
+                         expected="an FMI 2.0 or FMI 1.0 co-simulation FMU")
     try:
         md = read_model_description(str(unzip / "modelDescription.xml"), validate=False)
     except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for bad files
         raise InputError(f"cannot read its modelDescription.xml: {exc}", file=str(fmu_path)) from None
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
+    if md.fmiVersion not in ("1.0", "2.0") or md.coSimulation is None:
         raise InputError(f"is FMI {md.fmiVersion} {'co-simulation' if md.coSimulation else 'model exchange'}",
-                         file=str(fmu_path), expected="an FMI 2.0 co-simulation FMU")
+                         file=str(fmu_path), expected="an FMI 2.0 or FMI 1.0 co-simulation FMU")
     return md, unzip
 
 
@@ -201,10 +203,14 @@ def variables_of(md: ModelDescription) -> dict[str, VariableInfo]:
         if v.type not in ("Real", "Integer", "Boolean", "String", "Enumeration"):
             continue
         type_name = "Integer" if v.type == "Enumeration" else v.type
+        causality, variability = v.causality, v.variability
+        if md.fmiVersion == "1.0" and variability == "parameter":
+            # FMI 1.0 marks a parameter by its variability; FMI 2.0 by its causality
+            causality, variability = "parameter", "fixed"
         items: tuple[tuple[int, str, str], ...] = ()
         if v.type == "Enumeration" and v.declaredType is not None:
             items = tuple((int(i.value), i.name, i.description or "") for i in getattr(v.declaredType, "items", []))
-        out[v.name] = VariableInfo(v.name, v.valueReference, type_name, v.causality, v.variability,
+        out[v.name] = VariableInfo(v.name, v.valueReference, type_name, causality, variability,
                                    _unit_of(md, v), v.start, _limit(v, "min"), _limit(v, "max"),
                                    v.description or "", items)
     return out
@@ -308,50 +314,61 @@ def _is_multiple(step: float, base: float) -> int | None:
 def load_system(path: str | Path, overrides: dict[str, Any] | None = None,
                 base_step: float | None = None, step_sizes: dict[str, float] | None = None,
                 override_source: str = "--set",
-                override_origins: dict[str, tuple[str, int | None]] | None = None) -> LoadedSystem:
+                override_origins: dict[str, tuple[str, int | None]] | None = None,
+                parameter_set: str | None = None) -> LoadedSystem:
     """Read and check a system (``.ssd``, ``.ssp`` or ``OspSystemStructure.xml``);
     ``overrides`` maps ``instance.variable`` to a value. A wrong override is blamed on
     ``override_origins[key]`` (file, line) when given (``(None, None)``: the command line), else
-    on ``override_source``."""
+    on ``override_source``; ``parameter_set``: see :meth:`orchestrator.ssp.Component.parameter_values`."""
     path = Path(path)
     if path.suffix.lower() == ".xml" and path.name != "SystemStructure.ssd":
         from orchestrator.osp import read_osp_system
 
         structure, sums = read_osp_system(path)
         system = check_structure(structure, overrides, base_step, step_sizes, override_source,
-                                 round_step_sizes=True, override_origins=override_origins)
+                                 round_step_sizes=True, override_origins=override_origins,
+                                 parameter_set=parameter_set)
         system.sums = sums
         _check_sums(system)
         return system
     structure = read_ssd(path)
-    _check_sources(structure)
-    return check_structure(structure, overrides, base_step, step_sizes, override_source,
-                           override_origins=override_origins)
+    if path.suffix.lower() == ".ssp":
+        # inside a package, a source may not leave it; an .ssd on disk may name FMUs elsewhere
+        # (libcosim's own test systems use ../fmi2/X.fmu)
+        _check_sources(structure)
+    if structure.label is None:
+        return check_structure(structure, overrides, base_step, step_sizes, override_source,
+                               override_origins=override_origins, parameter_set=parameter_set)
+    from orchestrator.ssp import package_names
+
+    with package_names(path, structure.path.parent):
+        return check_structure(structure, overrides, base_step, step_sizes, override_source,
+                               override_origins=override_origins, parameter_set=parameter_set)
 
 
 def _check_sources(structure: SystemStructure) -> None:
-    """An SSD's component sources stay inside its folder (its package): no absolute paths, no
-    ``..``, as for ``.ssv`` bindings."""
+    """A packaged SSD's component sources stay inside its package: no absolute paths, no ``..``."""
     for comp in structure.components:
         source = comp.source or ""
         plain = source[5:] if source.startswith("file:") else source
         if plain.startswith(("/", "\\")) or (len(plain) > 1 and plain[1] == ":") or ".." in Path(plain).parts \
                 or ".." in plain.replace("\\", "/").split("/"):
-            raise InputError(f"component {comp.name!r} source {source!r} points outside the system folder",
-                             file=str(structure.path), line=comp.line,
-                             expected="a relative path inside the system folder (or package)")
+            raise InputError(f"component {comp.name!r} source {source!r} points outside the package",
+                             file=structure.label or str(structure.path), line=comp.line,
+                             expected="a relative path inside the .ssp package")
 
 
 def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None = None,
                     base_step: float | None = None, step_sizes: dict[str, float] | None = None,
                     override_source: str = "--set", round_step_sizes: bool = False,
-                    override_origins: dict[str, tuple[str, int | None]] | None = None) -> LoadedSystem:
+                    override_origins: dict[str, tuple[str, int | None]] | None = None,
+                    parameter_set: str | None = None) -> LoadedSystem:
     """Resolve the FMUs of a read system and check everything that can be checked before a run.
 
     ``round_step_sizes`` follows libcosim for OSP configurations: a step size that is not a
     multiple of the base step is rounded to the nearest multiple, with a warning.
     """
-    file = str(structure.path)
+    file = structure.label or str(structure.path)
     _check_size(structure, file)
     base_dir = structure.path.parent
     warnings: list[str] = []
@@ -361,6 +378,8 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
         if structure.component(name) is None:
             raise InputError(f"step size given for unknown instance {name!r}", file=override_source,
                              expected="one of " + ", ".join(c.name for c in structure.components))
+    _check_parameter_set(structure, parameter_set, file, "--parameter-set" if override_source == "--set"
+                         else override_source)
     hinted = [step_sizes.get(c.name, c.step_size) for c in structure.components]
     base = base_step or structure.base_step or min((h for h in hinted if h), default=None)
     if base is None or not (base > 0 and math.isfinite(base)):
@@ -378,7 +397,7 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
         for c in comp.connectors:
             _collect(problems, _check_connector, comp, c, unit, file)
         files = _parameter_files(comp, file)
-        for pname, param in comp.parameter_values().items():
+        for pname, param in comp.parameter_values(parameter_set).items():
             _collect(problems, _bind_parameter, comp, pname, param, unit, files.get(pname, file))
         units[comp.name] = unit
 
@@ -395,7 +414,10 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     if problems:
         raise problems[0] if len(problems) == 1 else InputErrors(problems)
     connections = _check_connections(structure, units, file)
-    _check_inputs_fed(structure, units, connections, file)
+    idle = _check_inputs_fed(structure, units, connections, file)
+    if idle:
+        warnings.append("inputs neither connected nor given a value run with their FMU's start value: "
+                        + ", ".join(idle))
     bonds = _check_power_bonds(structure, units, connections, file)
     return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
 
@@ -419,6 +441,13 @@ def _check_size(structure: SystemStructure, file: str) -> None:
         raise InputError(f"the system has {len(structure.components)} components", file=file,
                          line=structure.components[limit].line,
                          expected=f"at most {limit} (CRANESIM_MAX_COMPONENTS)")
+def _check_parameter_set(structure: SystemStructure, name: str | None, file: str, source: str) -> None:
+    if not name:
+        return
+    names = sorted({b.values.name for c in structure.components for b in c.bindings if b.values.name})
+    if name not in names:
+        raise InputError(f"parameter set {name!r} is named by no ParameterBinding of {file}",
+                         file=source, expected="one of " + (", ".join(repr(n) for n in names) or "(no named sets)"))
 
 
 def _collect(problems: list[InputError], check: Any, *args: Any) -> None:
@@ -588,16 +617,22 @@ def _end(c: Connection, which: str, structure: SystemStructure, units: dict[str,
 
 
 def _check_inputs_fed(structure: SystemStructure, units: dict[str, UnitInstance],
-                      connections: list[ResolvedConnection], file: str) -> None:
+                      connections: list[ResolvedConnection], file: str) -> list[str]:
+    """Declared inputs that are neither connected nor given a value, as ``instance.input``: they
+    run with the FMU's start value, as in libcosim. One without a start value is refused."""
     fed = {(c.target, c.target_variable) for c in connections}
+    idle = []
     for comp in structure.components:
         for conn in comp.connectors:
             if conn.kind != "input":
                 continue
             if (comp.name, conn.name) not in fed and conn.name not in units[comp.name].start_values:
-                raise InputError(f"input {comp.name}.{conn.name} is neither connected nor given a value",
-                                 file=file, line=conn.line,
-                                 expected="a connection ending at it or a parameter binding")
+                if units[comp.name].variables[conn.name].start is None:
+                    raise InputError(f"input {comp.name}.{conn.name} is neither connected nor given a value, "
+                                     "and its FMU gives it no start value", file=file, line=conn.line,
+                                     expected="a connection ending at it or a parameter binding")
+                idle.append(f"{comp.name}.{conn.name}")
+    return idle
 
 
 def _check_sums(system: LoadedSystem) -> None:

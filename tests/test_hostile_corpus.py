@@ -269,9 +269,23 @@ def test_a_component_source_outside_the_package_is_refused(system_builder, sourc
     with zipfile.ZipFile(package, "w") as zf:
         zf.writestr("SystemStructure.ssd", text)
         zf.write(system_builder.folder / "TestOscillator.fmu", "TestOscillator.fmu")
-    for target in (ssd, package):
-        proc = cranesim("run", target)
-        assert_refused(proc, f"source {source!r} points outside the system folder", "SystemStructure.ssd:")
+    proc = cranesim("run", package)
+    assert_refused(proc, f"source {source!r} points outside the package", "p.ssp!SystemStructure.ssd:")
+
+
+def test_an_ssd_on_disk_may_name_an_fmu_in_another_folder_as_libcosims_own_systems_do(system_builder):
+    # libcosim's demo SSD names ../../fmi2/CraneController.fmu: outside a package that is the
+    # user's own file tree, not an escape, and libcosim loads it
+    ssd = oscillator_pair(system_builder, 0.01, 0.01, 0.01, 0.1)
+    elsewhere = system_builder.folder / "fmus"
+    elsewhere.mkdir()
+    (system_builder.folder / "TestOscillator.fmu").rename(elsewhere / "TestOscillator.fmu")
+    system = system_builder.folder / "system"
+    system.mkdir()
+    moved = system / "SystemStructure.ssd"
+    moved.write_text(ssd.read_text().replace('source="TestOscillator.fmu"', 'source="../fmus/TestOscillator.fmu"'))
+    proc = cranesim("run", moved, "--out", str(system_builder.folder / "out"))
+    assert proc.returncode == 0, proc.stderr
 
 
 def test_validate_refuses_an_fmu_that_run_and_inspect_refuse(test_fmus, tmp_path):
