@@ -33,6 +33,12 @@ def test_a_set_value_below_the_declared_minimum_exits_2_naming_the_limit_and_the
     assert not (tmp_path / "out" / "results.csv").exists()
 
 
+def test_an_integer_beyond_its_declared_range_exits_2_naming_the_limit(tmp_path):
+    # sea.kind is 0..3: a 7 used to reach the unit and fail the run at its first step
+    err = _bad_input(_cli("run", IDEAL, "--set", "ship.sea.kind=7", "--out", tmp_path / "out"))
+    assert "ship.sea.kind" in err and "maximum 3" in err and "command line, --set" in err
+
+
 def test_a_scenario_parameter_out_of_its_limits_names_the_scenario_line(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text(textwrap.dedent(f"""\

@@ -131,12 +131,11 @@ class CraneController(CranesimSlave):
         for name, source, unit, description in _PARAMETERS:
             default = getattr(_LIMITS, source[0]) if isinstance(source, tuple) else getattr(_DEFAULTS, source)
             d(name, "parameter", default, unit=unit, description=description, minimum=0.0)
-        # No min/max on Integers: the base class writes them as floats, which the schema rejects.
-        d("antisway.measure", "parameter", _DEFAULTS.antisway_measure,
+        d("antisway.measure", "parameter", _DEFAULTS.antisway_measure, minimum=0, maximum=1,
           description="Swing offset anti-sway acts on: 0 the hook's, from the wire angles sway.x/y "
                       "(collocated with the wire force on the tip: every swing mode loses energy); "
                       "1 the payload centre's, from load.x/y (the paper's eq. 7 literally)")
-        d("antisway.wire_law", "parameter", _DEFAULTS.antisway_wire_law,
+        d("antisway.wire_law", "parameter", _DEFAULTS.antisway_wire_law, minimum=0, maximum=1,
           description="Wire-length modulation: 1 tension-phased (pay out near the bottom of the swing, pay in "
                       "near its ends: takes energy out); 0 the paper's rule (shorten swinging out, lengthen "
                       "swinging in), which on its own does no net work on a pendulum")

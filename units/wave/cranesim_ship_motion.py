@@ -49,8 +49,7 @@ class ShipMotion(CranesimSlave):
         super().__init__(**kwargs)
         d = self.declare
         # Sea
-        # No min/max on Integers: the base class writes them as floats, which the schema rejects.
-        d("sea.kind", "parameter", 1,
+        d("sea.kind", "parameter", 1, minimum=0, maximum=3,
           description="0 calm, 1 prescribed sine heave/roll/pitch (the paper), 2 regular wave through RAOs, "
                       "3 JONSWAP sea through RAOs")
         d("sea.Hs", "parameter", 2.5, unit="m", minimum=0.0,
