@@ -8,7 +8,8 @@ valid ``modelDescription.xml`` from :meth:`CranesimSlave.to_xml`.
 
 Python exceptions must never escape an FMI call (the PythonFMU wrapper turns them into
 fmi2Fatal and a later call may crash the host), so ``do_step`` catches everything,
-logs it through the FMI logger and returns False (fmi2Error).
+logs it through the FMI logger and returns False (fmi2Discard: PythonFMU 0.7.0 maps a False
+do_step to fmi2Discard and any exception to fmi2Fatal; it has no way to return fmi2Error).
 """
 
 from __future__ import annotations
