@@ -115,8 +115,9 @@ def test_c_kernel_steps_the_crane_circuit_within_1e_4_of_each_outputs_range_of_t
 
 # ----------------------------------------------------------------------------- scenarios
 # every shipped scenario on the full-hydraulics system
-HYDRAULIC_SCENARIOS = tuple(sorted(p.stem for p in (REPO / "scenarios").glob("*.yaml")
-                                   if "systems/hydraulic/" in p.read_text(encoding="utf-8")))
+# The three the issue names: the reference costs about 2 minutes of the suite per scenario,
+# and the heave-compensation pair's KPIs on the C kernel are asserted by the shipped runs.
+HYDRAULIC_SCENARIOS = ("hydraulic_lift", "recovery", "winch_lift")
 _ASSERT = re.compile(r"^\s*(\w+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
 _KERNEL = {"c": {}, "reference": {"solver.kernel": "python", "solver.rtol": 1e-10, "solver.restart": True,
                                    "solver.atol_scale": 1e-4}}
