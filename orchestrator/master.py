@@ -20,6 +20,8 @@ from orchestrator.fmi import C_TYPES, FMI_WARNING, STATUS_NAMES, Buffer, FmiCall
 from orchestrator.system import LoadedSystem, ResolvedConnection, UnitInstance
 
 _FMI_TYPES = ("Real", "Integer", "Boolean")
+# (unit, log sink) -> a slave with SlaveInstance's interface, or None for the unit's own FMU
+SlaveFactory = Callable[[UnitInstance, Callable[[Any], None]], Any]
 
 
 class Observer(Protocol):
@@ -840,7 +842,11 @@ class Execution:
                  observers: Iterable[Observer] = (), manipulators: Iterable[Manipulator] = (),
                  start_time: float | None = None, stop_time: float | None = None,
                  init_max_iterations: int = 50, init_tolerance: float = 1e-12, isolate: bool = False,
-                 direct: bool = False, step_timeout: float | None = None) -> None:
+                 direct: bool = False, step_timeout: float | None = None,
+                 slave_factory: SlaveFactory | None = None) -> None:
+        """``slave_factory(unit, log_sink)``: a slave made by the caller for a unit (None: the
+        unit's FMU is opened as usual), e.g. :class:`orchestrator.mock_slave.MockSlave` in tests
+        that build no FMU (docs/architecture.md, "Testing")."""
         if isolate and direct:
             from orchestrator.errors import InputError
 
@@ -850,6 +856,7 @@ class Execution:
         self.isolate = isolate
         self.direct = direct
         self.step_timeout = step_timeout  # isolated units: see orchestrator.isolation
+        self.slave_factory = slave_factory
         self.algorithm = algorithm or JacobiAlgorithm()
         self.observers = list(observers)
         self.manipulators = list(manipulators)
@@ -917,7 +924,9 @@ class Execution:
 
                 if is_python_fmu(unit.unzip_dir):
                     kind = DirectSlave
-            slave = kind(unit.model_description, unit.unzip_dir, unit.name, log_sink=self.unit_log)
+            slave = self.slave_factory(unit, self.unit_log) if self.slave_factory is not None else None
+            if slave is None:
+                slave = kind(unit.model_description, unit.unzip_dir, unit.name, log_sink=self.unit_log)
             runtime = UnitRuntime(unit, slave, periods.get(unit.name), read_periods.get(unit.name))
             self.runtimes.append(runtime)
             self.by_name[unit.name] = runtime

@@ -25,7 +25,7 @@ import numpy as np
 from orchestrator import __version__
 from orchestrator.errors import InputError, SimulationError
 from orchestrator.interrupts import EXIT_INTERRUPTED, StopHandlers
-from orchestrator.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm, Manipulator, Observer
+from orchestrator.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm, Manipulator, Observer, SlaveFactory
 from orchestrator.recording import CsvRecorder, MemoryRecorder
 from orchestrator.system import LoadedSystem, load_system
 
@@ -128,7 +128,7 @@ class Simulation:
 
     def __init__(self, system: LoadedSystem, algorithm: str = "jacobi", extrapolate: bool = False,
                  isolate: bool = False, direct: bool = False, ecco: dict[str, float] | None = None,
-                 step_timeout: float | None = None) -> None:
+                 step_timeout: float | None = None, slave_factory: SlaveFactory | None = None) -> None:
         if algorithm not in ALGORITHMS:
             raise InputError(f"unknown algorithm {algorithm!r}", expected="one of " + ", ".join(ALGORITHMS))
         if extrapolate and algorithm != "jacobi":
@@ -142,6 +142,7 @@ class Simulation:
         self.ecco = dict(ecco or {})  # EccoParameters fields; step limits default from the base step
         # seconds an isolated unit may take for one doStep before its process is killed
         self.step_timeout = step_timeout
+        self.slave_factory = slave_factory  # see Execution: slaves made by the caller (tests' MockSlave)
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
@@ -149,7 +150,8 @@ class Simulation:
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
                  direct: bool = False, ecco: dict[str, float] | None = None,
                  parameter_origins: dict[str, tuple[str | None, int | None]] | None = None,
-                 step_timeout: float | None = None, parameter_set: str | None = None) -> Simulation:
+                 step_timeout: float | None = None, parameter_set: str | None = None,
+                 slave_factory: SlaveFactory | None = None) -> Simulation:
         """Load and check the system at ``path`` with ``parameters`` (``{"crane.load.mass": 20000.0}``)
         on top of its own values; a wrong parameter is blamed on ``parameter_origins[name]``
         (file, line) when given, else on ``parameter_source``.
@@ -166,7 +168,7 @@ class Simulation:
         apply_holding_efforts(system, set(parameters or {}))  # the same start equilibrium on every route
         chosen = algorithm or system.structure.algorithm or "jacobi"
         return cls(system, chosen, extrapolate, isolate, direct, {**system.structure.ecco, **(ecco or {})},
-                   step_timeout)
+                   step_timeout, slave_factory)
 
     def _make_algorithm(self):  # noqa: ANN202
         if self.algorithm == "gauss-seidel":
@@ -245,7 +247,7 @@ class Simulation:
             all_observers.append(progress)
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
                               start_time=start, stop_time=stop, isolate=self.isolate, direct=self.direct,
-                              step_timeout=self.step_timeout)
+                              step_timeout=self.step_timeout, slave_factory=self.slave_factory)
         status, error = "completed", None
         started = _time.perf_counter()
 
