@@ -220,6 +220,7 @@ class MockSlave:
         self.steps = 0  # completed doStep calls (rolled back with the FMU state)
         self.time: float | None = None  # the end of the last completed step
         self.release = threading.Event()  # ends a "hang" fault early
+        self.hanging = threading.Event()  # set while a "hang" fault holds a step
         self._fired: set[int] = set()
         self._names = [v.name for v in model.variables]
         self._writable = {vr for vr, v in enumerate(model.variables) if v.causality in ("input", "parameter")}
@@ -383,7 +384,9 @@ class MockSlave:
             return FMI_ERROR
         fault = self._due("step", t + h)
         if fault is not None and fault.kind == "hang":
+            self.hanging.set()
             self.release.wait(fault.seconds)
+            self.hanging.clear()
             fault = None
         if fault is not None and fault.kind == "status":
             self.emit(fault.message, fault.status, "logStatusError" if fault.status > FMI_DISCARD
