@@ -1,7 +1,9 @@
-"""Shared fixtures: test-only FMUs (PythonFMU and native C) and SSD systems built from them."""
+"""Shared fixtures: test-only FMUs (PythonFMU and native C) and SSD systems built from them;
+the session's FMU cache; the markers the fixtures imply (docs/architecture.md, "Testing")."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -28,6 +30,43 @@ from orchestrator.ssp import (  # noqa: E402
 )
 
 _EXIT_STATUS: list[int] = []
+_SESSION_CACHE: list[Path] = []
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_configure(config):
+    """Builds and unpacked FMUs go to this session's temporary folder, not the user's cache
+    (``~/.cache/cranesim``), unless the caller chose a cache in ``CRANESIM_CACHE`` (CI and a
+    developer's loop keep theirs, so each FMU is built once). Set here, before collection, so
+    that nothing collected at import time sees another cache; the subprocesses the tests
+    start inherit it."""
+    if not os.environ.get("CRANESIM_CACHE"):
+        # the FMU cache's parent also holds the unpacked FMUs (orchestrator.system._unpack_dir)
+        cache = config._tmp_path_factory.getbasetemp() / "cranesim-cache" / "fmu"
+        cache.mkdir(parents=True, exist_ok=True)
+        os.environ["CRANESIM_CACHE"] = str(cache)
+        _SESSION_CACHE.append(cache)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def cranesim_cache() -> Path:
+    """The FMU cache of this session: a folder of the session's temporary directory, or the
+    one the caller gave in ``CRANESIM_CACHE``."""
+    return Path(os.environ["CRANESIM_CACHE"])
+
+
+# Fixtures whose users are slow: they build FMUs (once a session, but the build is the cost).
+_SLOW_FIXTURES = {"test_fmus"}
+_BROWSER_FIXTURES = {"browser"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        names = set(getattr(item, "fixturenames", ()))
+        if names & _SLOW_FIXTURES:
+            item.add_marker(pytest.mark.slow)
+        if names & _BROWSER_FIXTURES:
+            item.add_marker(pytest.mark.browser)
 
 
 def pytest_sessionfinish(session, exitstatus):
