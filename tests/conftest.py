@@ -30,7 +30,6 @@ from orchestrator.ssp import (  # noqa: E402
 )
 
 _EXIT_STATUS: list[int] = []
-_SESSION_CACHE: list[Path] = []
 
 
 @pytest.hookimpl(trylast=True)
@@ -45,7 +44,6 @@ def pytest_configure(config):
         cache = config._tmp_path_factory.getbasetemp() / "cranesim-cache" / "fmu"
         cache.mkdir(parents=True, exist_ok=True)
         os.environ["CRANESIM_CACHE"] = str(cache)
-        _SESSION_CACHE.append(cache)
 
 
 @pytest.fixture(scope="session", autouse=True)
