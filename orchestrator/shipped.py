@@ -9,6 +9,7 @@ what this module generates, so a unit's changed interface cannot leave a stale s
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 from orchestrator.catalog import project_units
@@ -76,10 +77,35 @@ SHIPPED = {"ideal": (ideal_system, ("ShipMotion", "CraneMultibody", "IdealActuat
                                             "CraneController"))}
 
 
-def available() -> dict[str, SystemStructure]:
-    """The shipped systems whose units all exist in this checkout."""
+class _Shipped(Mapping[str, SystemStructure]):
+    """Names known at once, systems composed on first access: composing one builds its units'
+    FMUs, and test modules ask for the names while they are collected."""
+
+    def __init__(self, names: list[str]) -> None:
+        self._names = names
+        self._made: dict[str, SystemStructure] = {}
+
+    def __getitem__(self, name: str) -> SystemStructure:
+        if name not in self._names:
+            raise KeyError(name)
+        if name not in self._made:
+            self._made[name] = SHIPPED[name][0]()
+        return self._made[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._names  # Mapping's own would compose the system
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+def available() -> Mapping[str, SystemStructure]:
+    """The shipped systems whose units all exist in this checkout (each composed when read)."""
     units = project_units()
-    return {name: make() for name, (make, needs) in SHIPPED.items() if all(u in units for u in needs)}
+    return _Shipped([name for name, (_make, needs) in SHIPPED.items() if all(u in units for u in needs)])
 
 
 def write_shipped(root: Path = SYSTEMS_DIR) -> list[Path]:

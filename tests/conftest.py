@@ -53,35 +53,37 @@ def cranesim_cache() -> Path:
     return Path(os.environ["CRANESIM_CACHE"])
 
 
-# Fixtures whose users are slow: they build FMUs (once a session, but the build is the cost).
-_SLOW_FIXTURES = {"test_fmus"}
-_BROWSER_FIXTURES = {"browser"}
+# What marks a test (docs/architecture.md#testing; the fast loop is `pytest -m "not slow"`).
+# By a fixture it uses: the fixture builds an FMU or runs a shipped crane system (slow),
+# drives Chromium (browser) or runs a unit paced against the wall clock (realtime).
+FIXTURE_MARKS: dict[str, tuple[str, ...]] = {
+    "test_fmus": ("slow",),  # builds the test-only FMUs (and every system_builder with them)
+    "fmu_path": ("slow",),  # test_wave_fmu: builds ShipMotion
+    "run_dir": ("slow",),  # test_replay: a 12 s run of the ideal crane
+    "joystick_run": ("slow",),  # test_realtime_operator: 30 s of the ideal crane
+    "live_run": ("slow", "realtime"),  # test_realtime_live: the ideal crane paced at RTF 1
+    "browser": ("slow", "browser"),  # test_replay: selenium with headless Chromium
+}
+# By module: every test of these builds the project's FMUs, runs its crane systems or
+# scenarios, or starts cranesim processes that do. Single tests elsewhere carry decorators.
+SLOW_MODULES = frozenset({
+    "test_benchmarks_run", "test_cli_help", "test_control_closed_loop", "test_control_end_stops",
+    "test_docstring_examples", "test_export", "test_fault_matrix", "test_fmu_compliance", "test_hydraulics_native",
+    "test_kpi_windows", "test_libcosim_corpus", "test_libcosim_crosscheck", "test_long_run", "test_mechanics_fmu",
+    "test_python_api", "test_readme", "test_render", "test_scenarios_shipped", "test_start_equilibrium",
+    "test_sweep_newcomer", "test_system_fmu", "test_unit_messages",
+})
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        names = set(getattr(item, "fixturenames", ()))
-        if names & _SLOW_FIXTURES:
-            item.add_marker(pytest.mark.slow)
-        if names & _BROWSER_FIXTURES:
-            item.add_marker(pytest.mark.browser)
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _EXIT_STATUS.append(int(exitstatus))
-
-
-def pytest_unconfigure(config):
-    """Leave without interpreter finalization once pytest has reported everything.
-
-    PythonFMU 0.7.0's exit-time clean-up aborts some processes that loaded its FMUs
-    ("corrupted double-linked list", PythonFMU issue 228) after all work is done; the
-    suite's verdict is pytest's exit status, not that crash.
-    """
-    from orchestrator.process import end_process
-
-    if _EXIT_STATUS:
-        end_process(_EXIT_STATUS[-1])
+        marks = set()
+        for name in set(getattr(item, "fixturenames", ())) & FIXTURE_MARKS.keys():
+            marks.update(FIXTURE_MARKS[name])
+        if item.module is not None and item.module.__name__.rpartition(".")[2] in SLOW_MODULES:
+            marks.add("slow")
+        for mark in sorted(marks - {m.name for m in item.iter_markers()}):
+            item.add_marker(getattr(pytest.mark, mark))
 
 
 def build_native_oscillator(dest: Path) -> Path:
