@@ -266,6 +266,7 @@ def test_a_full_disk_fails_the_run_with_whole_lines_and_the_reason(system_builde
 
 
 # ---------------------------------------------------------------------------- rows on disk
+@pytest.mark.realtime
 def test_rows_reach_the_file_at_least_once_a_second_so_sigkill_loses_at_most_a_second(system_builder):
     ssd = oscillator_pair(system_builder, 0.1, 0.1, 0.1, 100.0)
     out = system_builder.folder / "out"

@@ -166,6 +166,7 @@ def _dom(server: LiveServer) -> dict:
             "t": sim_time.group(1), "frames": int(frames.group(1))}
 
 
+@pytest.mark.browser
 def test_headless_chromium_shows_live_numbers_that_change(live_run, tmp_path):
     server, _, _ = live_run
     first = _dom(server)
