@@ -23,6 +23,7 @@ def _underdamped(t: np.ndarray, wn: float, zeta: float) -> tuple[np.ndarray, np.
     return x, v
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", [m for m in METHODS if m != "rk4"] + ["rk4"])
 def test_mass_spring_damper_free_vibration_matches_analytic(method: str) -> None:
     m, k, c, x0 = 2.0, 200.0, 2.0, 0.1

@@ -52,6 +52,7 @@ def _random_point(model, rng: np.random.Generator) -> tuple[list[float], list[fl
     return x, u
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("name", sorted(GRAPHS))
 def test_generated_c_of_every_simulated_graph_compiles_with_warnings_as_errors(tmp_path, name):
@@ -62,6 +63,7 @@ def test_generated_c_of_every_simulated_graph_compiles_with_warnings_as_errors(t
     assert (kernel.nx, kernel.nu, kernel.ny) == (model.n_states, len(model.input_names), len(model.output_names))
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("name", ["CraneHydraulics", "WinchHydraulics"])
 def test_c_right_hand_side_outputs_and_power_equal_the_generated_python_at_random_states(name):
@@ -90,6 +92,7 @@ def _central(model, x: list[float], u: list[float], j: int, h: float) -> np.ndar
     return (4.0 * d(h / 2.0) - d(h)) / 3.0
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("name", ["CraneHydraulics", "WinchHydraulics"])
 def test_analytic_jacobian_matches_central_finite_differences_to_1e_6_at_random_states(name):

@@ -66,6 +66,7 @@ def test_stored_energy_rate_equals_source_minus_dissipated(graph, u) -> None:
         assert de == pytest.approx(pb.source - pb.dissipated, rel=1e-6, abs=1e-9 * abs(pb.source))
 
 
+@pytest.mark.slow
 def test_energy_balance_over_a_winch_run() -> None:
     # pressure-driven winch (fixed wire length: an unmodulated C conserves energy) with a
     # varying motor pressure; source and dissipated energy integrated as extra states
@@ -89,6 +90,7 @@ def test_energy_balance_over_a_winch_run() -> None:
     assert (e1 - e0) == pytest.approx(e_src - e_diss, rel=1e-6, abs=1e-6 * max(abs(e_src), e_diss))
 
 
+@pytest.mark.slow
 def test_energy_balance_over_an_rlc_run() -> None:
     model = series_rlc().compile(energy_states=True)
     s = Stepper(model, rtol=1e-10, atol=np.full(model.n_states, 1e-14))

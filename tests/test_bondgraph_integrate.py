@@ -22,6 +22,7 @@ def _piecewise_reference(model, x0: np.ndarray, us: list[list[float]], h: float)
     return x
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_inputs_are_held_over_each_step(method: str) -> None:
     # a force switching every step: the stepper must integrate each step with its own input
@@ -183,6 +184,7 @@ def _direct_and_generic(**opts) -> tuple[Stepper, Stepper]:
     return direct, generic
 
 
+@pytest.mark.slow
 def test_direct_vode_call_is_bit_identical_to_ode_integrate_through_restarts() -> None:
     direct, generic = _direct_and_generic(rtol=1e-9, nsteps=50)
     for k in range(300):
@@ -208,6 +210,7 @@ def test_direct_vode_call_fails_where_ode_integrate_fails() -> None:
     assert np.array_equal(direct.x, generic.x) and direct.stats() == generic.stats()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_advance_list_is_advance_without_the_arrays(method: str) -> None:
     model = hydraulic_bench().compile()

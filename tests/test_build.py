@@ -6,12 +6,14 @@ import shutil
 import zipfile
 from pathlib import Path
 
+import pytest
 from conftest import TESTS
 
 from orchestrator.build import bundled_packages, ensure_fmu_for_script, source_hash
 from orchestrator.catalog import project_units
 
 
+@pytest.mark.slow
 def test_a_cached_fmu_is_reused_until_its_sources_change(tmp_path):
     script = tmp_path / "cranesim_test_copy_of_gain.py"
     shutil.copy2(TESTS / "fmus" / "cranesim_test_gain.py", script)

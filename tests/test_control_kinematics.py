@@ -117,6 +117,7 @@ def _drive(theta0: tuple[float, float, float], v_tip: np.ndarray, seconds: float
     return np.array(strokes)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("v_tip", [(0.5, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.0, 0.0, 0.5), (0.0, 0.0, -0.5),
                                    (0.4, 0.3, -0.4)])
 def test_end_stops_are_respected_when_the_tip_is_driven_into_them(v_tip):
@@ -240,6 +241,7 @@ def _svd_joint_rates(kin: TipKinematics, theta, v_tip, strokes):
     return rates * scale, s_min, lam, tuple(clamped), scale
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limits", [KinematicLimits(), KinematicLimits(sigma_threshold=3.0, damping_max=1.0)])
 def test_closed_form_joint_rates_are_the_svd_damped_least_squares_to_round_off(limits):
     # The per-sample path avoids numpy (its overhead dwarfs a 3 x 3 problem); it must be the

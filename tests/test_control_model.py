@@ -124,6 +124,7 @@ def test_ahc_with_the_ideal_crane_holds_the_payload(mode):
     assert eff > 0.99, eff
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", [AHC_CRANE, AHC_WINCH])
 def test_ahc_position_feedback_stops_the_drift_of_a_biased_heave_rate(mode):
     # An MRU heave rate biased by 1 cm/s (its heave correct): integrated alone, the payload
@@ -148,6 +149,7 @@ def _largest_steps(rec: dict[str, np.ndarray], windows: list[tuple[float, float]
     return max(float(np.max(np.abs(np.diff(rec[k]))[mask])) for k in ("slew", "boom", "jib", "wire"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("transition", [2.0, 0.0])
 def test_mode_switches_do_not_jump_the_commands(transition):
     # Off -> crane at 20 s -> winch at 40 s -> off at 60 s under a 1 m / 10 s heave. With the
@@ -284,6 +286,7 @@ def _planar_swing(model: CraneControllerModel, flip: float, seconds: float = 30.
     return max(swing)
 
 
+@pytest.mark.slow
 def test_wire_length_modulation_alone_takes_energy_out_of_a_swing():
     # The second anti-sway mechanism alone on an ideal pendulum (no tip motion, no friction:
     # RK4 at 1 ms keeps a free swing's amplitude to 1e-9 over 30 s). The tension-phased law
@@ -296,6 +299,7 @@ def test_wire_length_modulation_alone_takes_energy_out_of_a_swing():
     assert _planar_swing(model, -1.0) > 1.1 * start
 
 
+@pytest.mark.slow
 def test_the_papers_wire_rule_alone_does_no_net_work_on_a_pendulum():
     # Shorten while swinging out, lengthen while swinging in: odd in the velocity, so the
     # motion stays time-reversible and the amplitude comes back every cycle (to 1e-6 here,

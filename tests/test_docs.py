@@ -141,6 +141,7 @@ def text_files() -> list[Path]:
 
 
 # ---------------------------------------------------------------------- references
+@pytest.mark.slow
 def test_every_document_and_section_a_docstring_or_comment_names_exists():
     files = python_files()
     referring = [p for p in files if any(DOC_REFERENCE.search(t) for _, t in comments_and_strings(p))]
@@ -199,6 +200,7 @@ def test_the_readme_layout_links_both_documents():
 
 
 # ---------------------------------------------------------------------- what the documents say
+@pytest.mark.slow
 def test_every_test_function_the_documents_name_exists():
     physics = (DOCS / "physics.md").read_text()
     # physics.md names the checks of every unit: far more than a handful
@@ -336,6 +338,7 @@ def _circles(graph: dict[str, set[str]]) -> set[frozenset[str]]:
     return found
 
 
+@pytest.mark.slow
 def test_the_import_circles_named_in_the_architecture_are_those_of_the_code():
     text = (DOCS / "architecture.md").read_text()
     section = text.split("### Import circles\n", 1)[1].split("\n## ", 1)[0]
@@ -348,6 +351,7 @@ def test_the_import_circles_named_in_the_architecture_are_those_of_the_code():
     assert named == _circles(_import_graph()), "update the table in docs/architecture.md#import-circles"
 
 
+@pytest.mark.slow
 def test_no_import_circle_closes_through_module_level_imports_alone():
     # docs/architecture.md#orchestrator-modules says every circle needs a lazy or typing import
     graph = _import_graph(module_level_only=True)

@@ -211,6 +211,7 @@ def test_a_corrupt_ssp_is_refused_and_leaves_no_temporary_folder(system_builder,
     assert list(tmp.iterdir()) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".ssp", ".fmu"])
 def test_an_archive_bomb_is_refused_by_its_ratio_and_leaves_nothing(tmp_path, suffix):
     bomb = tmp_path / f"bomb{suffix}"
@@ -417,6 +418,7 @@ def test_a_scenario_base_step_of_1e_300_is_refused_at_once(gain_system):
     assert_refused(proc, "base steps", "at most 1e+09 base steps")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("body, line", [
     ("events:\n  - {time: 1, model: control, variable: mode.ahc, action: override, value: 4294967298}\n", 4),
     ("operator:\n  control.mode.ahc: [[0, 1], [1, 4294967298]]\n", 4),
@@ -439,6 +441,7 @@ def test_an_integer_beyond_32_bits_never_reaches_a_unit_cut_short():
         _as_c_value("Integer", 2**32 + 4)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("description", [None, b'<?xml version="1.0"?><fmiModelDescription fmiVersion="1.0" '
                                                b'modelName="m" modelIdentifier="m" guid="g"><ModelVariables/>'
                                                b'</fmiModelDescription>'], ids=["no-description", "fmi1"])

@@ -48,6 +48,7 @@ def test_archive_with_a_symlink_is_refused(tmp_path, suffix):
         safe_extract(archive, tmp_path / "dest")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".ssp", ".fmu"])
 def test_decompression_bomb_is_refused_before_extraction(tmp_path, suffix):
     archive = _zip(tmp_path / f"bomb{suffix}", {"zeros.bin": b"\0" * (50 * 1024 * 1024)})
@@ -91,6 +92,7 @@ def test_yaml_object_tags_are_refused(tmp_path):
     assert not marker.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind, message", [
     ("not_zip", "not a zip archive"),
     ("no_description", "cannot read its modelDescription.xml"),

@@ -42,6 +42,7 @@ def _balance(model, state, step_inputs, n: int) -> tuple[float, float, float, fl
     return c.stored_energy(t1, x1, u1) - e0, x1[-2] - s0, x1[-1] - d0, w_mod, worst
 
 
+@pytest.mark.slow
 def test_crane_graph_energy_balance_over_a_run():
     model = CraneHydraulicsModel(CraneHydraulicsParams(boom_force0=1.5e6, jib_force0=6e5, rtol=1e-9),
                                  energy_states=True)
@@ -68,6 +69,7 @@ def test_crane_graph_energy_balance_over_a_run():
     assert abs(w_mod) < 0.05 * throughput  # the bookkeeping term is small, not the balance's fudge
 
 
+@pytest.mark.slow
 def test_winch_graph_energy_balance_over_hoisting_paying_out_and_braking():
     model = WinchHydraulicsModel(WinchHydraulicsParams(rtol=1e-9), energy_states=True)
     state = model.make_state(WinchInputs(0.0, 98.1e3))

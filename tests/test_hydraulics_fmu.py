@@ -39,6 +39,7 @@ def test_slave_has_exactly_the_contracts_inputs_and_its_outputs(cls):
     assert all(s.unit for s in specs.values() if s.type_name == "Real")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("unit, starts", [
     ("CraneHydraulics", {}),
     ("CraneHydraulics", {"boom_cyl.velocity_ref": 0.1, "slew.rate_ref": -0.05, "jib_cyl.velocity": 0.02}),
@@ -102,6 +103,7 @@ def test_hydraulic_system_swaps_in_for_the_ideal_one_with_the_same_crane_wiring(
     assert {b.name for b in hydraulic.power_bonds} == {"slew", "boom_cyl", "jib_cyl", "wire"}
 
 
+@pytest.mark.slow
 def test_hydraulic_system_runs_and_holds_the_payload():
     from orchestrator.simulation import Simulation
 

@@ -31,6 +31,7 @@ def _residual_of_a_perfect_winch_compensator(tau: float, period: float) -> float
     return 0.5 * float(np.ptp(steady))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tau, period", [(0.1, 10.0), (0.5, 10.0), (1.0, 6.0), (0.3, 2.0)])
 def test_a_perfect_compensator_behind_a_lag_leaves_the_analytic_residual(tau, period):
     omega = 2.0 * math.pi / period

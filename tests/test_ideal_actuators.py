@@ -210,5 +210,6 @@ def test_bond_graph_has_the_units_ports_with_consistent_causality():
     assert "arrowtail=tee" in dot or "teelvee" in dot  # causal strokes could be assigned
 
 
+@pytest.mark.slow
 def test_ideal_actuators_fmu_is_compliant():
     assert check_fmu(ensure_fmu("IdealActuators"), stop_time=1.0, step_size=0.001) == []

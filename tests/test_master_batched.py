@@ -43,6 +43,7 @@ def _assert_same(a, b):
         assert a.summary.get(key) == b.summary.get(key), key
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("system", "direct"), [("ideal", False), ("ideal", True), ("hydraulic", False)])
 def test_a_batched_run_of_the_shipped_crane_equals_the_run_step_by_step(monkeypatch, system, direct):
     # 0.3037 s: 30 whole cycles of 10 base steps, then 7 steps one by one; rows every 3 steps
@@ -59,6 +60,7 @@ def test_a_batched_run_of_the_shipped_crane_equals_the_run_step_by_step(monkeypa
     _assert_same(stepped, batched)
 
 
+@pytest.mark.slow
 def test_the_energy_ring_evaluated_many_times_gives_the_same_sums(monkeypatch):
     if "ideal" not in available():
         pytest.skip("the ideal system's units are not in this checkout")
@@ -309,6 +311,7 @@ def test_a_scenario_run_batched_between_its_actions_writes_the_same_results(syst
     assert batched["events"] == stepped["events"] and batched["end_time"] == stepped["end_time"]
 
 
+@pytest.mark.slow
 def test_the_demo_scenario_batched_between_its_actions_writes_the_same_results(tmp_path, monkeypatch):
     # the README's main job up to just after its compensation event at 24 s
     from conftest import REPO
@@ -324,6 +327,7 @@ def test_the_demo_scenario_batched_between_its_actions_writes_the_same_results(t
         assert runs[True][1][key] == runs[False][1][key], key
 
 
+@pytest.mark.slow
 def test_two_energy_monitors_in_one_batched_run_keep_their_own_sums(monkeypatch):
     # the run's own monitor and a user's, each with its ring and locals in the same batch
     if "ideal" not in available():

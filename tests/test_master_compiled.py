@@ -21,6 +21,7 @@ def _run(ssd, stop: float, compiled: bool, monkeypatch, **options):
     return result
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("system", "direct"), [("ideal", False), ("ideal", True), ("hydraulic", False)])
 def test_generated_phases_match_the_plain_loop_on_the_shipped_crane(monkeypatch, system, direct):
     # The generated code leaves unsent the inputs that hold still: a unit that wrote to one of
@@ -74,6 +75,7 @@ def test_an_unconnected_input_changed_by_a_scenario_reaches_the_unit(system_buil
     assert result.arrays["g1.y"].tolist() == [0.0, 0.0, 0.0, 0.0, 6.0, 6.0, 6.0, -3.0, -3.0, -3.0, -3.0]
 
 
+@pytest.mark.slow
 def test_recorded_columns_keep_the_model_description_order(tmp_path):
     # The master reorders its buffers by how often it moves them; results.csv must not change.
     if "ideal" not in available():
@@ -89,6 +91,7 @@ def test_recorded_columns_keep_the_model_description_order(tmp_path):
     assert got == expected
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("interval", [0.003, 0.02])
 def test_outputs_recorded_at_an_interval_are_those_recorded_every_step(interval):
     # Recorded outputs nothing else reads are fetched only before the rows that show them.

@@ -15,6 +15,7 @@ P = MultibodyParams()
 
 
 # ---------------------------------------------------------------------- wire and payload
+@pytest.mark.slow
 @pytest.mark.parametrize("sway", [(0.02, 0.0), (0.0, 0.02)], ids=["x-z plane", "y-z plane"])
 def test_small_swing_pendulum_period(sway):
     r = v.pendulum(P, wire_length=20.0, sway=sway)
@@ -41,6 +42,7 @@ def test_wire_damping_is_the_given_fraction_of_critical():
     assert r["decay_per_cycle"] == pytest.approx(math.exp(-2 * math.pi * xi / math.sqrt(1 - xi * xi)), rel=0.01)
 
 
+@pytest.mark.slow
 def test_submerged_payload_feels_buoyancy_and_added_mass():
     # 35 m of wire from the tip 29.9 m above the sea: the payload's top is 5 m under water
     r = v.bounce(P, wire_length=35.0, duration=12.0)
@@ -88,6 +90,7 @@ def test_slack_wire_carries_nothing_and_the_payload_falls_freely():
     assert rec["load_vz"][-1] == pytest.approx(-P.gravity * 0.5, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_sinking_payload_reaches_its_terminal_speed():
     model = CraneMultibodyModel(replace(P, locked=True))
     model.inputs.wire_length = 35.0
@@ -103,6 +106,7 @@ def test_sinking_payload_reaches_its_terminal_speed():
 
 
 # ---------------------------------------------------------------------- the crane
+@pytest.mark.slow
 def test_static_cylinder_forces_equal_virtual_work():
     model = CraneMultibodyModel(P)
     model.inputs.wire_length = 20.0
@@ -134,6 +138,7 @@ def test_static_cylinder_forces_equal_virtual_work():
                                       tau3 / P.geometry.jib_cylinder_dl_dtheta(t3)), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_fixed_base_without_damping_conserves_energy():
     r = v.energy(P, duration=60.0)
     assert r["slew_travel"] > 0.05  # the free slew really takes part (it swings with the payload)
@@ -144,6 +149,7 @@ def test_fixed_base_without_damping_conserves_energy():
     assert r["max_drift"] < 0.01 * r["max_kinetic"]
 
 
+@pytest.mark.slow
 def test_ship_heave_moves_an_uncompensated_payload_by_the_heave():
     r = v.heave_transfer(P, amplitude=1.0, period=10.0, locked=True)
     assert r["base_amplitude"] == pytest.approx(1.0, abs=1e-9)  # the deck moves exactly as prescribed
@@ -186,6 +192,7 @@ def test_the_deck_accelerates_exactly_as_prescribed():
         model.inputs.heave, model.inputs.roll, model.inputs.pitch)[2], abs=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("every", [1, 10], ids=["deck sampled every 1 ms", "every 10 ms"])
 def test_the_lean_step_follows_the_substep_path_to_the_deck_extrapolation_error(every):
     w = 2 * math.pi / 10.0
@@ -318,6 +325,7 @@ def test_substeps_split_a_long_communication_step():
 
 
 # ---------------------------------------------------------------------- slack and snap
+@pytest.mark.slow
 @pytest.mark.parametrize("locked", [False, True], ids=["free crane", "locked crane"])
 def test_a_wire_going_slack_and_snapping_taut_without_damping_conserves_energy(locked):
     r = v.slack_snap(replace(P, wire_damping_ratio=0.0), locked=locked)

@@ -83,6 +83,7 @@ def test_ecco_meets_the_residual_of_a_fine_fixed_step_with_fewer_steps(system_bu
     assert ecco.summary["macro_steps"]["max"] > 10 * ecco.summary["macro_steps"]["min"]
 
 
+@pytest.mark.slow
 def test_crane_system_reports_the_worst_bond_and_ecco_keeps_every_step_within_tolerance():
     from orchestrator.shipped import SYSTEMS_DIR
 

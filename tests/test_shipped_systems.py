@@ -11,6 +11,7 @@ from orchestrator.ssp import read_ssd, ssd_element
 SHIPPED = sorted(available())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
 def test_committed_system_matches_the_generated_one(name):
     from lxml import etree
@@ -20,6 +21,7 @@ def test_committed_system_matches_the_generated_one(name):
     assert committed == generated, "run: python -m orchestrator.shipped"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_system_loads_with_power_bonds_and_runs(name):
     sim = Simulation.from_ssd(SYSTEMS_DIR / name / "SystemStructure.ssd")
@@ -29,6 +31,7 @@ def test_shipped_system_loads_with_power_bonds_and_runs(name):
     assert result.summary["worst_bond_energy_residual_J"] is not None
 
 
+@pytest.mark.slow
 def test_a_10_ms_ship_moves_the_crane_as_a_1_ms_ship_does():
     parameters = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0}
     ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"

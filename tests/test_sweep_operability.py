@@ -55,6 +55,7 @@ def test_missing_kpis_are_counted_over_completed_cases(rows):
     assert missing_kpis(CRITERIA, rows) == {"dynamic_amplification_factor": 1}
 
 
+@pytest.mark.slow
 def test_table_is_written_as_long_csv_text_and_side_by_side_heat_map(rows, tmp_path):
     table = operability_table(rows, CRITERIA, SPEC)
     lines = table.write_csv(tmp_path / "operability.csv").read_text().splitlines()

@@ -93,6 +93,7 @@ def test_regular_wave_amplitude_and_period_are_exact():
             assert abs(rao[k]) > 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("params", [
     ShipMotionParameters(),  # kind 1 with the ramp running
     ShipMotionParameters(heave=SineMotion(1.0, 10.0), roll=SineMotion(0.05, 12.0, 0.2),

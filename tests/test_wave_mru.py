@@ -101,6 +101,7 @@ def test_double_integration_tracks_a_10_s_heave_within_a_few_percent_after_settl
     assert np.max(np.abs(_window(series, "mru.heave", 0.0, 100.0))) > np.max(np.abs(error))
 
 
+@pytest.mark.slow
 def test_double_integration_rejects_accelerometer_bias_drift():
     bias = 0.01  # m/s2, about 1 mg
     clean = _paper_heave_with(MruParameters(kind=1))
@@ -114,6 +115,7 @@ def test_double_integration_rejects_accelerometer_bias_drift():
                                _window(clean, "mru.heave", 600.0, 900.0), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_double_integration_barely_depends_on_the_step_size():
     fine = _paper_heave_with(MruParameters(kind=1), stop=400.0, dt=0.01)
     coarse = _paper_heave_with(MruParameters(kind=1), stop=400.0, dt=0.1)
@@ -126,6 +128,7 @@ def test_double_integration_barely_depends_on_the_step_size():
     assert np.max(difference) > 0.0  # the filter is the one part that does depend on the step
 
 
+@pytest.mark.slow
 def test_accelerometer_noise_is_filtered_on_the_sensor_grid_whatever_the_step():
     noisy_mru = MruParameters(kind=1, acc_noise_std=0.01, noise_period=0.01)
     noise = {}

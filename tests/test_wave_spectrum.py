@@ -74,6 +74,7 @@ def test_component_variance_is_the_spectrum_energy_between_the_cut_offs():
     assert np.all((comps.omega >= 0.5 * wp) & (comps.omega <= 4.0 * wp))
 
 
+@pytest.mark.slow
 def test_four_std_of_a_three_hour_realisation_is_within_2_percent_of_hs():
     params = ShipMotionParameters(sea=SeaParameters(kind=SEA_JONSWAP, hs=HS, tp=TP, seed=11))
     model = ShipMotionModel(params)
