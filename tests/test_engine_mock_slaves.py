@@ -387,6 +387,56 @@ def test_ecco_steps_every_unit_by_the_same_macro_step_and_rolls_a_rejected_step_
     assert accepted[-1][0] + accepted[-1][1] == pytest.approx(1.0, abs=1e-12)
 
 
+def test_ecco_macro_steps_follow_its_pi_law_on_the_residual_a_known_bond_gives(tmp_path):
+    # effort e(t) = 1 + t N against a constant flow of 1 m/s, each side holding the other's
+    # value of the step's start: the coupling's energy error over a step of h is
+    # |0.5 (e0 + e1) f0 - e0 0.5 (f0 + f1)| h = 0.5 h^2 J
+    def effort(slave: MockSlave, t: float, h: float) -> None:
+        slave["F"] = 1.0 + (t + h)
+
+    def flow(slave: MockSlave, t: float, h: float) -> None:
+        slave["v"] = 1.0
+
+    system = MockSystem(tmp_path)
+    system.add("push", MockModel("Push", (MockVariable("v", "input", unit="m/s"),
+                                          MockVariable("F", "output", start=1.0, unit="N")), effort))
+    system.add("move", MockModel("Move", (MockVariable("F", "input", unit="N"),
+                                          MockVariable("v", "output", start=1.0, unit="m/s")), flow))
+    system.connect("push.F", "move.F")
+    system.connect("move.v", "push.v")
+    system.bond("push_move", effort="push.F", flow="move.v")
+    p = EccoParameters(initial_step=0.01, min_step=1e-4, max_step=0.2)
+    sim = Simulation.from_ssd(system.write(1e-4, 3.0), algorithm="ecco", slave_factory=system.slave_factory,
+                              ecco={"initial_step": p.initial_step, "min_step": p.min_step, "max_step": p.max_step})
+    result = sim.run(stop_time=3.0)
+    assert result.ok, result.summary["error"]
+    expected, t, size, previous = [], 0.0, p.initial_step, 0.0
+    while t < 3.0 - 3e-9:
+        h = min(size, 3.0 - t)
+        residual = 0.5 * h * h
+        error = residual / (p.abs_tolerance + p.rel_tolerance * residual)
+        expected.append(h)
+        t += h
+        if previous == 0.0:
+            size = min(max(h, p.min_step), p.max_step)  # no history yet: the step is kept
+        else:
+            gain = p.safety_factor * error ** (-p.i_gain - p.p_gain) * previous ** p.p_gain
+            size = min(max(min(max(gain, p.min_change_rate), p.max_change_rate) * h, p.min_step), p.max_step)
+        previous = error
+    taken = [h for *_, _t, h in system.calls("push", "do_step")]
+    assert len(taken) == len(expected) == result.summary["macro_steps"]["count"]
+    # the monitor sums the same residual from the bond's values: the two differ by rounding
+    # only, which the controller's powers carry on smoothly
+    assert taken == pytest.approx(expected, rel=1e-9)
+    # the controller's fixed point: safety * error^-i_gain = 1, so error* = safety^(1 / i_gain)
+    # and 0.5 h*^2 = error* abs / (1 - error* rel); the last steps (but the one cut at the end) sit there
+    settled = p.safety_factor ** (1.0 / p.i_gain)
+    h_star = math.sqrt(2.0 * settled * p.abs_tolerance / (1.0 - settled * p.rel_tolerance))
+    assert taken[0] == p.initial_step and h_star < 0.7 * p.initial_step
+    assert taken[-10:-1] == pytest.approx([h_star] * 9, rel=1e-3)
+    assert sum(taken) == pytest.approx(3.0, abs=1e-12)
+
+
 def test_ecco_without_power_bonds_is_an_input_error_naming_the_file(tmp_path):
     system = lag_loop(tmp_path)
     loaded = load_system(system.write(BASE, 0.1))
