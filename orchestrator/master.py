@@ -846,7 +846,7 @@ class Execution:
                  slave_factory: SlaveFactory | None = None) -> None:
         """``slave_factory(unit, log_sink)``: a slave made by the caller for a unit (None: the
         unit's FMU is opened as usual), e.g. :class:`orchestrator.mock_slave.MockSlave` in tests
-        that build no FMU (docs/architecture.md, "Testing")."""
+        that build no FMU (docs/architecture.md#testing)."""
         if isolate and direct:
             from orchestrator.errors import InputError
 

@@ -9,7 +9,7 @@ components are "FMUs" holding only a ``modelDescription.xml`` rendered from the 
 declared variables, so the system goes through the ordinary loader and its checks; the
 master then gets its slaves from :meth:`MockSystem.slave_factory` (the ``slave_factory`` of
 :class:`orchestrator.master.Execution` and :class:`orchestrator.simulation.Simulation`).
-See docs/architecture.md, "Testing".
+See docs/architecture.md#testing.
 """
 
 from __future__ import annotations
@@ -521,8 +521,8 @@ class MockSystem:
         self.structure.connections.append(Connection(a, va, b, vb, factor, offset))
 
     def bond(self, name: str, effort: str, flow: str) -> None:
-        """A power bond: ``effort`` and ``flow`` are ``instance.output`` (see docs/architecture.md,
-        "Power bonds")."""
+        """A power bond: ``effort`` and ``flow`` are ``instance.output`` (see
+        docs/architecture.md#power-bonds)."""
         from orchestrator.ssp import PowerBond
 
         (ea, ev), (fa, fv) = effort.split(".", 1), flow.split(".", 1)

@@ -1,5 +1,5 @@
 """Shared fixtures: test-only FMUs (PythonFMU and native C) and SSD systems built from them;
-the session's FMU cache; the markers the fixtures imply (docs/architecture.md, "Testing")."""
+the session's FMU cache; the markers the fixtures imply (docs/architecture.md#testing)."""
 
 from __future__ import annotations
 
