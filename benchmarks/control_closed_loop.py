@@ -23,8 +23,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.simulation import Simulation  # noqa: E402
-from orchestrator.wiring import InstanceSpec, compose, write_system  # noqa: E402
+from orchestrator.crane.resolver import PROJECT_UNITS  # noqa: E402
+from orchestrator.model.wiring import InstanceSpec, compose, write_system  # noqa: E402
+from orchestrator.scenario.simulation import Simulation  # noqa: E402
 from units.control.model import ControllerInputs, CraneControllerModel  # noqa: E402
 from units.mechanics.params import MultibodyParams  # noqa: E402
 from units.mechanics.statics import static_cylinder_forces  # noqa: E402
@@ -46,7 +47,7 @@ def build(folder: Path) -> Path:
         InstanceSpec("control", "CraneController", 0.01, dict(OPERATOR)),
     ]
     structure = compose("control_closed_loop", instances, base_step=0.001, stop_time=20.0,
-                        unconnected_ok=tuple(f"control.{n}" for n in OPERATOR))
+                        unconnected_ok=tuple(f"control.{n}" for n in OPERATOR), resolver=PROJECT_UNITS)
     return write_system(structure, folder)
 
 
@@ -172,7 +173,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     main()
     end_process(0)  # results printed: skip PythonFMU's exit-time clean-up

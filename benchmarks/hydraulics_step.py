@@ -29,7 +29,7 @@ this thread's CPU clock (best is the least disturbed on a shared machine):
 * ``kernel``: the integrator's part of it alone (``stepper.advance_list``: for ``c`` the one
   ctypes call that advances the circuit by 1 ms);
 * ``FMU``: the built FMU in this process through the master's raw FMI path
-  (``orchestrator.fmi``): one batched fmi2SetReal of the inputs, fmi2DoStep, one batched
+  (``orchestrator.slaves.fmi``): one batched fmi2SetReal of the inputs, fmi2DoStep, one batched
   fmi2GetReal of the real outputs; the figure the 200 us target is about.
 
 Also printed: integrator right-hand-side evaluations and Jacobians per step, which do not
@@ -151,8 +151,8 @@ def crane_model(name: str, seconds: float, kernel: str) -> tuple[float, float, f
 def crane_fmu(name: str, seconds: float, kernel: str) -> tuple[float, float]:
     from fmpy import extract, read_model_description
 
-    from orchestrator.build import ensure_fmu
-    from orchestrator.fmi import Buffer, SlaveInstance
+    from orchestrator.crane.build import ensure_fmu
+    from orchestrator.slaves.fmi import Buffer, SlaveInstance
 
     refs, strokes, stalled = SCENARIOS[name]
     path = ensure_fmu("CraneHydraulics")
@@ -275,7 +275,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     main()
     end_process(0)  # results printed: skip PythonFMU's exit-time clean-up

@@ -23,10 +23,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.build import ensure_fmu_for_script  # noqa: E402
-from orchestrator.libcosim_runner import run_libcosim  # noqa: E402
-from orchestrator.simulation import Simulation  # noqa: E402
-from orchestrator.ssp import (  # noqa: E402
+from orchestrator.crane.build import ensure_fmu_for_script  # noqa: E402
+from orchestrator.formats.ssp import (  # noqa: E402
     Component,
     Connection,
     Connector,
@@ -36,6 +34,8 @@ from orchestrator.ssp import (  # noqa: E402
     SystemStructure,
     write_ssd,
 )
+from orchestrator.scenario.simulation import Simulation  # noqa: E402
+from orchestrator.verify.libcosim_runner import run_libcosim  # noqa: E402
 
 H = 0.001
 
@@ -67,8 +67,8 @@ def bare_slave_step(fmu: Path, steps: int) -> float:
     """Seconds per doStep of the slave object itself: the unit's own work, the floor of any master."""
     from fmpy import read_model_description
 
-    from orchestrator.direct import DirectSlave
-    from orchestrator.system import describe_fmu
+    from orchestrator.model.system import describe_fmu
+    from orchestrator.slaves.direct import DirectSlave
 
     md, unzip = describe_fmu(fmu)
     slave = DirectSlave(read_model_description(str(fmu)), unzip, "bare")
@@ -150,7 +150,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     main()
     end_process(0)  # results printed: skip PythonFMU's exit-time clean-up

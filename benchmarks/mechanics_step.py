@@ -22,7 +22,7 @@ the CPU clock leaves out the time other processes took the core, not their cache
 * ``model.step``: the plain-Python model (MuJoCo step, prescribed deck, wire, water, outputs);
 * ``slave.do_step``: the FMU slave's Python side (inputs in, model step, 33 outputs out);
 * ``FMU``: the built FMU in this process through the master's raw FMI path
-  (``orchestrator.fmi``): one batched fmi2SetReal of the 15 inputs, fmi2DoStep, one batched
+  (``orchestrator.slaves.fmi``): one batched fmi2SetReal of the 15 inputs, fmi2DoStep, one batched
   fmi2GetReal of the 32 real outputs; the figure the 50 us target is about.
 """
 
@@ -187,8 +187,8 @@ def time_slave(name: str, steps: int) -> tuple[float, float]:
 def time_fmu(name: str, steps: int) -> tuple[float, float]:
     from fmpy import extract, read_model_description
 
-    from orchestrator.build import ensure_fmu
-    from orchestrator.fmi import Buffer, SlaveInstance
+    from orchestrator.crane.build import ensure_fmu
+    from orchestrator.slaves.fmi import Buffer, SlaveInstance
 
     angles, length, amplitude, every = SCENARIOS[name]
     path = ensure_fmu("CraneMultibody")
@@ -291,7 +291,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     main()
     end_process(0)  # results printed: skip PythonFMU's exit-time clean-up

@@ -1,6 +1,6 @@
 """PythonFMU's own per-call floor: a trivial unit with given variable counts, called through
 PythonFMU's C wrapper the way the master calls a unit (one batched fmi2SetReal, fmi2DoStep,
-one batched fmi2GetReal, on preallocated buffers through ``orchestrator.fmi``).
+one batched fmi2GetReal, on preallocated buffers through ``orchestrator.slaves.fmi``).
 
 A trivial unit's step does nothing, so what it costs per step is the price of the FMI layer
 alone: the C wrapper building Python lists of value references and values, taking the GIL,
@@ -63,7 +63,7 @@ class {cls}(Fmi2Slave):
 
 def floor_fmu(n_in: int, n_out: int, kind: str = "cranesim") -> Path:
     """The trivial unit's FMU for these counts (built into the FMU cache on first use)."""
-    from orchestrator.build import ensure_fmu_for_script
+    from orchestrator.crane.build import ensure_fmu_for_script
 
     template = {"cranesim": _CRANESIM, "pythonfmu": _PYTHONFMU}[kind]
     # PythonFMU units loaded in one process share sys.modules: one module name per kind and count
@@ -82,7 +82,7 @@ def fmu_call_costs(fmu: Path, inputs: list[str], outputs: list[str], steps: int,
     a unit; the clock's own cost is subtracted. The inputs are sent their start values."""
     from fmpy import extract, read_model_description
 
-    from orchestrator.fmi import Buffer, SlaveInstance
+    from orchestrator.slaves.fmi import Buffer, SlaveInstance
 
     md = read_model_description(str(fmu), validate=False)
     by_name = {v.name: v for v in md.modelVariables}
@@ -138,7 +138,7 @@ def _clock_pair(perf) -> float:  # noqa: ANN001
     return (perf() - t0) / n
 
 
-def connected_counts(system) -> dict[str, tuple[int, int]]:  # noqa: ANN001 - orchestrator.system.LoadedSystem
+def connected_counts(system) -> dict[str, tuple[int, int]]:  # noqa: ANN001 - orchestrator.model.system.LoadedSystem
     """Per unit: how many distinct Real inputs the system's connections feed and how many of its
     Real outputs they read (what the master moves per step in a run that records nothing)."""
     ins: dict[str, set[str]] = {name: set() for name in system.units}

@@ -24,8 +24,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.realtime import RealTimePacer  # noqa: E402
-from orchestrator.simulation import Simulation  # noqa: E402
+from orchestrator.realtime.realtime import RealTimePacer  # noqa: E402
+from orchestrator.scenario.simulation import Simulation  # noqa: E402
 
 _READER = """
 import sys, time
@@ -68,7 +68,7 @@ def main() -> int:
     reader = None
     server = None
     if args.live:
-        from orchestrator.realtime_live import LiveServer
+        from orchestrator.realtime.live import LiveServer
 
         server = LiveServer(port=0, pacer=pacer)
         observers.append(server)
@@ -111,6 +111,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     end_process(main())  # results printed: skip PythonFMU's exit-time clean-up

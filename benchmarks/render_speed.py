@@ -32,7 +32,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.render import default_jobs, render_video  # noqa: E402
+from orchestrator.reports.render import default_jobs, render_video  # noqa: E402
 
 
 def _size(text: str) -> tuple[int, int]:

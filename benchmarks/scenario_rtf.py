@@ -31,7 +31,11 @@ def main() -> int:
     repo = args.repo.resolve()
     sys.path.insert(0, str(repo))
     import orchestrator
-    from orchestrator.scenario import Scenario
+
+    try:
+        from orchestrator.scenario.scenario import Scenario
+    except ModuleNotFoundError:  # a baseline from before the orchestrator had sub-packages
+        from orchestrator.scenario import Scenario
 
     ran = Path(orchestrator.__file__).resolve()
     if repo not in ran.parents:
@@ -56,6 +60,9 @@ def main() -> int:
 
 if __name__ == "__main__":
     code = main()
-    from orchestrator.process import end_process
+    try:
+        from orchestrator.slaves.process import end_process
+    except ModuleNotFoundError:  # a baseline from before the orchestrator had sub-packages
+        from orchestrator.process import end_process
 
     end_process(code)  # results printed: skip PythonFMU's exit-time clean-up

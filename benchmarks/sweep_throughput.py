@@ -36,8 +36,8 @@ H = 0.001
 def _system(folder: Path, stop: float, cases: int) -> Path:
     import shutil
 
-    from orchestrator.build import ensure_fmu_for_script
-    from orchestrator.ssp import (
+    from orchestrator.crane.build import ensure_fmu_for_script
+    from orchestrator.formats.ssp import (
         Component,
         Connection,
         Connector,
@@ -70,7 +70,7 @@ def _system(folder: Path, stop: float, cases: int) -> Path:
 
 
 def _timed(sweep: Path, out: Path, backend: Any) -> tuple[float, list]:
-    from orchestrator.sweep import run_sweep
+    from orchestrator.sweeps.sweep import run_sweep
 
     started = time.perf_counter()
     report = run_sweep(sweep, out_dir=out, backend=backend, log=lambda _: None)
@@ -91,7 +91,7 @@ def main() -> int:
     parser.add_argument("--json", action="store_true", help="print the figures as JSON as well")
     args = parser.parse_args()
 
-    from orchestrator.sweep_run import ProcessPoolBackend
+    from orchestrator.sweeps.run import ProcessPoolBackend
 
     try:
         import distributed  # noqa: F401
@@ -111,7 +111,7 @@ def main() -> int:
             # Interleaved, so that a burst of load from other processes does not hit one setting only.
             runs = [("pool1", lambda: ProcessPoolBackend(1)), ("pool2", lambda: ProcessPoolBackend(2))]
             if dask_available:
-                from orchestrator.sweep_run import DaskBackend
+                from orchestrator.sweeps.run import DaskBackend
 
                 def dask_backend():  # noqa: ANN202
                     started = time.perf_counter()
@@ -162,6 +162,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     end_process(main())  # results printed: skip PythonFMU's exit-time clean-up

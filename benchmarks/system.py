@@ -47,9 +47,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.libcosim_runner import run_libcosim  # noqa: E402
-from orchestrator.shipped import SYSTEMS_DIR, available  # noqa: E402
-from orchestrator.simulation import Simulation  # noqa: E402
+from orchestrator.crane.shipped import SYSTEMS_DIR, available  # noqa: E402
+from orchestrator.scenario.simulation import Simulation  # noqa: E402
+from orchestrator.verify.libcosim_runner import run_libcosim  # noqa: E402
 
 # A representative load: the paper's 1 m / 10 s heave with the crane holding the payload.
 PARAMETERS = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0}
@@ -67,7 +67,7 @@ SCENARIOS = {"hydraulic": REPO / "scenarios" / "recovery.yaml", "ideal": REPO / 
 
 
 def run_scenario(path: Path, stop: float) -> dict:
-    from orchestrator.scenario import Scenario
+    from orchestrator.scenario.scenario import Scenario
 
     with tempfile.TemporaryDirectory() as tmp:
         result = Scenario.load(path).run(Path(tmp) / "out", stop_time=stop, plots=False)[0]
@@ -77,7 +77,7 @@ def run_scenario(path: Path, stop: float) -> dict:
 
 def plain_loop(ssd: Path, stop: float) -> float:
     """The floor: the slave objects stepped in a bare loop, values copied attribute to attribute."""
-    from orchestrator.direct import DirectSlave
+    from orchestrator.slaves.direct import DirectSlave
 
     system = Simulation.from_ssd(ssd, PARAMETERS).system
     objects = {}
@@ -113,8 +113,8 @@ def plain_loop(ssd: Path, stop: float) -> float:
 def libcosim_wall(ssd: Path, stop: float) -> float:
     """libcosim on the same system and parameters (the FMUs copied beside a copy of the SSD)."""
     with tempfile.TemporaryDirectory() as tmp:
-        from orchestrator.build import ensure_fmu
-        from orchestrator.ssp import Parameter, ParameterBinding, ParameterSet, read_ssd, write_ssd
+        from orchestrator.crane.build import ensure_fmu
+        from orchestrator.formats.ssp import Parameter, ParameterBinding, ParameterSet, read_ssd, write_ssd
 
         fmus = {Path(c.source).stem: ensure_fmu(Path(c.source).stem)
                 for c in Simulation.from_ssd(ssd).system.structure.components}
@@ -337,7 +337,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     main()
     end_process(0)  # results printed: skip PythonFMU's exit-time clean-up

@@ -64,9 +64,9 @@ def child_fmu(fmu: str, stop_time: float) -> float:
 
 
 def child_run(ssd: str, stop_time: float, direct: bool) -> float:
-    from orchestrator.events import Timeline, TimelineManipulator
-    from orchestrator.scenario import apply_holding_efforts
-    from orchestrator.simulation import Simulation
+    from orchestrator.crane.holding import apply_holding_efforts
+    from orchestrator.manipulators.events import Timeline, TimelineManipulator
+    from orchestrator.scenario.simulation import Simulation
 
     sim = Simulation.from_ssd(ssd, direct=direct)
     apply_holding_efforts(sim.system, set())
@@ -99,10 +99,10 @@ def main() -> None:
         mode, target, stop = args.child
         seconds = child_fmu(target, float(stop)) if mode == "fmu" else child_run(target, float(stop), mode == "direct")
         print(seconds)
-        from orchestrator.process import end_process
+        from orchestrator.slaves.process import end_process
 
         end_process(0)
-    from orchestrator.system_fmu import export_system_fmu, resolve_system_argument
+    from orchestrator.crane.system_fmu import export_system_fmu, resolve_system_argument
 
     ssd = str(resolve_system_argument(args.system))
     with tempfile.TemporaryDirectory(prefix="cranesim_bench_system_fmu_") as tmp:

@@ -33,8 +33,8 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 from pythonfmu_floor import connected_counts, floor_costs  # noqa: E402
 from system import PARAMETERS, run_ours  # noqa: E402
 
-from orchestrator.shipped import SYSTEMS_DIR, available  # noqa: E402
-from orchestrator.simulation import Simulation  # noqa: E402
+from orchestrator.crane.shipped import SYSTEMS_DIR, available  # noqa: E402
+from orchestrator.scenario.simulation import Simulation  # noqa: E402
 
 
 def per_unit_us(summary: dict) -> dict[str, float]:
@@ -91,7 +91,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     main()
     end_process(0)  # results printed: skip PythonFMU's exit-time clean-up

@@ -92,7 +92,7 @@ def bench_fmu(n: int, evals: int) -> tuple[float, float]:
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from orchestrator.build import ensure_fmu
+    from orchestrator.crane.build import ensure_fmu
 
     path = str(ensure_fmu("ShipMotion"))
     md = read_model_description(path)
@@ -145,7 +145,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     main()
     end_process(0)  # results printed: skip PythonFMU's exit-time clean-up

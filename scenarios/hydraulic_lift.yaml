@@ -13,7 +13,7 @@ parameters:
   crane.jib.angle0: -0.8
   winch.wire.length0: 6.0
   # The start pressures that hold the crane and its payload still at this attitude are
-  # computed by the scenario runner (orchestrator.scenario.apply_holding_efforts).
+  # computed by the scenario runner (orchestrator.crane.holding.apply_holding_efforts).
 operator:
   hydraulics.boom_cyl.velocity_ref: [[0, 0], [5, 0], [6, 0.04], [40, 0.04], [41, 0], [80, 0], [81, -0.04], [95, -0.04], [96, 0]]
   hydraulics.slew.rate_ref: [[0, 0], [42, 0], [43, 0.05], [71, 0.05], [72, 0]]

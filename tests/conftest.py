@@ -15,8 +15,8 @@ REPO = Path(__file__).resolve().parent.parent
 TESTS = Path(__file__).resolve().parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.build import ensure_fmu_for_script  # noqa: E402
-from orchestrator.ssp import (  # noqa: E402
+from orchestrator.crane.build import ensure_fmu_for_script  # noqa: E402
+from orchestrator.formats.ssp import (  # noqa: E402
     Component,
     Connection,
     Connector,
@@ -41,7 +41,7 @@ def pytest_unconfigure(config):
     ("corrupted double-linked list", PythonFMU issue 228) after all work is done; the
     suite's verdict is pytest's exit status, not that crash.
     """
-    from orchestrator.process import end_process
+    from orchestrator.slaves.process import end_process
 
     if _EXIT_STATUS:
         end_process(_EXIT_STATUS[-1])
@@ -96,7 +96,7 @@ class SystemBuilder:
                      for k, v in params.items()]
             comp.bindings.append(ParameterBinding(ParameterSet(f"{name}_params", plist)))
         if ssv:
-            from orchestrator.ssp import read_ssv
+            from orchestrator.formats.ssp import read_ssv
 
             comp.bindings.append(ParameterBinding(read_ssv(self.folder / ssv), source=ssv))
         self.components.append(comp)

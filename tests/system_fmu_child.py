@@ -190,6 +190,12 @@ def _libcosim(fmu: str, spec: dict) -> dict[str, np.ndarray]:
 
 if __name__ == "__main__":
     main(*sys.argv[1:5])
-    from orchestrator.process import end_process
+    # ``orchestrator`` in sys.modules may be the FMU's own copy, imported from its resources (which
+    # the host has removed by now): load the helper from this checkout by its path instead.
+    import importlib.util
 
-    end_process(0)  # PythonFMU's exit-time clean-up may abort the process after the work is saved
+    spec = importlib.util.spec_from_file_location(
+        "cranesim_end_process", Path(__file__).resolve().parents[1] / "orchestrator" / "slaves" / "process.py")
+    process = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(process)
+    process.end_process(0)  # PythonFMU's exit-time clean-up may abort the process after the work is saved

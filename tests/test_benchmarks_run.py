@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.shipped import available
+from orchestrator.crane.shipped import available
 
 REPO = Path(__file__).resolve().parent.parent
 

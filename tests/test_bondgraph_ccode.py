@@ -170,7 +170,7 @@ def test_a_template_with_no_c_form_is_a_build_error_naming_its_element():
 
 
 def test_cranesim_bondgraph_c_prints_the_translation_unit(capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     assert main(["bondgraph", "WinchHydraulics", "--c"]) == 0
     out = capsys.readouterr().out

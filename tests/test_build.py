@@ -8,8 +8,8 @@ from pathlib import Path
 
 from conftest import TESTS
 
-from orchestrator.build import bundled_packages, ensure_fmu_for_script, source_hash
-from orchestrator.catalog import project_units
+from orchestrator.crane.build import bundled_packages, ensure_fmu_for_script, source_hash
+from orchestrator.crane.catalog import project_units
 
 
 def test_a_cached_fmu_is_reused_until_its_sources_change(tmp_path):

@@ -11,7 +11,7 @@ import sys
 from conftest import REPO
 
 from orchestrator import __version__
-from orchestrator.cli import build_parser
+from orchestrator.cli.main import build_parser
 
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
 

@@ -16,10 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.build import ensure_fmu
-from orchestrator.compliance import check_fmu
-from orchestrator.simulation import Simulation
-from orchestrator.wiring import InstanceSpec, compose, write_system
+from orchestrator.crane.build import ensure_fmu
+from orchestrator.crane.resolver import PROJECT_UNITS
+from orchestrator.model.wiring import InstanceSpec, compose, write_system
+from orchestrator.scenario.simulation import Simulation
+from orchestrator.verify.compliance import check_fmu
 from units.mechanics.params import MultibodyParams
 from units.mechanics.statics import static_cylinder_forces
 
@@ -45,7 +46,7 @@ def system(tmp_path_factory) -> Path:
         InstanceSpec("control", "CraneController", 0.01, dict(OPERATOR)),
     ]
     structure = compose("control_closed_loop", instances, base_step=0.001, stop_time=20.0,
-                        unconnected_ok=tuple(f"control.{name}" for name in OPERATOR))
+                        unconnected_ok=tuple(f"control.{name}" for name in OPERATOR), resolver=PROJECT_UNITS)
     return write_system(structure, tmp_path_factory.mktemp("control_closed_loop"))
 
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from orchestrator.events import Timeline, TimelineManipulator
-from orchestrator.scenario import apply_holding_efforts
-from orchestrator.shipped import SYSTEMS_DIR
-from orchestrator.simulation import Simulation
+from orchestrator.crane.holding import apply_holding_efforts
+from orchestrator.crane.shipped import SYSTEMS_DIR
+from orchestrator.manipulators.events import Timeline, TimelineManipulator
+from orchestrator.scenario.simulation import Simulation
 
 SOFT_STOP = 3.0 - 0.05  # boom stroke minus KinematicLimits.stroke_margin (m)
 

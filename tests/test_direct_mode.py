@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from conftest import oscillator_pair
 
-from orchestrator.simulation import Simulation
+from orchestrator.scenario.simulation import Simulation
 
 
 def test_direct_mode_matches_fmu_mode_exactly(system_builder):

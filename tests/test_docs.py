@@ -216,7 +216,7 @@ def test_a_test_the_documents_name_that_does_not_exist_is_reported(tmp_path):
 
 
 def _slave_specs(unit: str) -> tuple[dict, object]:
-    from orchestrator.catalog import project_units
+    from orchestrator.crane.catalog import project_units
 
     script = project_units()[unit].script
     spec = importlib.util.spec_from_file_location(f"_docs_{script.stem}", script)
@@ -259,110 +259,9 @@ def test_the_parameter_tables_of_physics_are_the_slaves_declared_defaults(unit):
             assert int(shown) == value, name
 
 
-def _imported_modules(node: ast.AST) -> set[str]:
-    if isinstance(node, ast.ImportFrom):
-        if node.module == "orchestrator":
-            return {a.name for a in node.names}
-        if node.module and node.module.startswith("orchestrator."):
-            return {node.module.split(".")[1]}
-    elif isinstance(node, ast.Import):
-        return {a.name.split(".")[1] for a in node.names if a.name.startswith("orchestrator.")}
-    return set()
-
-
-def _module_level_nodes(tree: ast.Module) -> list[ast.AST]:
-    """The nodes Python runs when it imports the module: not function bodies, not TYPE_CHECKING blocks."""
-    out = []
-    todo = list(tree.body)
-    while todo:
-        node = todo.pop()
-        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
-            continue
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            todo += node.orelse
-            continue
-        out.append(node)
-        todo += list(ast.iter_child_nodes(node))
-    return out
-
-
-def _import_graph(module_level_only: bool = False) -> dict[str, set[str]]:
-    """Module -> the orchestrator modules it imports: at module level, in functions and for
-    typing, or with ``module_level_only`` those Python runs when it imports the module."""
-    modules = {p.stem for p in (REPO / "orchestrator").glob("*.py")}
-    graph: dict[str, set[str]] = {}
-    for path in (REPO / "orchestrator").glob("*.py"):
-        tree = ast.parse(path.read_text())
-        nodes = _module_level_nodes(tree) if module_level_only else ast.walk(tree)
-        targets = set()
-        for node in nodes:
-            targets |= _imported_modules(node)
-        graph[path.stem] = (targets & modules) - {path.stem}
-    return graph
-
-
-def _circles(graph: dict[str, set[str]]) -> set[frozenset[str]]:
-    """The strongly connected components of more than one module (Tarjan)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on_stack: set[str] = set()
-    found: set[frozenset[str]] = set()
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on_stack.add(v)
-        for w in sorted(graph[v]):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on_stack:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            component = set()
-            while True:
-                w = stack.pop()
-                on_stack.discard(w)
-                component.add(w)
-                if w == v:
-                    break
-            if len(component) > 1:
-                found.add(frozenset(component))
-
-    for v in sorted(graph):
-        if v not in index:
-            visit(v)
-    return found
-
-
-def test_the_import_circles_named_in_the_architecture_are_those_of_the_code():
-    text = (DOCS / "architecture.md").read_text()
-    section = text.split("### Import circles\n", 1)[1].split("\n## ", 1)[0]
-    named = set()
-    for line in section.splitlines():
-        cells = line.strip().strip("|").split("|")
-        if line.startswith("|") and "`" in cells[0]:
-            named.add(frozenset(re.findall(r"`(\w+)`", cells[0])))
-    assert named, "no circle table found"
-    assert named == _circles(_import_graph()), "update the table in docs/architecture.md#import-circles"
-
-
-def test_no_import_circle_closes_through_module_level_imports_alone():
-    # docs/architecture.md#orchestrator-modules says every circle needs a lazy or typing import
-    graph = _import_graph(module_level_only=True)
-    assert graph["master"] >= {"fmi", "system"} and "energy" not in graph["master"]  # the walk sees what it should
-    assert _circles(graph) == set()
-
-
-def test_the_circle_finder_finds_a_circle_through_three_modules_and_none_in_a_chain():
-    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == {frozenset("abc")}
-    assert _circles({"a": {"b"}, "b": {"c"}, "c": set()}) == set()
-
-
 def test_the_generated_phases_shown_in_the_architecture_are_what_the_master_generates(system_builder):
-    from orchestrator.master import Execution
-    from orchestrator.system import load_system
+    from orchestrator.engine.master import Execution
+    from orchestrator.model.system import load_system
 
     text = (DOCS / "architecture.md").read_text()
     section = text.split("## A generated phase\n", 1)[1].split("\n## ", 1)[0]
@@ -413,7 +312,7 @@ def test_the_wiring_table_of_the_architecture_is_the_slaves_variables():
 @pytest.mark.parametrize(("system", "side"), [("ideal", 0), ("hydraulic", 1)])
 def test_the_connection_table_of_the_architecture_is_the_shipped_systems(system, side):
     """A row ``actuators / hydraulics → crane`` names the ideal system's instance first."""
-    from orchestrator.ssp import read_ssd
+    from orchestrator.formats.ssp import read_ssd
 
     text = (DOCS / "architecture.md").read_text()
     section = text.split("### Connections (both shipped systems)\n", 1)[1].split("\n### ", 1)[0]

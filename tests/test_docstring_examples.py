@@ -12,12 +12,12 @@ import pytest
 from conftest import REPO
 
 import cranesim
-import orchestrator.scenario
-import orchestrator.simulation
-import orchestrator.sweep
-import orchestrator.sweep_spec
-from orchestrator.scenario import Scenario
-from orchestrator.sweep_spec import check_against_system, load_sweep
+import orchestrator.scenario.scenario
+import orchestrator.scenario.simulation
+import orchestrator.sweeps.spec
+import orchestrator.sweeps.sweep
+from orchestrator.scenario.scenario import Scenario
+from orchestrator.sweeps.spec import check_against_system, load_sweep
 
 
 def _example(module, after: str = "") -> str:
@@ -36,7 +36,7 @@ def _example(module, after: str = "") -> str:
 def test_the_scenario_form_in_the_scenario_module_docstring_loads_and_checks_against_its_system(tmp_path):
     (tmp_path / "systems").symlink_to(REPO / "scenarios" / "systems")
     path = tmp_path / "scenario.yaml"
-    path.write_text(_example(orchestrator.scenario))
+    path.write_text(_example(orchestrator.scenario.scenario))
     scenario = Scenario.load(path)
     scenario.simulation()  # every timeline, event, condition and parameter checked against the system
     assert scenario.timelines and scenario.time_events and scenario.condition_events and scenario.assertions
@@ -46,14 +46,14 @@ def test_the_sweep_form_in_the_sweep_spec_docstring_loads_and_checks_against_its
     (tmp_path / "systems").symlink_to(REPO / "scenarios" / "systems")
     (tmp_path / "lift.yaml").write_text("system: systems/ideal/SystemStructure.ssd\nstop_time: 60\n")
     path = tmp_path / "sweep.yaml"
-    path.write_text(_example(orchestrator.sweep_spec))
+    path.write_text(_example(orchestrator.sweeps.spec))
     spec = load_sweep(path)
     check_against_system(spec)  # crane.wire.EA and ship.mru.delay exist and can be set
     assert "crane.wire.EA" in {p for a in spec.axes for p in a.parameters}
 
 
-@pytest.mark.parametrize("module, after", [(orchestrator.simulation, ""), (cranesim, "")],
-                         ids=["orchestrator.simulation", "cranesim"])
+@pytest.mark.parametrize("module, after", [(orchestrator.scenario.simulation, ""), (cranesim, "")],
+                         ids=["orchestrator.scenario.simulation", "cranesim"])
 def test_python_api_examples_in_docstrings_run(tmp_path, module, after):
     (tmp_path / "scenarios").symlink_to(REPO / "scenarios")
     code = _example(module, after)
@@ -64,7 +64,7 @@ def test_python_api_examples_in_docstrings_run(tmp_path, module, after):
 
 
 def test_the_sweep_api_example_names_the_shipped_operability_sweep():
-    example = _example(orchestrator.sweep, "Python API")
+    example = _example(orchestrator.sweeps.sweep, "Python API")
     assert "scenarios/sweeps/operability.yaml" in example
     spec = load_sweep(REPO / "scenarios" / "sweeps" / "operability.yaml")
     check_against_system(spec)

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from conftest import REPO, gain_chain
 
-from orchestrator.export import libcosim_scenario
-from orchestrator.libcosim_runner import compare_with_libcosim, run_libcosim
-from orchestrator.shipped import available
-from orchestrator.simulation import Simulation
+from orchestrator.crane.shipped import available
+from orchestrator.scenario.libcosim_scenario import libcosim_scenario
+from orchestrator.scenario.simulation import Simulation
+from orchestrator.verify.libcosim_runner import compare_with_libcosim, run_libcosim
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +29,7 @@ def exported(tmp_path_factory):
 
 
 def test_export_writes_fmus_model_descriptions_requirements_and_packages(exported):
-    from orchestrator.catalog import project_units
+    from orchestrator.crane.catalog import project_units
 
     for unit in project_units():
         assert (exported / "fmus" / f"{unit}.fmu").is_file()
@@ -47,7 +47,7 @@ def test_export_writes_fmus_model_descriptions_requirements_and_packages(exporte
 
 
 def test_osp_model_description_declares_power_bond_ports(exported):
-    from orchestrator.osp import read_model_groups
+    from orchestrator.formats.osp import read_model_groups
 
     groups = read_model_groups(exported / "fmus" / "CraneMultibody_OspModelDescription.xml")
     assert groups["slew"].kind == "AngularMechanicalPort" and groups["slew"].flat() == ["slew.torque", "slew.rate"]
@@ -90,11 +90,11 @@ def test_scenario_time_events_become_a_libcosim_scenario_with_the_same_effect(sy
     assert [e["action"] for e in converted["events"]] == ["override", "bias", "reset"] and converted["end"] == 4
     scenario_file = system_builder.folder / "s.json"
     scenario_file.write_text(json.dumps(converted))
-    from orchestrator.scenario import Scenario
+    from orchestrator.scenario.scenario import Scenario
 
     ours_dir = system_builder.folder / "ours"
     Scenario.load(yaml_path).run(ours_dir, plots=False)
-    from orchestrator.recording import read_csv
+    from orchestrator.observers.recording import read_csv
 
     ours = read_csv(ours_dir / "results.csv")
     theirs = run_libcosim(system_builder.folder / "SystemStructure.ssd", 4.0, scenario=scenario_file)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from orchestrator.ssp import PowerBond
+from orchestrator.formats.ssp import PowerBond
 
 MASS = [("force", "input", "N"), ("velocity", "output", "m/s"), ("position", "output", "m")]
 SPRING = [("velocity", "input", "m/s"), ("force", "output", "N"), ("elongation", "output", "m")]

@@ -7,9 +7,9 @@ from __future__ import annotations
 import pytest
 from conftest import TESTS
 
-from orchestrator.build import ensure_fmu, ensure_fmu_for_script
-from orchestrator.catalog import project_units
-from orchestrator.compliance import check_fmu
+from orchestrator.crane.build import ensure_fmu, ensure_fmu_for_script
+from orchestrator.crane.catalog import project_units
+from orchestrator.verify.compliance import check_fmu
 
 UNITS = sorted(project_units())
 TEST_UNITS = sorted(p for p in (TESTS / "fmus").glob("cranesim_test_*.py") if "faulty" not in p.name)
@@ -32,15 +32,17 @@ def test_test_unit_fmu_is_compliant(script):
 def test_unit_runs_in_libcosim_from_ssd_and_from_osp_config(tmp_path, unit):
     import shutil
 
-    from orchestrator.libcosim_runner import run_libcosim
-    from orchestrator.osp import system_structure_xml
-    from orchestrator.wiring import InstanceSpec, compose, write_system
+    from orchestrator.crane.resolver import PROJECT_UNITS
+    from orchestrator.formats.osp import system_structure_xml
+    from orchestrator.model.wiring import InstanceSpec, compose, write_system
+    from orchestrator.verify.libcosim_runner import run_libcosim
 
     step = STEP.get(unit, 0.01)
     inputs_ok = tuple(f"u.{v}" for v in _inputs(unit))
-    system = compose("single", [InstanceSpec("u", unit, step)], step, 20 * step, unconnected_ok=inputs_ok)
+    system = compose("single", [InstanceSpec("u", unit, step)], step, 20 * step, unconnected_ok=inputs_ok,
+                     resolver=PROJECT_UNITS)
     system.components[0].connectors = [c for c in system.components[0].connectors if c.kind == "output"]
-    ssd = write_system(system, tmp_path / "ssp", copy_fmus=True)
+    ssd = write_system(system, tmp_path / "ssp", copy_fmus=PROJECT_UNITS)
     from_ssd = run_libcosim(ssd, 20 * step)
     assert any(k.startswith("u.") and not k.endswith("__time") for k in from_ssd)
     osp_dir = tmp_path / "osp"
@@ -53,7 +55,7 @@ def test_unit_runs_in_libcosim_from_ssd_and_from_osp_config(tmp_path, unit):
 
 
 def _inputs(unit: str) -> list[str]:
-    from orchestrator.system import describe_fmu, variables_of
+    from orchestrator.model.system import describe_fmu, variables_of
 
     md, _ = describe_fmu(ensure_fmu(unit))
     return [v.name for v in variables_of(md).values() if v.causality == "input"]

@@ -135,7 +135,7 @@ def test_hostile_expressions_are_refused_at_parse_time(gain_system, expression, 
 
 
 def test_a_huge_power_in_an_assertion_is_infinite_not_a_crash():
-    from orchestrator.expressions import compile_expression
+    from orchestrator.formats.expressions import compile_expression
 
     assert compile_expression("x ** 64 > 1e308")({"x": 1e10}) is True
     assert compile_expression("x ** 0.5 != x ** 0.5")({"x": -4.0}) is True  # NaN, not a complex number
@@ -240,8 +240,8 @@ def test_the_archive_caps_are_configurable(system_builder, tmp_path):
 
 
 def test_an_archive_whose_header_understates_a_member_is_stopped_while_inflating(tmp_path):
-    from orchestrator.archive import safe_extract
     from orchestrator.errors import InputError
+    from orchestrator.formats.archive import safe_extract
 
     archive = tmp_path / "liar.fmu"
     with zipfile.ZipFile(archive, "w", compression=zipfile.ZIP_DEFLATED) as zf:
@@ -359,7 +359,7 @@ def test_a_scenario_name_cannot_choose_where_results_go(gain_system, tmp_path):
 
 # ---------------------------------------------------------------------------- CSV header
 def test_column_names_with_commas_quotes_and_formulas_stay_in_their_cells(system_builder):
-    from orchestrator.recording import read_csv
+    from orchestrator.observers.recording import read_csv
 
     system_builder.add('=a,"b', "TestGain", 0.01, {"gain": 2.0, "u": 1.0},
                        connectors=[("u", "input", None), ("y", "output", None)])
@@ -431,8 +431,8 @@ def test_an_integer_input_beyond_32_bits_in_a_scenario_is_refused(tmp_path, body
 
 
 def test_an_integer_beyond_32_bits_never_reaches_a_unit_cut_short():
+    from orchestrator.engine.master import _as_c_value
     from orchestrator.errors import SimulationError
-    from orchestrator.master import _as_c_value
 
     assert _as_c_value("Integer", 2**31 - 1) == 2**31 - 1
     with pytest.raises(SimulationError, match="beyond the 32-bit range"):

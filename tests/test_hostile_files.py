@@ -12,7 +12,7 @@ import pytest
 from conftest import REPO, oscillator_pair
 
 from orchestrator.errors import InputError
-from orchestrator.ssp import parse_xml_bytes, safe_extract
+from orchestrator.formats.ssp import parse_xml_bytes, safe_extract
 
 
 def _zip(path, members: dict[str, bytes], symlink: str | None = None):
@@ -62,7 +62,7 @@ def test_fmu_with_traversal_used_in_a_system_is_refused(system_builder):
     evil = system_builder.folder / "TestOscillator.fmu"
     with zipfile.ZipFile(evil, "a") as zf:
         zf.writestr("../../planted.txt", "x")
-    from orchestrator.simulation import Simulation
+    from orchestrator.scenario.simulation import Simulation
 
     # The FMU changed on disk (size and time), so it is unpacked and checked again.
     with pytest.raises(InputError, match="points outside the archive"):
@@ -81,7 +81,7 @@ def test_xml_entities_and_external_dtds_are_refused(xml):
 
 
 def test_yaml_object_tags_are_refused(tmp_path):
-    from orchestrator.yaml_lines import load_yaml
+    from orchestrator.formats.yaml_lines import load_yaml
 
     path = tmp_path / "s.yaml"
     marker = tmp_path / "pwned"

@@ -210,12 +210,12 @@ def test_a_killed_rerun_leaves_a_running_summary_not_the_old_completed_one(syste
 
 
 def test_a_folder_cannot_be_claimed_twice_by_two_processes(tmp_path):
-    from orchestrator import outdir
     from orchestrator.errors import InputError
+    from orchestrator.scenario import outdir
 
     outdir.claim(tmp_path)
     try:
-        code = ("import sys; sys.path.insert(0, sys.argv[2]); from orchestrator import outdir; "
+        code = ("import sys; sys.path.insert(0, sys.argv[2]); from orchestrator.scenario import outdir; "
                 "outdir.claim(sys.argv[1])")
         other = subprocess.run([sys.executable, "-c", code, str(tmp_path), str(REPO)], capture_output=True, text=True)
         assert other.returncode != 0 and f"in use by pid {os.getpid()}" in other.stderr

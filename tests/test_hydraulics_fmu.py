@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from orchestrator.build import ensure_fmu
-from orchestrator.compliance import check_fmu
-from orchestrator.shipped import SYSTEMS_DIR
-from orchestrator.ssp import read_ssd
+from orchestrator.crane.build import ensure_fmu
+from orchestrator.crane.shipped import SYSTEMS_DIR
+from orchestrator.formats.ssp import read_ssd
+from orchestrator.verify.compliance import check_fmu
 from units.hydraulics.cranesim_crane_hydraulics import CraneHydraulics
 from units.hydraulics.cranesim_winch_hydraulics import WinchHydraulics
 
@@ -103,7 +103,7 @@ def test_hydraulic_system_swaps_in_for_the_ideal_one_with_the_same_crane_wiring(
 
 
 def test_hydraulic_system_runs_and_holds_the_payload():
-    from orchestrator.simulation import Simulation
+    from orchestrator.scenario.simulation import Simulation
 
     sim = Simulation.from_ssd(SYSTEMS_DIR / "hydraulic" / "SystemStructure.ssd")
     result = sim.run(stop_time=2.0, outputs=["crane.*", "hydraulics.*", "winch.*"])

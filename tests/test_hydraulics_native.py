@@ -147,15 +147,15 @@ def _until_contact_parts(a: dict, b: dict) -> int:
 
 def _kpi_window_end(name: str) -> float:
     """End of a scenario's main KPI window (its stop time when the window runs to the end)."""
-    from orchestrator.scenario import Scenario
+    from orchestrator.scenario.scenario import Scenario
 
     sc = Scenario.load(REPO / "scenarios" / f"{name}.yaml")
     return float(sc.kpi_window[1] if sc.kpi_window[1] is not None else sc.stop_time)
 
 
 def _run_scenario(name: str, kernel: str, out: Path):
-    from orchestrator.recording import read_csv
-    from orchestrator.scenario import Scenario
+    from orchestrator.observers.recording import read_csv
+    from orchestrator.scenario.scenario import Scenario
 
     overrides = {f"{unit}.{k}": v for unit in ("hydraulics", "winch") for k, v in _KERNEL[kernel].items()}
     _, kpis, assertions = Scenario.load(REPO / "scenarios" / f"{name}.yaml").run(
@@ -239,8 +239,8 @@ for k in range(steps):
 s.terminate()
 s.freeInstance()
 print(json.dumps(rows))
-from orchestrator.process import end_process
-end_process(0)  # PythonFMU 0.7.0's exit-time clean-up aborts some processes (orchestrator.process)
+from orchestrator.slaves.process import end_process
+end_process(0)  # PythonFMU 0.7.0's exit-time clean-up aborts some processes (orchestrator.slaves.process)
 """
 
 _INPUTS_SRC = '''
@@ -254,7 +254,7 @@ def inputs(k):
 
 @needs_cc
 def test_the_fmu_carries_its_c_kernel_and_a_fresh_process_without_a_compiler_runs_it(tmp_path):
-    from orchestrator.build import ensure_fmu
+    from orchestrator.crane.build import ensure_fmu
 
     fmu = ensure_fmu("CraneHydraulics")
     model = CraneHydraulicsModel()
@@ -277,8 +277,8 @@ def test_the_fmu_carries_its_c_kernel_and_a_fresh_process_without_a_compiler_run
 
 def test_without_a_compiler_the_build_says_so_in_one_line_and_the_fmu_runs_the_python_kernel(
         tmp_path, monkeypatch, capsys):
-    from orchestrator.build import ensure_fmu
-    from orchestrator.compliance import check_fmu
+    from orchestrator.crane.build import ensure_fmu
+    from orchestrator.verify.compliance import check_fmu
 
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))  # a missing compiler, as on a bare machine
     monkeypatch.setenv("CRANESIM_CACHE", str(tmp_path / "cache"))

@@ -8,8 +8,8 @@ from dataclasses import replace
 
 import pytest
 
-from orchestrator.build import ensure_fmu
-from orchestrator.compliance import check_fmu
+from orchestrator.crane.build import ensure_fmu
+from orchestrator.verify.compliance import check_fmu
 from units.hydraulics.cranesim_ideal_actuators import IdealActuators
 from units.hydraulics.ideal import (
     ActuatorInputs,

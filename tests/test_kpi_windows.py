@@ -11,8 +11,8 @@ import textwrap
 import numpy as np
 from conftest import REPO
 
-from orchestrator.expressions import compile_expression
-from orchestrator.kpis import evaluate_kpis, judge_assertions
+from orchestrator.crane.kpis import evaluate_kpis, judge_assertions
+from orchestrator.formats.expressions import compile_expression
 
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
 

@@ -20,8 +20,8 @@ import pytest
 from fmpy_reference import RefUnit, plain_loop
 
 from orchestrator.errors import InputError
-from orchestrator.libcosim_runner import compare_with_libcosim, run_libcosim
-from orchestrator.simulation import Simulation
+from orchestrator.scenario.simulation import Simulation
+from orchestrator.verify.libcosim_runner import compare_with_libcosim, run_libcosim
 
 CORPUS = Path(__file__).resolve().parent / "data" / "libcosim"
 FMI2 = CORPUS / "fmi2"
@@ -117,7 +117,7 @@ def test_a_slower_units_row_in_results_csv_holds_its_last_completed_value(tmp_pa
         </Simulator>
         <Simulator name="dq" source="{FMI2 / 'Dahlquist.fmu'}"/>"""
     path = _osp(tmp_path, sims, 0.01)
-    from orchestrator.recording import read_csv
+    from orchestrator.observers.recording import read_csv
 
     for interval in (None, 0.02):  # rows at every base step, and at every second one
         out = tmp_path / f"out{interval}"
@@ -332,7 +332,7 @@ def test_an_unknown_parameter_set_is_refused_naming_the_sets_there_are(tmp_path)
 
 def test_a_scenario_chooses_a_parameter_set_by_its_parameter_set_key(tmp_path):
     ssd = _two_sets(tmp_path)
-    from orchestrator.scenario import Scenario
+    from orchestrator.scenario.scenario import Scenario
 
     path = tmp_path / "calm.yaml"
     path.write_text(f"system: {ssd.name}\nstop_time: 0.5\nparameter_set: calm\n", encoding="utf-8")
@@ -391,8 +391,8 @@ def test_an_fmi1_cosimulation_fmu_runs_and_passes_each_type_through(tmp_path):
 
 
 def test_an_fmi1_slave_takes_and_gives_back_a_string():
-    from orchestrator.fmi1 import open_slave
-    from orchestrator.system import describe_fmu, variables_of
+    from orchestrator.model.system import describe_fmu, variables_of
+    from orchestrator.slaves.fmi1 import open_slave
 
     md, unzip = describe_fmu(FMI1_IDENTITY)
     variables = variables_of(md)
@@ -433,7 +433,7 @@ def test_libcosims_full_configuration_ends_where_its_crane_turns_non_finite_as_l
     f1 = "KnuckleBoomCrane.p_Crane.f[1]"
     nan_at = theirs[f"{f1}.__time"][np.flatnonzero(np.isnan(theirs[f1]))[0]]
     assert abs(nan_at - error["time"]) < 1e-9
-    from orchestrator.recording import read_csv
+    from orchestrator.observers.recording import read_csv
 
     rows = read_csv(tmp_path / "out" / "results.csv")
     assert rows["time"][0] == 0.01 and len(rows["time"]) > 11000
@@ -517,7 +517,7 @@ def test_a_libcosim_scenario_file_runs_on_a_system_as_in_libcosim(tmp_path):
     scenario.write_text(_SCENARIO)
     done = _cranesim("run", str(path), "--scenario", str(scenario), "--out", str(tmp_path / "out"), "--quiet")
     assert done.returncode == 0, done.stderr
-    from orchestrator.recording import read_csv
+    from orchestrator.observers.recording import read_csv
 
     rows = read_csv(tmp_path / "out" / "results.csv")
     assert rows["time"][-1] == pytest.approx(1.0)  # the scenario's end: the system has no stop time
@@ -540,7 +540,7 @@ def test_a_libcosim_scenario_file_runs_on_a_system_as_in_libcosim(tmp_path):
 
 def test_libcosims_own_scenario_file_is_read_and_its_output_override_refused_by_line(tmp_path):
     # libcosim's scenario1.json overrides outputs (realOut) too: cranesim acts on inputs only
-    from orchestrator.libcosim_scenario import load_libcosim_scenario
+    from orchestrator.scenario.libcosim_scenario import load_libcosim_scenario
 
     sims = f"""<Simulator name="slave uno" source="{FMI1_IDENTITY}"/>"""
     system = Simulation.from_ssd(_osp(tmp_path, sims, 0.1)).system
@@ -575,7 +575,7 @@ def test_a_condition_on_a_slower_unit_fires_when_its_completed_value_meets_it(tm
     scenario.write_text("system: OspSystemStructure.xml\nstop_time: 0.2\nevents:\n"
                         "  - {when: 'example.Integrator_out1 >= 10.05', model: w, variable: 'input[0]', "
                         "action: override, value: 1.0}\n", encoding="utf-8")
-    from orchestrator.scenario import Scenario
+    from orchestrator.scenario.scenario import Scenario
 
     result, _kpis, _assertions = Scenario.load(scenario).run(tmp_path / "out", plots=False, isolate=True)
     assert result.ok, result.summary.get("error")
@@ -599,7 +599,7 @@ def test_libcosims_dahlquist_and_state_init_configurations_run_as_they_are_and_m
 
 
 def test_a_scenario_on_an_osp_ecco_file_keeps_the_files_algorithm_unless_it_names_one(tmp_path):
-    from orchestrator.scenario import Scenario
+    from orchestrator.scenario.scenario import Scenario
 
     path = tmp_path / "truck.yaml"
     path.write_text(f"system: {QUARTER_TRUCK}\nstop_time: 0.1\n", encoding="utf-8")
@@ -609,7 +609,7 @@ def test_a_scenario_on_an_osp_ecco_file_keeps_the_files_algorithm_unless_it_name
 
 
 def test_the_masters_clock_reads_whole_nanoseconds_as_libcosims_does():
-    from orchestrator.master import _clock_of
+    from orchestrator.engine.master import _clock_of
 
     origin, step, scale = _clock_of(0.01, 1e-4)
     assert (origin, step, scale) == (10_000_000, 100_000, 1e9)

@@ -8,9 +8,9 @@ from __future__ import annotations
 import pytest
 from conftest import oscillator_pair
 
-from orchestrator.libcosim_runner import compare_with_libcosim, run_libcosim
-from orchestrator.simulation import Simulation
-from orchestrator.ssp import Parameter, ParameterSet, write_ssv
+from orchestrator.formats.ssp import Parameter, ParameterSet, write_ssv
+from orchestrator.scenario.simulation import Simulation
+from orchestrator.verify.libcosim_runner import compare_with_libcosim, run_libcosim
 
 
 def _agree(ssd, stop):

@@ -9,8 +9,8 @@ import textwrap
 
 from conftest import REPO
 
-from orchestrator.ssp import Parameter, ParameterBinding, ParameterSet, read_ssd, write_ssv
-from orchestrator.wiring import write_system
+from orchestrator.formats.ssp import Parameter, ParameterBinding, ParameterSet, read_ssd, write_ssv
+from orchestrator.model.wiring import write_system
 
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
 

@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from orchestrator.errors import CranesimError
-from orchestrator.scenario import Scenario
-from orchestrator.ssp import parse_ssd, parse_xml_bytes
+from orchestrator.formats.ssp import parse_ssd, parse_xml_bytes
+from orchestrator.scenario.scenario import Scenario
 
 _names = st.text(alphabet=string.ascii_letters + "._-", min_size=0, max_size=12)
 _scalars = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True),

@@ -9,7 +9,7 @@ import time
 
 from conftest import REPO, oscillator_pair
 
-_PEAK = ("import os, resource, sys; import orchestrator.cli as c; code = c.main(sys.argv[1:]); "
+_PEAK = ("import os, resource, sys; import orchestrator.cli.main as c; code = c.main(sys.argv[1:]); "
          "print('PEAK_KB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, flush=True); os._exit(code)")
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import analytic_pair, oscillator_pair
 
-from orchestrator.simulation import Simulation
+from orchestrator.scenario.simulation import Simulation
 
 
 def _final_error(builder_factory, h: float, algorithm: str = "jacobi", extrapolate: bool = False,

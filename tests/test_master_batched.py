@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from conftest import gain_chain, oscillator_pair
 
-from orchestrator.energy import EnergyMonitor
-from orchestrator.master import Execution
-from orchestrator.shipped import SYSTEMS_DIR, available
-from orchestrator.simulation import Simulation
+from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.engine.master import Execution
+from orchestrator.observers.energy import EnergyMonitor
+from orchestrator.scenario.simulation import Simulation
 
 PARAMETERS = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0}
 
@@ -191,7 +191,7 @@ def test_an_unconnected_input_set_between_batched_runs_reaches_the_unit(system_b
     # g1.u has no connection; with the slower oscillator the cycle is 3 base steps, and a
     # batch sends such held inputs only in each cycle's first phase: set once mid-cycle
     # (step 4, stepped alone up to the next cycle) and once on a cycle boundary (step 6).
-    from orchestrator.system import load_system
+    from orchestrator.model.system import load_system
 
     gain = [("u", "input", None), ("y", "output", None)]
     system_builder.add("g1", "TestGain", 0.01, {"gain": 3.0, "u": 0.0}, connectors=gain)
@@ -248,7 +248,7 @@ def test_a_manipulator_that_says_when_it_acts_is_called_from_then_on_and_batches
 
 
 def test_timeline_steady_until_is_where_its_value_may_first_change():
-    from orchestrator.events import Timeline
+    from orchestrator.manipulators.events import Timeline
 
     ramp = Timeline("g", "u", [1.0, 2.0, 3.0, 5.0], [0.0, 0.0, 1.0, 1.0])
     assert ramp.steady_until(0.0) == 2.0 and ramp.steady_until(1.5) == 2.0
@@ -265,7 +265,7 @@ def test_timeline_steady_until_is_where_its_value_may_first_change():
 
 def _scenario_run(path, out, batched: bool, monkeypatch, **options):
     """(results.csv bytes, summary, batch ends) of a scenario run, batched or step by step."""
-    from orchestrator.scenario import Scenario
+    from orchestrator.scenario.scenario import Scenario
 
     batches = []
     original = Execution._run_batch

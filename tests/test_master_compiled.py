@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import oscillator_pair
 
-import orchestrator.simulation as simulation
-from orchestrator.master import JacobiAlgorithm
-from orchestrator.shipped import SYSTEMS_DIR, available
-from orchestrator.simulation import Simulation
+import orchestrator.scenario.simulation as simulation
+from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.engine.master import JacobiAlgorithm
+from orchestrator.scenario.simulation import Simulation
 
 
 def _run(ssd, stop: float, compiled: bool, monkeypatch, **options):

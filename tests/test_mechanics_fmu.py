@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.build import ensure_fmu
-from orchestrator.compliance import check_fmu
+from orchestrator.crane.build import ensure_fmu
+from orchestrator.verify.compliance import check_fmu
 
 REPO = Path(__file__).resolve().parent.parent
 

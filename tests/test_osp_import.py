@@ -11,9 +11,9 @@ import pytest
 from conftest import REPO
 
 from orchestrator.errors import InputError
-from orchestrator.libcosim_runner import compare_with_libcosim, run_libcosim
-from orchestrator.osp import PortSpec, model_description_xml, read_model_groups
-from orchestrator.simulation import Simulation
+from orchestrator.formats.osp import PortSpec, model_description_xml, read_model_groups
+from orchestrator.scenario.simulation import Simulation
+from orchestrator.verify.libcosim_runner import compare_with_libcosim, run_libcosim
 
 HEADER = ('<?xml version="1.0" encoding="utf-8"?>\n<OspSystemStructure '
           'xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">\n')
@@ -69,11 +69,14 @@ def test_osp_config_with_native_fmu_functions_and_initial_values_matches_libcosi
     assert max(worst.values()) < 1e-9, worst
 
 
+METRE = {"m": {"m": 1}}
+
+
 def test_variable_group_connection_pairs_the_port_variables(tmp_path, test_fmus):
     (tmp_path / "TestOscillator_OspModelDescription.xml").write_bytes(
-        model_description_xml([PortSpec("port", "linear", "x_other", "x")], {"x": "m", "x_other": "m"}))
+        model_description_xml([PortSpec("port", "linear", "x_other", "x")], {"x": "m", "x_other": "m"}, METRE))
     (tmp_path / "NativeOscillator_OspModelDescription.xml").write_bytes(
-        model_description_xml([PortSpec("port", "linear", "x", "x_other")], {"x": "m", "x_other": "m"}))
+        model_description_xml([PortSpec("port", "linear", "x", "x_other")], {"x": "m", "x_other": "m"}, METRE))
     assert read_model_groups(tmp_path / "NativeOscillator_OspModelDescription.xml")["port"].flat() == ["x", "x_other"]
     path = _osp(tmp_path, SIMULATORS + """
   <Connections>

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 from conftest import REPO
 
-from orchestrator.plots import make_plots
+from orchestrator.reports.plots import make_plots
 
 
 def _figures(monkeypatch):

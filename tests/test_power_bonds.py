@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 
 from orchestrator.errors import InputError
-from orchestrator.simulation import Simulation
-from orchestrator.ssp import PowerBond, read_ssd
+from orchestrator.formats.ssp import PowerBond, read_ssd
+from orchestrator.scenario.simulation import Simulation
 
 MASS = [("force", "input", "N"), ("velocity", "output", "m/s"), ("position", "output", "m")]
 SPRING = [("velocity", "input", "m/s"), ("force", "output", "N"), ("elongation", "output", "m")]
@@ -84,7 +84,7 @@ def test_ecco_meets_the_residual_of_a_fine_fixed_step_with_fewer_steps(system_bu
 
 
 def test_crane_system_reports_the_worst_bond_and_ecco_keeps_every_step_within_tolerance():
-    from orchestrator.shipped import SYSTEMS_DIR
+    from orchestrator.crane.shipped import SYSTEMS_DIR
 
     ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
     parameters = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.period": 10.0, "control.mode.ahc": 2}

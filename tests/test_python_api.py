@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from orchestrator.recording import read_csv
-from orchestrator.scenario import Scenario
-from orchestrator.simulation import RunResult, Simulation
+from orchestrator.observers.recording import read_csv
+from orchestrator.scenario.scenario import Scenario
+from orchestrator.scenario.simulation import RunResult, Simulation
 
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
 
@@ -70,7 +70,8 @@ def test_to_pandas_without_pandas_says_how_to_install_it(monkeypatch):
 
 
 def test_import_cranesim_gives_the_api_in_a_fresh_process_outside_the_checkout(tmp_path):
-    code = ("import cranesim, orchestrator.simulation as s, orchestrator.scenario as sc, orchestrator.sweep as sw;"
+    code = ("import cranesim, orchestrator.scenario.simulation as s, orchestrator.scenario.scenario as sc;"
+            "import orchestrator.sweeps.sweep as sw;"
             "assert cranesim.Simulation is s.Simulation and cranesim.Scenario is sc.Scenario;"
             "assert cranesim.run_sweep is sw.run_sweep and cranesim.RunResult is s.RunResult;"
             "assert callable(cranesim.load_system) and cranesim.SweepReport.__name__ == 'SweepReport';"

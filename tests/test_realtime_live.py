@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from orchestrator.realtime import RealTimePacer
-from orchestrator.realtime_live import LiveServer
-from orchestrator.simulation import Simulation
+from orchestrator.realtime.live import LiveServer
+from orchestrator.realtime.realtime import RealTimePacer
+from orchestrator.scenario.simulation import Simulation
 
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -229,7 +229,7 @@ def test_a_cross_site_websocket_is_refused(live_run):
 
 
 def test_with_a_token_every_request_must_carry_it():
-    from orchestrator.realtime_live import refused_request
+    from orchestrator.realtime.live import refused_request
 
     assert refused_request("127.0.0.1:1", None, "/state.json?token=s3cret", "s3cret") is None
     assert "token" in refused_request("127.0.0.1:1", None, "/state.json", "s3cret")

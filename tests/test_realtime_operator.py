@@ -17,7 +17,8 @@ import pytest
 from conftest import REPO
 
 from orchestrator.errors import InputError, SimulationError
-from orchestrator.realtime_input import (
+from orchestrator.formats.yaml_lines import load_yaml
+from orchestrator.realtime.input import (
     DEFAULT_MAPPING,
     DeviceState,
     OperatorManipulator,
@@ -27,8 +28,7 @@ from orchestrator.realtime_input import (
     parse_keys,
     parse_mapping,
 )
-from orchestrator.simulation import Simulation
-from orchestrator.yaml_lines import load_yaml
+from orchestrator.scenario.simulation import Simulation
 
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
 # Default mapping (gamepad): axis 1 left stick y -> cmd.vx (-0.5), axis 4 right stick y -> cmd.vz (-0.3),
@@ -401,7 +401,7 @@ def pygame_dummy(monkeypatch):
 
 
 def test_the_pygame_keyboard_window_gives_held_keys_as_full_deflection(pygame_dummy):
-    from orchestrator.realtime_input import PygameKeyboard
+    from orchestrator.realtime.input import PygameKeyboard
 
     pg = pygame_dummy
     device = PygameKeyboard(load_mapping())
@@ -449,7 +449,7 @@ class FakeJoystick:
 
 
 def test_a_pygame_joystick_reports_axes_presses_and_reads_at_rest_when_unplugged(pygame_dummy):
-    from orchestrator.realtime_input import PygameJoystick
+    from orchestrator.realtime.input import PygameJoystick
 
     pg = pygame_dummy
     pad = FakeJoystick()

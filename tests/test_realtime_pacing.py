@@ -15,15 +15,11 @@ from types import SimpleNamespace
 import pytest
 from conftest import oscillator_pair
 
+from orchestrator.cli.realtime_args import add_realtime_arguments, realtime_from_args
+from orchestrator.engine.master import UnitStats
 from orchestrator.errors import InputError
-from orchestrator.master import UnitStats
-from orchestrator.realtime import (
-    RealTimePacer,
-    add_realtime_arguments,
-    realtime_from_args,
-    realtime_plugins,
-)
-from orchestrator.simulation import Simulation
+from orchestrator.realtime.realtime import RealTimePacer, realtime_plugins
+from orchestrator.scenario.simulation import Simulation
 
 
 def test_paced_run_at_rtf_1_over_10_s_has_median_lag_under_5_ms_and_ends_within_1_percent(system_builder):
@@ -110,7 +106,7 @@ def test_a_lag_beyond_the_bound_moves_the_reference_and_is_reported(caplog):
     clock = FakeClock()
     pacer = RealTimePacer(1.0, max_lag=0.5, clock=clock, sleep=clock.sleep)
     execution = fake_execution()
-    with caplog.at_level("WARNING", logger="orchestrator.realtime"):
+    with caplog.at_level("WARNING", logger="orchestrator.realtime.realtime"):
         run_steps(pacer, clock, execution, 3000, {(1000, "u1"): 2.0})
     s = pacer.summary()
     assert s["resyncs"] == 1 and s["resync_events"][0]["time"] == pytest.approx(1.001)

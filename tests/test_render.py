@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import InputError
-from orchestrator.render import render_video
+from orchestrator.reports.render import render_video
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -107,8 +107,8 @@ def test_every_frame_carries_the_clock_and_readout_bottom_left(run_dir: Path, tm
 
 
 def test_readout_gives_the_replay_pages_values_at_the_frame():
-    from orchestrator.render import readout
-    from orchestrator.replay import Frames
+    from orchestrator.reports.render import readout
+    from orchestrator.reports.replay import Frames
 
     class _F:  # the fields readout reads, as Frames has them
         t = np.array([0.0, 12.345])
@@ -137,7 +137,7 @@ def test_render_speed_benchmark_reports_the_configurations_side_by_side() -> Non
 
 def test_a_renderer_that_fails_after_starting_is_a_run_error_with_its_last_line(run_dir: Path, tmp_path: Path,
                                                                               monkeypatch) -> None:
-    import orchestrator.render as render
+    import orchestrator.reports.render as render
     from orchestrator.errors import SimulationError
 
     child = "Traceback (most recent call last):\n  File x\nValueError: the encoder ran out of disk\n"

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import InputError
-from orchestrator.replay import (
+from orchestrator.reports.replay import (
     THREE_BUNDLE,
     build_scene,
     load_run,

@@ -93,7 +93,7 @@ def test_a_dying_unit_process_ends_the_run_cleanly_when_isolated(system_builder)
 def test_isolated_units_give_the_same_trajectories_as_in_process(system_builder):
     from conftest import oscillator_pair
 
-    from orchestrator.simulation import Simulation
+    from orchestrator.scenario.simulation import Simulation
 
     ssd = oscillator_pair(system_builder, 0.001, 0.002, 0.001, 0.5)
     local = Simulation.from_ssd(ssd).run(stop_time=0.5)
@@ -114,7 +114,7 @@ class _BrokenManipulator:
 def test_an_unexpected_fault_ends_the_run_with_results_and_reason(system_builder):
     from conftest import oscillator_pair
 
-    from orchestrator.simulation import Simulation
+    from orchestrator.scenario.simulation import Simulation
 
     ssd = oscillator_pair(system_builder, 0.001, 0.001, 0.001, 1.0)
     out = system_builder.folder / "out"

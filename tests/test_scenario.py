@@ -13,7 +13,7 @@ import pytest
 from conftest import REPO, gain_chain
 
 from orchestrator.errors import InputError
-from orchestrator.scenario import Scenario
+from orchestrator.scenario.scenario import Scenario
 
 
 @pytest.fixture
@@ -34,7 +34,7 @@ def _run(path, *extra):
 
 
 def _results(folder):
-    from orchestrator.recording import read_csv
+    from orchestrator.observers.recording import read_csv
 
     return read_csv(folder / "out" / "results.csv"), json.loads((folder / "out" / "summary.json").read_text())
 

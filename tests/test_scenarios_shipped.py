@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from conftest import REPO
 
-from orchestrator.scenario import Scenario
-from orchestrator.shipped import available
+from orchestrator.crane.shipped import available
+from orchestrator.scenario.scenario import Scenario
 
 SCENARIOS = sorted((REPO / "scenarios").glob("*.yaml"))
 
@@ -81,7 +81,7 @@ def test_winch_compensation_beats_crane_compensation_with_hydraulic_actuators(sh
 def test_start_efforts_hold_the_crane_at_a_scenario_attitude_unless_given(tmp_path):
     import numpy as np
 
-    from orchestrator.recording import read_csv
+    from orchestrator.observers.recording import read_csv
 
     body = ("system: {system}\nstop_time: 2\nparameters:\n  ship.heave.amplitude: 0.0\n"
             "  crane.boom.angle0: 0.5\n  crane.jib.angle0: -0.8\n  actuators.wire.length0: 6.0\n{extra}")

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from orchestrator.shipped import SYSTEMS_DIR, available
-from orchestrator.simulation import Simulation
-from orchestrator.ssp import read_ssd, ssd_element
+from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.formats.ssp import read_ssd, ssd_element
+from orchestrator.scenario.simulation import Simulation
 
 SHIPPED = sorted(available())
 
@@ -17,7 +17,7 @@ def test_committed_system_matches_the_generated_one(name):
 
     generated = etree.tostring(ssd_element(available()[name]), pretty_print=True)
     committed = etree.tostring(ssd_element(read_ssd(SYSTEMS_DIR / name / "SystemStructure.ssd")), pretty_print=True)
-    assert committed == generated, "run: python -m orchestrator.shipped"
+    assert committed == generated, "run: python -m orchestrator.crane.shipped"
 
 
 @pytest.mark.parametrize("name", SHIPPED)

@@ -13,8 +13,8 @@ import pytest
 from conftest import REPO, oscillator_pair
 
 from orchestrator.errors import InputError
-from orchestrator.simulation import Simulation
-from orchestrator.ssp import Parameter, ParameterSet, read_ssd, read_ssv, write_ssd, write_ssv
+from orchestrator.formats.ssp import Parameter, ParameterSet, read_ssd, read_ssv, write_ssd, write_ssv
+from orchestrator.scenario.simulation import Simulation
 
 
 def test_written_ssd_reads_back_identical(system_builder, tmp_path):

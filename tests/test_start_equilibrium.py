@@ -22,10 +22,11 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from orchestrator.libcosim_runner import run_libcosim
-from orchestrator.simulation import Simulation
-from orchestrator.ssp import Parameter, ParameterBinding, ParameterSet, read_ssd
-from orchestrator.wiring import write_system
+from orchestrator.crane.resolver import PROJECT_UNITS
+from orchestrator.formats.ssp import Parameter, ParameterBinding, ParameterSet, read_ssd
+from orchestrator.model.wiring import write_system
+from orchestrator.scenario.simulation import Simulation
+from orchestrator.verify.libcosim_runner import run_libcosim
 
 G = 9.81
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
@@ -45,7 +46,7 @@ def _ssd_with(tmp_path, source, bindings: dict[str, dict[str, float]]):
         if values:
             comp.bindings.append(ParameterBinding(ParameterSet(f"{comp.name}_route", [
                 Parameter(name, "Real", value) for name, value in values.items()])))
-    return write_system(structure, tmp_path / "system", copy_fmus=True)
+    return write_system(structure, tmp_path / "system", copy_fmus=PROJECT_UNITS)
 
 
 def test_a_20_t_payload_given_to_the_python_api_starts_at_its_static_tension():
@@ -69,7 +70,7 @@ def test_a_20_t_payload_set_on_the_command_line_starts_at_its_static_tension(tmp
                            "crane.wire.tension", "--out", str(out), "--quiet"], capture_output=True, text=True,
                           cwd=REPO, timeout=600)
     assert proc.returncode == 0, proc.stderr
-    from orchestrator.recording import read_csv
+    from orchestrator.observers.recording import read_csv
 
     assert _worst_deviation(read_csv(out / "results.csv")["crane.wire.tension"], 20000.0) < 0.01
     summary = json.loads((out / "summary.json").read_text())

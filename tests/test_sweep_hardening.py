@@ -62,12 +62,12 @@ def test_pool_workers_die_with_a_sweep_killed_by_sigkill(system_builder):
 
 
 def test_a_case_folder_held_by_another_process_is_left_alone(system_builder, tmp_path):
-    from orchestrator.sweep_run import CaseTask, run_case
+    from orchestrator.sweeps.run import CaseTask, run_case
 
     folder = tmp_path / "case"
     folder.mkdir()
     (folder / "summary.json").write_text('{"status": "running", "pid": 1}')
-    code = ("import sys, time; sys.path.insert(0, sys.argv[2]); from orchestrator import outdir; "
+    code = ("import sys, time; sys.path.insert(0, sys.argv[2]); from orchestrator.scenario import outdir; "
             "outdir.claim(sys.argv[1]); print('held', flush=True); time.sleep(60)")
     holder = subprocess.Popen([sys.executable, "-c", code, str(folder), str(REPO)], stdout=subprocess.PIPE, text=True)
     try:

@@ -11,11 +11,11 @@ from conftest import REPO
 from sweep_data.systems import HERE
 
 from orchestrator.errors import InputError
-from orchestrator.expressions import compile_expression
-from orchestrator.scenario import Scenario
-from orchestrator.sweep import run_sweep
-from orchestrator.sweep_operability import axis_labels, operability_table, read_sweep_csv
-from orchestrator.sweep_spec import Criterion, OperabilitySpec, load_sweep
+from orchestrator.formats.expressions import compile_expression
+from orchestrator.scenario.scenario import Scenario
+from orchestrator.sweeps.operability import axis_labels, operability_table, read_sweep_csv
+from orchestrator.sweeps.spec import Criterion, OperabilitySpec, load_sweep
+from orchestrator.sweeps.sweep import run_sweep
 
 IDEAL = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
 

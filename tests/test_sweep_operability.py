@@ -8,9 +8,9 @@ import math
 import pytest
 from sweep_data.systems import HERE
 
-from orchestrator.expressions import compile_expression
-from orchestrator.sweep_operability import criteria_met, missing_kpis, operability_table, read_sweep_csv
-from orchestrator.sweep_spec import Criterion, OperabilitySpec
+from orchestrator.formats.expressions import compile_expression
+from orchestrator.sweeps.operability import criteria_met, missing_kpis, operability_table, read_sweep_csv
+from orchestrator.sweeps.spec import Criterion, OperabilitySpec
 
 CRITERIA = [Criterion(s, compile_expression(s), i) for i, s in
             enumerate(["residual_heave_m < 0.2", "dynamic_amplification_factor < 1.3"], 1)]

@@ -22,9 +22,9 @@ import pytest
 from conftest import REPO, SystemBuilder
 from sweep_data.systems import faulty_system, heave_system, write
 
-from orchestrator.sweep import make_backend, run_sweep
-from orchestrator.sweep_operability import criteria_met, read_sweep_csv
-from orchestrator.sweep_spec import load_sweep
+from orchestrator.sweeps.operability import criteria_met, read_sweep_csv
+from orchestrator.sweeps.spec import load_sweep
+from orchestrator.sweeps.sweep import make_backend, run_sweep
 
 HEAVE_SWEEP = """
 name: window
@@ -223,7 +223,7 @@ def test_interrupting_a_sweep_stops_its_cases_keeps_its_table_and_exits_130(syst
 def test_progress_bar_counts_cases_and_failures():
     import io
 
-    from orchestrator.sweep_run import CaseOutcome, Progress
+    from orchestrator.sweeps.run import CaseOutcome, Progress
 
     stream = io.StringIO()
     bar = Progress(4, stream)
@@ -264,7 +264,7 @@ def test_new_criteria_give_a_new_table_without_running_any_case(heave_sweep, tmp
 
 def test_scheduler_option_runs_the_cases_on_that_dask_cluster(system_builder, capsys):
     distributed = pytest.importorskip("distributed")
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     heave_system(system_builder)
     folder = system_builder.folder

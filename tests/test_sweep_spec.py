@@ -11,8 +11,8 @@ import pytest
 from conftest import REPO
 from sweep_data.systems import gain_system, heave_system, write
 
-from orchestrator.cli import main
-from orchestrator.sweep_spec import case_id, load_sweep
+from orchestrator.cli.main import main
+from orchestrator.sweeps.spec import case_id, load_sweep
 
 
 @pytest.fixture

@@ -22,11 +22,11 @@ import numpy as np
 import pytest
 from sweep_data.systems import faulty_system
 
-from orchestrator.events import Timeline, TimelineManipulator
-from orchestrator.scenario import apply_holding_efforts
-from orchestrator.shipped import SYSTEMS_DIR
-from orchestrator.simulation import Simulation
-from orchestrator.system_fmu import DEFAULT_INPUTS, export_system_fmu
+from orchestrator.crane.holding import apply_holding_efforts
+from orchestrator.crane.shipped import SYSTEMS_DIR
+from orchestrator.crane.system_fmu import DEFAULT_INPUTS, export_system_fmu
+from orchestrator.manipulators.events import Timeline, TimelineManipulator
+from orchestrator.scenario.simulation import Simulation
 
 REPO = Path(__file__).resolve().parent.parent
 CHILD = Path(__file__).resolve().parent / "system_fmu_child.py"
@@ -92,7 +92,7 @@ def assert_parity(fmu_arrays: dict, ref: dict, names: list[str], prefix: str = "
 
 
 def test_the_system_fmu_passes_fmpy_validation_and_the_compliance_suite(ideal_fmu):
-    from orchestrator.compliance import check_fmu
+    from orchestrator.verify.compliance import check_fmu
 
     assert check_fmu(ideal_fmu, stop_time=0.2, step_size=OUTER_STEP) == []
 
@@ -207,7 +207,10 @@ def test_fmpy_simulate_runs_the_system_fmu_with_inputs_from_a_csv(ideal_fmu, tmp
         f"r = fmpy.simulate_fmu({str(ideal_fmu)!r}, stop_time=6.0, step_size=0.01, output_interval=0.01,\n"
         f"    input=read_csv({str(csv)!r}), output={COMPARED!r})\n"
         f"np.savez({str(tmp_path / 'sim.npz')!r}, **{{n: r[n] for n in r.dtype.names}})\n"
-        "from orchestrator.process import end_process\nend_process(0)\n")
+        # orchestrator in sys.modules is the FMU's own copy, whose folder fmpy has removed by now
+        "import importlib.util\n"
+        f"spec = importlib.util.spec_from_file_location('end', {str(REPO / 'orchestrator/slaves/process.py')!r})\n"
+        "process = importlib.util.module_from_spec(spec)\nspec.loader.exec_module(process)\nprocess.end_process(0)\n")
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.run(["timeout", "-k", "5", "600", sys.executable, "-c", code], capture_output=True, text=True,
                           env=env)

@@ -10,8 +10,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from orchestrator.build import ensure_fmu
-from orchestrator.compliance import check_fmu
+from orchestrator.crane.build import ensure_fmu
+from orchestrator.verify.compliance import check_fmu
 from units.wave.cranesim_ship_motion import ShipMotion
 from units.wave.model import OUTPUT_NAMES, SEA_JONSWAP, SeaParameters, ShipMotionModel, ShipMotionParameters
 from units.wave.rao import example_table

@@ -12,7 +12,7 @@ GAIN_CONNECTORS = [("u", "input", None), ("y", "output", None)]
 
 
 def heave_fmu() -> Path:
-    from orchestrator.build import ensure_fmu_for_script
+    from orchestrator.crane.build import ensure_fmu_for_script
 
     return ensure_fmu_for_script(HERE / "cranesim_test_heave.py")
 

@@ -303,6 +303,17 @@ class CranesimSlave(Fmi2Slave):
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         (self._real_set.get(tuple(vrs)) or self._real_put(vrs))(self, values)
 
+    def direct_attributes(self) -> tuple[dict[int, str], bool, bool]:
+        """What a master stepping this object in its own process (``--direct``,
+        orchestrator/slaves/direct.py) may do instead of calling it through FMI: the attribute of
+        each Real, Integer and Boolean value reference, and whether reading (``get_real``) and
+        writing (``set_real``) a variable is only that attribute access. A unit that overrides
+        either to do work on access (direct feedthrough) says False for it."""
+        cls = type(self)
+        # a value reference is unique across types here, so the order only settles ties
+        return ({**self._bool_attr, **self._int_attr, **self._real_attr},
+                cls.get_real is CranesimSlave.get_real, cls.set_real is CranesimSlave.set_real)
+
     def get_integer(self, vrs: list[int]) -> list[int]:
         if len(vrs) == 1:
             return [int(self._getter("Integer", vrs)(self))]

@@ -1,0 +1,1 @@
+"""The `cranesim` command line: every argparse parser (docs/architecture.md)."""

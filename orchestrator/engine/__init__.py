@@ -1,0 +1,1 @@
+"""The co-simulation master: execution, algorithms, state save and restore, interrupts (docs/architecture.md)."""

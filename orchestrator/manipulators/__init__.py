@@ -1,0 +1,1 @@
+"""Manipulators of a running execution: timelines and events (docs/architecture.md)."""

@@ -1,0 +1,1 @@
+"""Observers of a running execution: result recording and the power-bond energy monitor (docs/architecture.md)."""

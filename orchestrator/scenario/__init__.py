@@ -1,0 +1,1 @@
+"""Scenario files run end to end: the scenario reader, the Simulation API, libcosim scenarios, results folders."""

@@ -1,0 +1,1 @@
+"""FMU compliance checks and the libcosim runner (docs/architecture.md)."""
