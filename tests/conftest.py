@@ -17,8 +17,8 @@ REPO = Path(__file__).resolve().parent.parent
 TESTS = Path(__file__).resolve().parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.build import ensure_fmu_for_script  # noqa: E402
-from orchestrator.ssp import (  # noqa: E402
+from orchestrator.crane.build import ensure_fmu_for_script  # noqa: E402
+from orchestrator.formats.ssp import (  # noqa: E402
     Component,
     Connection,
     Connector,
@@ -32,6 +32,23 @@ from orchestrator.ssp import (  # noqa: E402
 _EXIT_STATUS: list[int] = []
 
 
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS.append(int(exitstatus))
+
+
+def pytest_unconfigure(config):
+    """Leave without interpreter finalization once pytest has reported everything.
+
+    PythonFMU 0.7.0's exit-time clean-up aborts some processes that loaded its FMUs
+    ("corrupted double-linked list", PythonFMU issue 228) after all work is done; the
+    suite's verdict is pytest's exit status, not that crash.
+    """
+    from orchestrator.slaves.process import end_process
+
+    if _EXIT_STATUS:
+        end_process(_EXIT_STATUS[-1])
+
+
 @pytest.hookimpl(trylast=True)
 def pytest_configure(config):
     """Builds and unpacked FMUs go to this session's temporary folder, not the user's cache
@@ -40,7 +57,7 @@ def pytest_configure(config):
     that nothing collected at import time sees another cache; the subprocesses the tests
     start inherit it."""
     if not os.environ.get("CRANESIM_CACHE"):
-        # the FMU cache's parent also holds the unpacked FMUs (orchestrator.system._unpack_dir)
+        # the FMU cache's parent also holds the unpacked FMUs (orchestrator.model.system._unpack_dir)
         cache = config._tmp_path_factory.getbasetemp() / "cranesim-cache" / "fmu"
         cache.mkdir(parents=True, exist_ok=True)
         os.environ["CRANESIM_CACHE"] = str(cache)
@@ -136,7 +153,7 @@ class SystemBuilder:
                      for k, v in params.items()]
             comp.bindings.append(ParameterBinding(ParameterSet(f"{name}_params", plist)))
         if ssv:
-            from orchestrator.ssp import read_ssv
+            from orchestrator.formats.ssp import read_ssv
 
             comp.bindings.append(ParameterBinding(read_ssv(self.folder / ssv), source=ssv))
         self.components.append(comp)

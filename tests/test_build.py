@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from conftest import TESTS
 
-from orchestrator.build import bundled_packages, ensure_fmu_for_script, source_hash
-from orchestrator.catalog import project_units
+from orchestrator.crane.build import bundled_packages, ensure_fmu_for_script, source_hash
+from orchestrator.crane.catalog import project_units
 
 
 @pytest.mark.slow

@@ -17,11 +17,14 @@ import threading
 import numpy as np
 import pytest
 
+from orchestrator.engine.master import EccoAlgorithm, EccoParameters, Execution, JacobiAlgorithm
 from orchestrator.errors import InputError, SimulationError
-from orchestrator.events import Action, EventManipulator, TimeEvent
-from orchestrator.fmi import FMI_DISCARD, FMI_ERROR
-from orchestrator.master import EccoAlgorithm, EccoParameters, Execution, JacobiAlgorithm
-from orchestrator.mock_slave import (
+from orchestrator.manipulators.events import Action, EventManipulator, TimeEvent
+from orchestrator.model.system import load_system
+from orchestrator.observers.recording import MemoryRecorder, read_csv
+from orchestrator.scenario.simulation import Simulation
+from orchestrator.slaves.fmi import FMI_DISCARD, FMI_ERROR
+from orchestrator.slaves.mock import (
     Fault,
     MockModel,
     MockSlave,
@@ -34,10 +37,7 @@ from orchestrator.mock_slave import (
     static_gain,
     value_at,
 )
-from orchestrator.mock_slave import signal as signal_model
-from orchestrator.recording import MemoryRecorder, read_csv
-from orchestrator.simulation import Simulation
-from orchestrator.system import load_system
+from orchestrator.slaves.mock import signal as signal_model
 
 TAU = 0.1
 BASE = 0.01  # 10 000 000 ns: the clock reads k * 10_000_000 / 1e9
@@ -496,7 +496,7 @@ def test_a_stop_request_while_a_unit_hangs_ends_the_run_when_its_step_returns(tm
 
 
 def test_the_mock_slave_has_every_call_the_fmu_slave_offers_the_master():
-    from orchestrator.fmi import SlaveInstance
+    from orchestrator.slaves.fmi import SlaveInstance
 
     public = {n for n in dir(SlaveInstance) if not n.startswith("_") and callable(getattr(SlaveInstance, n))}
     assert public <= {n for n in dir(MockSlave) if callable(getattr(MockSlave, n))}, \
@@ -505,7 +505,7 @@ def test_the_mock_slave_has_every_call_the_fmu_slave_offers_the_master():
 
 def test_a_mock_slave_refuses_calls_out_of_the_fmi_lifecycle_as_an_fmu_does():
     slave = MockSlave(first_order_lag("Lag", TAU), "x")
-    from orchestrator.fmi import FmiCallError
+    from orchestrator.slaves.fmi import FmiCallError
 
     assert slave.do_step(0.0, 0.01) == FMI_ERROR  # not initialized
     assert "doStep called in state 'new'" in slave.last_error_message()
