@@ -8,11 +8,14 @@ appears, its reason is beside it.
 
 from __future__ import annotations
 
+import importlib
+import inspect
 import json
 import math
 import os
 import signal
 import threading
+from typing import Protocol
 
 import numpy as np
 import pytest
@@ -38,6 +41,7 @@ from orchestrator.slaves.mock import (
     value_at,
 )
 from orchestrator.slaves.mock import signal as signal_model
+from orchestrator.slaves.protocol import Slave, SlaveWithState
 
 TAU = 0.1
 BASE = 0.01  # 10 000 000 ns: the clock reads k * 10_000_000 / 1e9
@@ -495,12 +499,26 @@ def test_a_stop_request_while_a_unit_hangs_ends_the_run_when_its_step_returns(tm
     assert read_csv(out / "results.csv")["time"][-1] == pytest.approx(0.05, abs=1e-12)
 
 
-def test_the_mock_slave_has_every_call_the_fmu_slave_offers_the_master():
-    from orchestrator.slaves.fmi import SlaveInstance
+def _declared(protocol: type) -> dict[str, list[str]]:
+    """The calls a protocol declares, with their parameter names."""
+    own = {n for n in vars(protocol) if not n.startswith("_") and callable(vars(protocol)[n])}
+    for base in protocol.__mro__[1:]:
+        if getattr(base, "_is_protocol", False) and base is not Protocol:
+            own |= set(_declared(base))
+    return {n: list(inspect.signature(getattr(protocol, n)).parameters) for n in own}
 
-    public = {n for n in dir(SlaveInstance) if not n.startswith("_") and callable(getattr(SlaveInstance, n))}
-    assert public <= {n for n in dir(MockSlave) if callable(getattr(MockSlave, n))}, \
-        public - set(dir(MockSlave))
+
+@pytest.mark.parametrize(("kind", "stateful"), [("slaves.fmi.SlaveInstance", True),
+                                               ("slaves.direct.DirectSlave", True),
+                                               ("slaves.isolation.RemoteSlave", False),
+                                               ("slaves.mock.MockSlave", True)])
+def test_every_slave_kind_has_the_calls_the_protocol_declares_with_their_parameters(kind, stateful):
+    module, _, name = f"orchestrator.{kind}".rpartition(".")
+    cls = getattr(importlib.import_module(module), name)
+    wanted = _declared(SlaveWithState if stateful else Slave)
+    assert len(wanted) >= (16 if stateful else 13)  # the walk over the protocols found them
+    got = {n: list(inspect.signature(getattr(cls, n)).parameters) for n in wanted if callable(getattr(cls, n, None))}
+    assert got == wanted
 
 
 def test_a_mock_slave_refuses_calls_out_of_the_fmi_lifecycle_as_an_fmu_does():

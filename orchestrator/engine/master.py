@@ -18,10 +18,11 @@ from typing import Any, Protocol
 from orchestrator.errors import SimulationError
 from orchestrator.model.system import LoadedSystem, ResolvedConnection, UnitInstance
 from orchestrator.slaves.fmi import C_TYPES, FMI_WARNING, STATUS_NAMES, Buffer, FmiCallError, SlaveInstance
+from orchestrator.slaves.protocol import Slave
 
 _FMI_TYPES = ("Real", "Integer", "Boolean")
-# (unit, log sink) -> a slave with SlaveInstance's interface, or None for the unit's own FMU
-SlaveFactory = Callable[[UnitInstance, Callable[[Any], None]], Any]
+# (unit, log sink) -> the unit's slave, or None for the unit's own FMU opened as usual
+SlaveFactory = Callable[[UnitInstance, Callable[[Any], None]], Slave | None]
 
 
 class Observer(Protocol):
