@@ -208,6 +208,20 @@ def test_each_unit_steps_on_the_nanosecond_clock_and_the_run_ends_on_the_stop_ti
     assert any(t != k * 1e-4 for k, (t, _) in enumerate(fast))
 
 
+def test_extrapolated_jacobi_hands_a_ramp_to_its_reader_at_the_midpoint_of_each_step(tmp_path):
+    system = MockSystem(tmp_path)
+    system.add("ramp", signal_model("Ramp", lambda t: 2.0 * t))
+    system.add("b", first_order_lag("Lag", TAU))
+    system.connect("ramp.y", "b.u")
+    sim = Simulation.from_ssd(system.write(BASE, 0.1), extrapolate=True, slave_factory=system.slave_factory)
+    assert sim.run(stop_time=0.1).ok
+    seen = [c[2]["u"] for c in system.calls("b", "set")][-10:]
+    # the first step has one sample only and holds it; then the line through the last two
+    # samples, which for a ramp is the ramp itself, at t + h / 2 (to rounding: 1e-15 of 0.2)
+    assert seen[0] == 0.0
+    assert seen[1:] == pytest.approx([2.0 * (clock(k) + 0.5 * BASE) for k in range(1, 10)], abs=1e-14)
+
+
 def test_jacobi_sets_steps_and_gets_each_unit_in_turn_and_transfers_after_all_have_stepped(tmp_path):
     system = MockSystem(tmp_path)
     # declared against the data flow: b reads a
