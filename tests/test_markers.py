@@ -27,3 +27,17 @@ def test_every_test_of_this_session_carries_the_marks_its_fixtures_and_module_im
             wrong.append((item.nodeid, sorted(missing)))
     assert wrong == []
 
+
+
+def test_the_ci_command_deselects_nothing():
+    # .ci/run ends with `python -m pytest -q`: a marker filter in addopts would drop the slow
+    # tests from CI without a word
+    import shlex
+    import tomllib
+
+    options = tomllib.loads((TESTS.parent / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    addopts = shlex.split(options["addopts"])
+    assert "--strict-markers" in addopts
+    assert not any(a == "-m" or a.startswith("-m") or a.startswith("--deselect") or a == "-k" for a in addopts)
+    assert {m.split(":")[0] for m in options["markers"]} == {"slow", "browser", "realtime"}
+    assert (TESTS.parent / ".ci" / "run").read_text().rstrip().endswith("python -m pytest -q")
