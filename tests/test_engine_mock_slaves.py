@@ -486,15 +486,19 @@ def test_initialization_settles_a_feedthrough_chain_and_reports_a_diverging_loop
 
 def test_a_stop_request_while_a_unit_hangs_ends_the_run_when_its_step_returns(tmp_path):
     system = MockSystem(tmp_path / "system")
-    system.add("stuck", first_order_lag("Lag", TAU, faults=(hang_at(0.05, seconds=0.5),)))
+    # hangs until released (30 s at most, so a broken test cannot hang the suite)
+    system.add("stuck", first_order_lag("Lag", TAU, faults=(hang_at(0.05, seconds=30.0),)))
     done = threading.Event()
 
     def interrupt_the_hang() -> None:
-        # Ctrl-C only once the step hangs (never before the run's handlers are in place)
+        # Ctrl-C only once the step hangs (never before the run's handlers are in place), and
+        # the step released only after it
         while not done.is_set():
             slave = system.slaves.get("stuck")
             if slave is not None and slave.hanging.wait(0.01):
                 os.kill(os.getpid(), signal.SIGINT)
+                done.wait(0.2)
+                slave.release.set()
                 return
 
     thread = threading.Thread(target=interrupt_the_hang, daemon=True)
@@ -505,6 +509,7 @@ def test_a_stop_request_while_a_unit_hangs_ends_the_run_when_its_step_returns(tm
     finally:
         done.set()
         thread.join()
+    assert system.slaves["stuck"].release.is_set()  # the interrupt came while the step hung
     assert result.status == "interrupted"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["error"]["message"] == "interrupted by SIGINT (Ctrl-C)"
