@@ -7,6 +7,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,7 +59,9 @@ def pytest_configure(config):
     start inherit it."""
     if not os.environ.get("CRANESIM_CACHE"):
         # the FMU cache's parent also holds the unpacked FMUs (orchestrator.model.system._unpack_dir)
-        cache = config._tmp_path_factory.getbasetemp() / "cranesim-cache" / "fmu"
+        factory = getattr(config, "_tmp_path_factory", None)  # pytest's tmp_path plugin (on by default)
+        base = factory.getbasetemp() if factory is not None else Path(tempfile.mkdtemp(prefix="cranesim-tests-"))
+        cache = base / "cranesim-cache" / "fmu"
         cache.mkdir(parents=True, exist_ok=True)
         os.environ["CRANESIM_CACHE"] = str(cache)
 
