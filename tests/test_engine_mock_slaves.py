@@ -20,7 +20,13 @@ from typing import Protocol
 import numpy as np
 import pytest
 
-from orchestrator.engine.master import EccoAlgorithm, EccoParameters, Execution, JacobiAlgorithm
+from orchestrator.engine.master import (
+    EccoAlgorithm,
+    EccoParameters,
+    Execution,
+    GaussSeidelAlgorithm,
+    JacobiAlgorithm,
+)
 from orchestrator.errors import InputError, SimulationError
 from orchestrator.manipulators.events import Action, EventManipulator, TimeEvent
 from orchestrator.model.system import load_system
@@ -290,16 +296,16 @@ def test_a_failing_unit_ends_the_run_with_the_rows_so_far_on_disk_and_the_reason
     assert len(rows["time"]) == round(last_row / BASE) + 1 and np.all(np.isfinite(rows["bad.y"]))
 
 
-@pytest.mark.parametrize("mode", ["batched", "phases", "plain loop"])
+@pytest.mark.parametrize("mode", ["batched", "phases", "plain loop", "gauss-seidel"])
 @pytest.mark.parametrize(("fault", "message", "last_row"), [FAULTS[0], FAULTS[3], FAULTS[5], FAULTS[6]],
                          ids=["error", "nan", "set", "get"])
-def test_a_fault_is_reported_alike_by_batches_generated_phases_and_the_plain_loop(tmp_path, mode, fault, message,
-                                                                                  last_row):
+def test_a_fault_is_reported_alike_by_batches_generated_phases_the_plain_loop_and_gauss_seidel(
+        tmp_path, mode, fault, message, last_row):
     system = faulty_chain(tmp_path, fault)
     loaded = load_system(system.write(BASE, 0.2))
     observers = [MemoryRecorder()] + ([] if mode == "batched" else [_EveryStep()])
-    execution = Execution(loaded, JacobiAlgorithm(compiled=mode != "plain loop"), observers,
-                          slave_factory=system.slave_factory)
+    algorithm = GaussSeidelAlgorithm() if mode == "gauss-seidel" else JacobiAlgorithm(compiled=mode != "plain loop")
+    execution = Execution(loaded, algorithm, observers, slave_factory=system.slave_factory)
     try:
         with pytest.raises(SimulationError) as caught:
             execution.simulate_until(0.2)
