@@ -1,14 +1,15 @@
 """A scripted slave for engine and algorithm tests that build no FMU.
 
-:class:`MockSlave` has the interface the master calls on :class:`orchestrator.fmi.SlaveInstance`,
-:class:`orchestrator.direct.DirectSlave` and :class:`orchestrator.isolation.RemoteSlave`
-(lifecycle, batched get/set of Real, Integer and Boolean, String values, doStep, FMU state,
-terminate); its behaviour is Python given by the test (:class:`MockModel`), with faults
-scheduled in simulated time (:class:`Fault`). :class:`MockSystem` writes a real SSD whose
-components are "FMUs" holding only a ``modelDescription.xml`` rendered from the mock's
-declared variables, so the system goes through the ordinary loader and its checks; the
-master then gets its slaves from :meth:`MockSystem.slave_factory` (the ``slave_factory`` of
-:class:`orchestrator.master.Execution` and :class:`orchestrator.simulation.Simulation`).
+:class:`MockSlave` has the calls the master makes on every slave kind
+(:class:`orchestrator.slaves.protocol.SlaveWithState`: lifecycle, batched get/set of Real,
+Integer and Boolean, String values, doStep, FMU state, terminate); its behaviour is Python
+given by the test (:class:`MockModel`), with faults scheduled in simulated time
+(:class:`Fault`). :class:`MockSystem` writes a real SSD whose components are "FMUs" holding
+only a ``modelDescription.xml`` rendered from the mock's declared variables, so the system
+goes through the ordinary loader and its checks; the master then gets its slaves from
+:meth:`MockSystem.slave_factory` (the ``slave_factory`` of
+:class:`orchestrator.engine.master.Execution` and
+:class:`orchestrator.scenario.simulation.Simulation`).
 See docs/architecture.md#testing.
 """
 
