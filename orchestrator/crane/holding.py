@@ -10,9 +10,30 @@ get the efforts computed here from the crane's start values, as scenarios always
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 HOLDING_EFFORTS = ("slew.torque0", "boom_cyl.force0", "jib_cyl.force0")
+START_ATTITUDE = ("slew.angle0", "boom.angle0", "jib.angle0")
+# CraneMultibody's variables that the statics reads, with the MultibodyParams field each sets
+_MASSES = (("load.mass", "load_mass"), ("boom.mass", "boom_mass"), ("jib.mass", "jib_mass"))
+
+
+def holding_efforts(crane: Mapping[str, Any]) -> dict[str, float]:
+    """Actuator start efforts that hold the crane and its hanging payload still (virtual work,
+    :func:`units.mechanics.statics.static_cylinder_forces`; docs/physics.md, "Start-up
+    equilibrium"). ``crane`` maps CraneMultibody's variable names to the system's values: the
+    start attitude (:data:`START_ATTITUDE`, required) and the masses (``load.mass``,
+    ``boom.mass``, ``jib.mass``; a missing one keeps MultibodyParams' default)."""
+    from units.mechanics.params import MultibodyParams
+    from units.mechanics.statics import static_cylinder_forces
+
+    params = MultibodyParams()
+    params = dataclasses.replace(params, **{field: float(crane[name]) for name, field in _MASSES if name in crane})
+    angles = tuple(float(crane[name]) for name in START_ATTITUDE)
+    torque, boom, jib = static_cylinder_forces(params, angles, params.load_mass * params.gravity)
+    return dict(zip(HOLDING_EFFORTS, (torque, boom, jib), strict=True))
 
 
 def apply_holding_efforts(system: Any, given: set[str]) -> None:
@@ -40,9 +61,8 @@ def apply_holding_efforts(system: Any, given: set[str]) -> None:
     locked = crane.variables.get("crane.locked")
     if locked is not None and crane.start_values.get("crane.locked", locked.start) in (True, 1, "true", "1"):
         return  # a locked crane carries the load in its structure, not in the actuators
-    from orchestrator.crane.shipped import holding_efforts
-
-    efforts = holding_efforts((value("slew.angle0"), value("boom.angle0"), value("jib.angle0")), value("load.mass"))
+    efforts = holding_efforts({name: value(name) for name in START_ATTITUDE + tuple(n for n, _ in _MASSES)
+                               if name in crane.variables})
     for unit, names in legacy:
         for name in names:
             unit.start_values[name] = efforts[name]

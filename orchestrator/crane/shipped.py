@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 from orchestrator.crane.catalog import project_units
+from orchestrator.crane.holding import START_ATTITUDE, holding_efforts
 from orchestrator.crane.resolver import PROJECT_UNITS
 from orchestrator.formats.ssp import PowerBond, SystemStructure
 from orchestrator.model.wiring import InstanceSpec, compose, write_system
@@ -35,26 +36,13 @@ def _bonds(actuators: str, winch: str) -> list[PowerBond]:
     return bonds
 
 
-def holding_efforts(angles: tuple[float, float, float] | None = None,
-                    load_mass: float | None = None) -> dict[str, float]:
-    """Actuator start efforts that hold the crane and its hanging payload still at the start
-    attitude (virtual work), so a run starts without a sag while the PI loops wind up."""
-    from units.mechanics.params import MultibodyParams
-    from units.mechanics.statics import static_cylinder_forces
-
-    params = MultibodyParams()
-    angles = angles or DEFAULT_ATTITUDE
-    mass = params.load_mass if load_mass is None else load_mass
-    torque, boom, jib = static_cylinder_forces(params, angles, mass * params.gravity)
-    return {"slew.torque0": torque, "boom_cyl.force0": boom, "jib_cyl.force0": jib}
-
-
 def ideal_system() -> SystemStructure:
     """Ship, crane, ideal actuators (the paper's Fig. 5 level) and the controller."""
     return compose("ideal", [
         InstanceSpec("ship", "ShipMotion", SHIP_STEP),
         InstanceSpec("crane", "CraneMultibody", BASE_STEP),
-        InstanceSpec("actuators", "IdealActuators", BASE_STEP, holding_efforts()),
+        InstanceSpec("actuators", "IdealActuators", BASE_STEP,
+                     holding_efforts(dict(zip(START_ATTITUDE, DEFAULT_ATTITUDE, strict=True)))),
         InstanceSpec("control", "CraneController", CONTROL_STEP),
     ], BASE_STEP, 60.0, unconnected_ok=OPERATOR_INPUTS + ("crane.wave_elevation",),
         sources={"crane.wave_elevation": "ship"}, power_bonds=_bonds("actuators", "actuators"), resolver=PROJECT_UNITS)
