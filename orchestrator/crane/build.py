@@ -73,8 +73,11 @@ def source_hash(script: Path) -> str:
     """Content hash of everything an FMU built from ``script`` would contain."""
     import pythonfmu
 
+    from orchestrator import __version__
+
     digest = hashlib.sha256()
-    digest.update(f"format={BUILD_FORMAT};pythonfmu={pythonfmu.__version__}".encode())
+    # the version goes into every model description: a new one is a new FMU
+    digest.update(f"format={BUILD_FORMAT};pythonfmu={pythonfmu.__version__};cranesim={__version__}".encode())
     digest.update(b"script\0" + script.read_bytes())
     # an FMU built without a compiler carries no C kernels: one built with it is another FMU
     from units.bondgraph.native import find_compiler

@@ -14,6 +14,7 @@ do_step to fmi2Discard and any exception to fmi2Fatal; it has no way to return f
 
 from __future__ import annotations
 
+import importlib.metadata
 import keyword
 import math
 import operator
@@ -28,6 +29,16 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 from units.common.si_units import UNIT_EXPONENTS
+
+
+def _package_version() -> str:
+    """cranesim's version from its package metadata (pyproject.toml is the one source); an FMU's
+    model description carries the version it was built with."""
+    try:
+        return importlib.metadata.version("cranesim")
+    except importlib.metadata.PackageNotFoundError:  # a unit running outside any installation
+        return "0+unknown"
+
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CAUSALITY = {c.name: c for c in Fmi2Causality}
@@ -75,7 +86,7 @@ class CranesimSlave(Fmi2Slave):
 
     author = "cranesim developers"
     license = "MIT"
-    version = "0.1.0"
+    version = _package_version()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
