@@ -42,11 +42,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from units.bondgraph.codegen import CompiledModel  # noqa: E402
-from units.bondgraph.examples import HYDRAULIC_DEFAULTS, hydraulic_bench, winch_chain, winch_static  # noqa: E402
-from units.bondgraph.graph import BondGraph  # noqa: E402
-from units.bondgraph.integrate import DEFAULT_METHOD, METHODS, Stepper  # noqa: E402
-from units.bondgraph.laws import Law  # noqa: E402
+from units.bondgraph.codegen import CompiledModel
+from units.bondgraph.examples import HYDRAULIC_DEFAULTS, hydraulic_bench, winch_chain, winch_static
+from units.bondgraph.graph import BondGraph
+from units.bondgraph.integrate import DEFAULT_METHOD, METHODS, Stepper
+from units.bondgraph.laws import Law
 
 
 def hand_written_rhs() -> Callable[[float, np.ndarray, list[float]], list[float]]:
@@ -211,7 +211,7 @@ def compare_methods(label: str, model: CompiledModel, seconds: float, repeat: in
     for method in METHODS:
         try:
             cost, x_end, st = time_steps(model, method, seconds, repeat, u_of_t)
-        except Exception as exc:  # rk4 is explicit: it is expected to blow up on stiff graphs
+        except Exception as exc:  # noqa: BLE001 - rk4 is explicit: it is expected to blow up on stiff graphs
             print(f"  {'generated, ' + method:26s}   failed: {type(exc).__name__}: {str(exc)[:70]}")
             continue
         costs[method] = cost

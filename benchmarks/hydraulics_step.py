@@ -49,14 +49,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from units.hydraulics.crane_circuit import (  # noqa: E402
+from units.hydraulics.crane_circuit import (
     DEFAULT_BOOM_FORCE0,
     DEFAULT_JIB_FORCE0,
     CraneHydraulicsModel,
     CraneHydraulicsParams,
     CraneInputs,
 )
-from units.hydraulics.winch_circuit import (  # noqa: E402
+from units.hydraulics.winch_circuit import (
     WinchHydraulicsModel,
     WinchHydraulicsParams,
     WinchInputs,

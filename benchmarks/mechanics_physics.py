@@ -17,9 +17,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from units.mechanics import verification as v  # noqa: E402
-from units.mechanics.model import CraneMultibodyModel  # noqa: E402
-from units.mechanics.params import MultibodyParams  # noqa: E402
+from units.mechanics import verification as v
+from units.mechanics.model import CraneMultibodyModel
+from units.mechanics.params import MultibodyParams
 
 P = MultibodyParams()
 

@@ -39,9 +39,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from units.mechanics import verification as v  # noqa: E402
-from units.mechanics.model import INPUT_NAMES, CraneMultibodyModel, MultibodyInputs  # noqa: E402
-from units.mechanics.params import MultibodyParams  # noqa: E402
+from units.mechanics import verification as v
+from units.mechanics.model import INPUT_NAMES, CraneMultibodyModel, MultibodyInputs
+from units.mechanics.params import MultibodyParams
 
 DT = 0.001
 OMEGA = 2 * math.pi / 10.0

@@ -129,7 +129,7 @@ def floor_costs(n_in: int, n_out: int, steps: int = 5000, kind: str = "cranesim"
                           [f"y{i}" for i in range(n_out)], steps)
 
 
-def _clock_pair(perf) -> float:  # noqa: ANN001
+def _clock_pair(perf) -> float:
     """Seconds two back-to-back clock readings add to a timed window."""
     n = 2000
     t0 = perf()
@@ -138,7 +138,7 @@ def _clock_pair(perf) -> float:  # noqa: ANN001
     return (perf() - t0) / n
 
 
-def connected_counts(system) -> dict[str, tuple[int, int]]:  # noqa: ANN001 - orchestrator.model.system.LoadedSystem
+def connected_counts(system) -> dict[str, tuple[int, int]]:  # orchestrator.model.system.LoadedSystem
     """Per unit: how many distinct Real inputs the system's connections feed and how many of its
     Real outputs they read (what the master moves per step in a run that records nothing)."""
     ins: dict[str, set[str]] = {name: set() for name in system.units}

@@ -113,7 +113,7 @@ def main() -> int:
             if dask_available:
                 from orchestrator.sweeps.run import DaskBackend
 
-                def dask_backend():  # noqa: ANN202
+                def dask_backend():
                     started = time.perf_counter()
                     backend = DaskBackend(local_workers=2)
                     dask_start.append(time.perf_counter() - started)

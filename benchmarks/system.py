@@ -47,7 +47,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.crane.shipped import SYSTEMS_DIR, available  # noqa: E402
+from orchestrator.crane.shipped import SHIPPED, SYSTEMS_DIR  # noqa: E402
 from orchestrator.scenario.simulation import Simulation  # noqa: E402
 from orchestrator.verify.libcosim_runner import run_libcosim  # noqa: E402
 
@@ -281,12 +281,12 @@ def main() -> None:
     parser.add_argument("--rows-only", action="store_true", help="only the scenario rows (no steady-load systems)")
     args = parser.parse_args()
     stop = args.stop_time
-    shipped = available()
+    shipped = set(SHIPPED)
     report: dict = {"stop_time_s": stop}
     print(f"{'system':<10} {'mode':<14} {'wall s':>8} {'RTF':>7} {'overhead':>9}")
     for name in [] if args.rows_only else args.systems:
         if name not in shipped:
-            print(f"{name:<10} (not available in this checkout: a unit is missing)")
+            print(f"{name:<10} (not a shipped system: {', '.join(sorted(shipped))})")
             continue
         ssd = SYSTEMS_DIR / name / "SystemStructure.ssd"
         fmu = direct = scenario = None

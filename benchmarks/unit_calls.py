@@ -33,7 +33,7 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 from pythonfmu_floor import connected_counts, floor_costs  # noqa: E402
 from system import PARAMETERS, run_ours  # noqa: E402
 
-from orchestrator.crane.shipped import SYSTEMS_DIR, available  # noqa: E402
+from orchestrator.crane.shipped import SHIPPED, SYSTEMS_DIR  # noqa: E402
 from orchestrator.scenario.simulation import Simulation  # noqa: E402
 
 
@@ -48,14 +48,14 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--steps", type=int, default=5000, help="calls per floor measurement")
     args = parser.parse_args()
-    shipped = available()
+    shipped = set(SHIPPED)
     report: dict = {"stop_time_s": args.stop_time}
     floors: dict[tuple[int, int], tuple[dict, dict]] = {}
     print(f"{'system':<10} {'unit':<12} {'in':>3} {'out':>3} {'fmu us':>8} {'direct us':>9} {'fmi us':>7} "
           f"{'floor us':>8} {'fmi/floor':>9} {'bare us':>8} {'bare set/step/get us':>22}")
     for name in args.systems:
         if name not in shipped:
-            print(f"{name:<10} (not available in this checkout: a unit is missing)")
+            print(f"{name:<10} (not a shipped system: {', '.join(sorted(shipped))})")
             continue
         ssd = SYSTEMS_DIR / name / "SystemStructure.ssd"
         counts = connected_counts(Simulation.from_ssd(ssd, PARAMETERS).system)

@@ -25,8 +25,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from units.wave.model import SEA_JONSWAP, SeaParameters, ShipMotionModel, ShipMotionParameters  # noqa: E402
-from units.wave.mru import MruParameters  # noqa: E402
+from units.wave.model import SEA_JONSWAP, SeaParameters, ShipMotionModel, ShipMotionParameters
+from units.wave.mru import MruParameters
 
 
 def per_call_us(make_loop: Callable[[int], Callable[[], None]], evals: int,

@@ -4,19 +4,14 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parent.parent
-TESTS = Path(__file__).resolve().parent
-sys.path.insert(0, str(REPO))
-
-from orchestrator.crane.build import ensure_fmu_for_script  # noqa: E402
-from orchestrator.formats.ssp import (  # noqa: E402
+from orchestrator.crane.build import ensure_fmu_for_script
+from orchestrator.formats.ssp import (
     Component,
     Connection,
     Connector,
@@ -26,6 +21,9 @@ from orchestrator.formats.ssp import (  # noqa: E402
     SystemStructure,
     write_ssd,
 )
+
+REPO = Path(__file__).resolve().parent.parent
+TESTS = Path(__file__).resolve().parent
 
 _EXIT_STATUS: list[int] = []
 

@@ -11,8 +11,6 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.crane.shipped import available
-
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -24,8 +22,6 @@ def _last_json_line(args: list[str]) -> dict:
 
 
 def test_system_benchmark_reports_the_issue_figures_for_both_shipped_systems():
-    if not {"ideal", "hydraulic"} <= set(available()):
-        pytest.skip("a shipped system's units are not in this checkout")
     report = _last_json_line(["benchmarks/system.py", "--stop-time", "0.05", "--scenario-time", "0.05"])
     for key in ("rtf_full", "rtf_ideal", "ratio_vs_libcosim", "overhead_share", "peak_rss_mb",
                 "rtf_recovery", "rtf_recovery_direct"):
@@ -53,8 +49,6 @@ def _worktrees() -> set[str]:
 
 
 def test_system_benchmark_against_a_baseline_commit_reports_each_scenario_speedup_and_removes_its_worktree():
-    if "hydraulic" not in available():
-        pytest.skip("the hydraulic system's units are not in this checkout")
     head = _git_head()
     if head is None:
         pytest.skip("not a git checkout")
@@ -81,8 +75,6 @@ def test_system_benchmark_against_a_baseline_commit_reports_each_scenario_speedu
 
 
 def test_unit_calls_benchmark_reports_each_units_fmi_cost_beside_the_pythonfmu_floor():
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
     report = _last_json_line(["benchmarks/unit_calls.py", "--systems", "ideal", "--stop-time", "0.05",
                               "--repeat", "1", "--steps", "200"])
     units = report["ideal"]

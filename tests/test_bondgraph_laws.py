@@ -63,7 +63,7 @@ def test_templates_equal_their_functions(law: Law) -> None:
         args = [float(rng.uniform(-2e6, 2e6)), float(rng.uniform(0.1, 60.0))]
         n = law.template.count("{1}") and 2 or 1
         expr = law.template.format(*(repr(a) if a >= 0 else f"({a!r})" for a in args[:n]))
-        assert eval(expr, ns) == pytest.approx(law.fn(*args[:n]), rel=1e-13, abs=1e-300)
+        assert eval(expr, ns) == pytest.approx(law.fn(*args[:n]), rel=1e-13, abs=1e-300)  # noqa: S307 - our own template
 
 
 def test_spool_edges_open_on_their_side_only() -> None:

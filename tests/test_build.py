@@ -66,7 +66,7 @@ def test_model_description_has_units_dependencies_and_initial_unknowns(test_fmus
 
 
 def test_every_project_unit_has_a_unique_slave_module_and_class():
-    units = project_units(include_missing=True).values()
+    units = project_units().values()
     modules = [u.script.stem for u in units]
     names = [u.name for u in units]
     assert len(set(modules)) == len(modules) and len(set(names)) == len(names)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import REPO, gain_chain
 
-from orchestrator.crane.shipped import available
+from orchestrator.crane.shipped import SHIPPED
 from orchestrator.scenario.libcosim_scenario import libcosim_scenario
 from orchestrator.scenario.simulation import Simulation
 from orchestrator.verify.libcosim_runner import compare_with_libcosim, run_libcosim
@@ -37,7 +37,7 @@ def test_export_writes_fmus_model_descriptions_requirements_and_packages(exporte
         assert "numpy==" in reqs
         assert (exported / "fmus" / f"{unit}_OspModelDescription.xml").is_file()
     assert "mujoco==" in (exported / "fmus" / "CraneMultibody.requirements.txt").read_text()
-    for name in available():
+    for name in SHIPPED:
         with zipfile.ZipFile(exported / f"{name}.ssp") as zf:
             names = zf.namelist()
         assert "SystemStructure.ssd" in names
@@ -55,7 +55,7 @@ def test_osp_model_description_declares_power_bond_ports(exported):
     assert groups["wire"].flat() == ["wire.tension", "wire.length_rate"]
 
 
-@pytest.mark.parametrize("name", sorted(available()))
+@pytest.mark.parametrize("name", sorted(SHIPPED))
 @pytest.mark.parametrize("form", ["ssp", "osp"])
 def test_every_shipped_system_agrees_with_libcosim(exported, name, form):
     stop = 1.0
@@ -68,7 +68,7 @@ def test_every_shipped_system_agrees_with_libcosim(exported, name, form):
 
 
 def test_our_master_runs_the_exported_osp_configuration(exported):
-    name = sorted(available())[0]
+    name = sorted(SHIPPED)[0]
     via_osp = Simulation.from_ssd(exported / name / "OspSystemStructure.xml").run(stop_time=0.5).arrays
     via_ssp = Simulation.from_ssd(exported / f"{name}.ssp").run(stop_time=0.5).arrays
     for key in via_ssp:

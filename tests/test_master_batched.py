@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import gain_chain, oscillator_pair
 
-from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.crane.shipped import SYSTEMS_DIR
 from orchestrator.engine.master import Execution
 from orchestrator.observers.energy import EnergyMonitor
 from orchestrator.scenario.simulation import Simulation
@@ -47,8 +47,6 @@ def _assert_same(a, b):
 def test_a_batched_run_of_the_shipped_crane_equals_the_run_step_by_step(monkeypatch, system, direct):
     # 0.3037 s: 30 whole cycles of 10 base steps, then 7 steps one by one; rows every 3 steps
     # fall at different places in each cycle; the energy sums must agree to the last bit.
-    if system not in available():
-        pytest.skip(f"the {system} system's units are not in this checkout")
     ssd = SYSTEMS_DIR / system / "SystemStructure.ssd"
     options = dict(direct=direct, output_interval=0.003)
     stepped, none = _run(ssd, monkeypatch, False, 0.3037, PARAMETERS, **options)
@@ -60,8 +58,6 @@ def test_a_batched_run_of_the_shipped_crane_equals_the_run_step_by_step(monkeypa
 
 
 def test_the_energy_ring_evaluated_many_times_gives_the_same_sums(monkeypatch):
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
     ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
     monkeypatch.setattr(EnergyMonitor, "ring_rows", 7)  # 200 steps: 28 full rings and a part
     stepped, _ = _run(ssd, monkeypatch, False, 0.2, PARAMETERS)
@@ -313,8 +309,6 @@ def test_the_demo_scenario_batched_between_its_actions_writes_the_same_results(t
     # the README's main job up to just after its compensation event at 24 s
     from conftest import REPO
 
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
     demo = REPO / "scenarios" / "demo.yaml"
     runs = {batched: _scenario_run(demo, tmp_path / str(batched), batched, monkeypatch, stop_time=25.0)
             for batched in (False, True)}
@@ -326,8 +320,6 @@ def test_the_demo_scenario_batched_between_its_actions_writes_the_same_results(t
 
 def test_two_energy_monitors_in_one_batched_run_keep_their_own_sums(monkeypatch):
     # the run's own monitor and a user's, each with its ring and locals in the same batch
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
     ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
     system = Simulation.from_ssd(ssd, PARAMETERS).system
     mine = EnergyMonitor(system.bonds)

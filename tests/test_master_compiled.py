@@ -7,7 +7,7 @@ import pytest
 from conftest import oscillator_pair
 
 import orchestrator.scenario.simulation as simulation
-from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.crane.shipped import SYSTEMS_DIR
 from orchestrator.engine.master import JacobiAlgorithm
 from orchestrator.scenario.simulation import Simulation
 
@@ -25,8 +25,6 @@ def _run(ssd, stop: float, compiled: bool, monkeypatch, **options):
 def test_generated_phases_match_the_plain_loop_on_the_shipped_crane(monkeypatch, system, direct):
     # The generated code leaves unsent the inputs that hold still: a unit that wrote to one of
     # its own inputs would make the two differ.
-    if system not in available():
-        pytest.skip(f"the {system} system's units are not in this checkout")
     ssd = SYSTEMS_DIR / system / "SystemStructure.ssd"
     plain = _run(ssd, 0.3, False, monkeypatch, direct=direct)
     generated = _run(ssd, 0.3, True, monkeypatch, direct=direct)
@@ -76,8 +74,6 @@ def test_an_unconnected_input_changed_by_a_scenario_reaches_the_unit(system_buil
 
 def test_recorded_columns_keep_the_model_description_order(tmp_path):
     # The master reorders its buffers by how often it moves them; results.csv must not change.
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
     sim = Simulation.from_ssd(SYSTEMS_DIR / "ideal" / "SystemStructure.ssd")
     result = sim.run(stop_time=0.01, out_dir=tmp_path)
     assert result.ok, result.summary["error"]
@@ -92,8 +88,6 @@ def test_recorded_columns_keep_the_model_description_order(tmp_path):
 @pytest.mark.parametrize("interval", [0.003, 0.02])
 def test_outputs_recorded_at_an_interval_are_those_recorded_every_step(interval):
     # Recorded outputs nothing else reads are fetched only before the rows that show them.
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
     ssd = SYSTEMS_DIR / "ideal" / "SystemStructure.ssd"
     every = Simulation.from_ssd(ssd).run(stop_time=0.2)
     sparse = Simulation.from_ssd(ssd).run(stop_time=0.2, output_interval=interval)

@@ -118,7 +118,7 @@ def test_view_prints_the_page_without_a_browser(run_dir: Path, tmp_path: Path) -
 
 # ---------------------------------------------------------------------- in the browser
 @pytest.fixture(scope="module")
-def browser():  # noqa: ANN201 - a selenium WebDriver
+def browser():  # a selenium WebDriver
     if not (Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists()):
         pytest.fail("Chromium and ChromeDriver are needed: apt-get install chromium chromium-driver (.ci/run does)")
     from selenium import webdriver
@@ -143,7 +143,7 @@ def browser():  # noqa: ANN201 - a selenium WebDriver
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def _open(driver, page: Path, query: str) -> dict:  # noqa: ANN001
+def _open(driver, page: Path, query: str) -> dict:
     driver.get_log("browser")  # drop what earlier pages logged
     driver.get(page.resolve().as_uri() + query)
     deadline = time.monotonic() + 30.0
@@ -181,7 +181,7 @@ def _check_payload_moved(first: dict, later: dict) -> None:
     assert first["image"].std() > 20.0  # a scene, not a blank page
 
 
-def test_chromium_shows_the_run_with_three_js(run_dir: Path, browser) -> None:  # noqa: ANN001
+def test_chromium_shows_the_run_with_three_js(run_dir: Path, browser) -> None:
     if not THREE_BUNDLE.is_file():
         pytest.fail(f"three.js bundle missing ({THREE_BUNDLE}): run `npm ci` at the repository root (.ci/run does)")
     page = write_replay(run_dir, renderer="three")
@@ -193,7 +193,7 @@ def test_chromium_shows_the_run_with_three_js(run_dir: Path, browser) -> None:  
     _check_payload_moved(first, later)
 
 
-def test_chromium_shows_the_run_with_the_built_in_renderer(run_dir: Path, browser, tmp_path: Path) -> None:  # noqa: ANN001
+def test_chromium_shows_the_run_with_the_built_in_renderer(run_dir: Path, browser, tmp_path: Path) -> None:
     folder = tmp_path / "canvas"
     folder.mkdir()
     for name in ("results.csv", "summary.json"):
@@ -206,7 +206,7 @@ def test_chromium_shows_the_run_with_the_built_in_renderer(run_dir: Path, browse
     _check_payload_moved(first, later)
 
 
-def test_play_speed_slider_and_orbit(run_dir: Path, browser) -> None:  # noqa: ANN001
+def test_play_speed_slider_and_orbit(run_dir: Path, browser) -> None:
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import Select
 

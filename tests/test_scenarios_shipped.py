@@ -11,14 +11,9 @@ from pathlib import Path
 import pytest
 from conftest import REPO
 
-from orchestrator.crane.shipped import available
 from orchestrator.scenario.scenario import Scenario
 
 SCENARIOS = sorted((REPO / "scenarios").glob("*.yaml"))
-
-
-def _runnable(path: Path) -> bool:
-    return Scenario.load(path).system.parent.name in available()
 
 
 @pytest.fixture(scope="session")
@@ -38,7 +33,7 @@ def shipped_runs(tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProces
     return run
 
 
-@pytest.mark.parametrize("path", [p for p in SCENARIOS if _runnable(p)], ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_shipped_scenario_runs_and_its_assertions_hold(shipped_runs, path):
     proc, summary, out = shipped_runs(path)
     failed = [a for a in summary.get("assertions", []) if not a["passed"]]

@@ -4,23 +4,23 @@ from __future__ import annotations
 
 import pytest
 
-from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.crane.shipped import SHIPPED, SYSTEMS_DIR
 from orchestrator.formats.ssp import read_ssd, ssd_element
 from orchestrator.scenario.simulation import Simulation
 
-SHIPPED = sorted(available())
+NAMES = sorted(SHIPPED)
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", NAMES)
 def test_committed_system_matches_the_generated_one(name):
     from lxml import etree
 
-    generated = etree.tostring(ssd_element(available()[name]), pretty_print=True)
+    generated = etree.tostring(ssd_element(SHIPPED[name]()), pretty_print=True)
     committed = etree.tostring(ssd_element(read_ssd(SYSTEMS_DIR / name / "SystemStructure.ssd")), pretty_print=True)
     assert committed == generated, "run: python -m orchestrator.crane.shipped"
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", NAMES)
 def test_shipped_system_loads_with_power_bonds_and_runs(name):
     sim = Simulation.from_ssd(SYSTEMS_DIR / name / "SystemStructure.ssd")
     assert {b.name for b in sim.system.bonds} == {"slew", "boom_cyl", "jib_cyl", "wire"}

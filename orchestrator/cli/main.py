@@ -140,7 +140,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     return report_run(result)
 
 
-def _libcosim_scenario(args: argparse.Namespace, sim) -> tuple[list, dict[str, Any]]:  # noqa: ANN001
+def _libcosim_scenario(args: argparse.Namespace, sim) -> tuple[list, dict[str, Any]]:
     """``--scenario file.json``: libcosim's scenario events as manipulators (and its end time)."""
     if not getattr(args, "scenario", None):
         return [], {}
@@ -256,10 +256,8 @@ def _validate_only(fmu: Path) -> list[str]:
 
 
 def cmd_bondgraph(args: argparse.Namespace) -> int:
-    try:
-        from units.bondgraph.catalog import DRAWINGS, GRAPHS
-    except ImportError:
-        raise InputError("the bond graph kernel is not available in this checkout") from None
+    from units.bondgraph.catalog import DRAWINGS, GRAPHS
+
     graphs = {**GRAPHS, **DRAWINGS}
     if args.unit not in graphs:
         raise InputError(f"no bond graph named {args.unit!r}", place="command line",

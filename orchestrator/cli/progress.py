@@ -10,7 +10,7 @@ from typing import Any
 class Progress:
     """Progress on a terminal: simulated time, real-time factor, remaining wall time."""
 
-    def __init__(self, stop_time: float, stream=sys.stderr) -> None:  # noqa: ANN001
+    def __init__(self, stop_time: float, stream=sys.stderr) -> None:
         import time
 
         self._clock = time.perf_counter
@@ -20,19 +20,19 @@ class Progress:
         self._last = 0.0
         self.every = 1  # base steps between calls (the master batches the steps between them)
 
-    def start(self, execution) -> None:  # noqa: ANN001
+    def start(self, execution) -> None:
         self._started = self._last = self._clock()
         # it redraws at most every 0.25 s of wall time: a look every 10 ms simulated is enough
         self.every = max(1, round(0.01 / execution.base_step))
 
-    def observe(self, execution, step_index: int, time: float) -> None:  # noqa: ANN001
+    def observe(self, execution, step_index: int, time: float) -> None:
         now = self._clock()
         if now - self._last < 0.25:
             return
         self._last = now
         self._draw(execution, time, now)
 
-    def _draw(self, execution, time: float, now: float) -> None:  # noqa: ANN001
+    def _draw(self, execution, time: float, now: float) -> None:
         elapsed = max(now - self._started, 1e-9)
         simulated = time - execution.start_time
         total = self.stop_time - execution.start_time
@@ -44,13 +44,13 @@ class Progress:
                           f"left {remaining:5.1f} s ")
         self.stream.flush()
 
-    def finish(self, execution) -> None:  # noqa: ANN001
+    def finish(self, execution) -> None:
         self._draw(execution, execution.time, self._clock())
         self.stream.write("\n")
         self.stream.flush()
 
 
-def report_run(result) -> int:  # noqa: ANN001
+def report_run(result) -> int:
     s = result.summary
     if result.ok:
         print(completion_line(s, result.out_dir))

@@ -57,6 +57,6 @@ _UNITS = (
 )
 
 
-def project_units(include_missing: bool = False) -> dict[str, UnitSource]:
-    """Units whose slave script exists in this checkout (all of them with include_missing)."""
-    return {u.name: u for u in _UNITS if include_missing or u.script.exists()}
+def project_units() -> dict[str, UnitSource]:
+    """The project's units by FMU name."""
+    return {u.name: u for u in _UNITS}

@@ -56,7 +56,7 @@ def _unit_of_component(system: SystemStructure) -> dict[str, str]:
 
 def port_group_connections(system: SystemStructure) -> tuple[list[tuple[str, str, str, str]], set]:
     """Pairs of ports joined in the system (every variable of both connected), as OSP group connections."""
-    units = project_units(include_missing=True)
+    units = project_units()
     model_of = _unit_of_component(system)
     by_pair: dict[tuple[str, str], list] = {}
     for c in system.connections:

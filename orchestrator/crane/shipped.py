@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from orchestrator.crane.catalog import project_units
 from orchestrator.crane.holding import START_ATTITUDE, holding_efforts
 from orchestrator.crane.resolver import PROJECT_UNITS
 from orchestrator.formats.ssp import PowerBond, SystemStructure
@@ -60,19 +59,11 @@ def hydraulic_system() -> SystemStructure:
         power_bonds=_bonds("hydraulics", "winch"), resolver=PROJECT_UNITS)
 
 
-SHIPPED = {"ideal": (ideal_system, ("ShipMotion", "CraneMultibody", "IdealActuators", "CraneController")),
-           "hydraulic": (hydraulic_system, ("ShipMotion", "CraneMultibody", "CraneHydraulics", "WinchHydraulics",
-                                            "CraneController"))}
-
-
-def available() -> dict[str, SystemStructure]:
-    """The shipped systems whose units all exist in this checkout."""
-    units = project_units()
-    return {name: make() for name, (make, needs) in SHIPPED.items() if all(u in units for u in needs)}
+SHIPPED = {"ideal": ideal_system, "hydraulic": hydraulic_system}
 
 
 def write_shipped(root: Path = SYSTEMS_DIR) -> list[Path]:
-    return [write_system(system, root / name) for name, system in available().items()]
+    return [write_system(make(), root / name) for name, make in SHIPPED.items()]
 
 
 if __name__ == "__main__":

@@ -1043,7 +1043,7 @@ class Execution:
                 return InitReport(iteration, True, 0.0, None)
         return InitReport(self.init_max_iterations, False, max_change, worst)
 
-    def _guard(self, rt: UnitRuntime, call) -> None:  # noqa: ANN001
+    def _guard(self, rt: UnitRuntime, call) -> None:
         try:
             call()
         except FmiCallError as exc:

@@ -364,7 +364,7 @@ def _group_variables(fmu_of: dict[str, tuple[Path, str]], sim: str, group: str, 
     return groups[group].flat()
 
 
-def _osp_value(el: etree._Element, file: str):  # noqa: ANN202
+def _osp_value(el: etree._Element, file: str):
     raw = el.get("value")
     kind = _local(el)
     try:

@@ -130,7 +130,7 @@ def _unpack_dir(fmu_path: Path) -> Path:
     return target
 
 
-def _unit_of(md: ModelDescription, var) -> str | None:  # noqa: ANN001 - fmpy ScalarVariable
+def _unit_of(md: ModelDescription, var) -> str | None:  # fmpy ScalarVariable
     if var.unit:
         return var.unit
     if var.declaredType is not None and getattr(var.declaredType, "unit", None):
@@ -182,7 +182,7 @@ def _read_unpacked(fmu_path: Path, unzip: Path) -> tuple[ModelDescription, Path]
     return md, unzip
 
 
-def _limit(var, which: str) -> float | None:  # noqa: ANN001 - fmpy ScalarVariable
+def _limit(var, which: str) -> float | None:  # fmpy ScalarVariable
     for source in (var, var.declaredType):
         raw = getattr(source, which, None) if source is not None else None
         if raw not in (None, ""):

@@ -49,7 +49,7 @@ def make_plots(arrays: dict[str, np.ndarray], out_dir: Path, title: str = "") ->
     out_dir = Path(out_dir)
     written: list[Path] = []
 
-    def save(fig, name: str, heading: str) -> None:  # noqa: ANN001
+    def save(fig, name: str, heading: str) -> None:
         fig.suptitle(f"{title}: {heading}" if title else heading)
         fig.tight_layout()
         path = out_dir / name

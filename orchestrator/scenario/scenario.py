@@ -209,7 +209,7 @@ class Scenario:
 
     # ------------------------------------------------------------------ running
     def simulation(self, overrides: dict[str, Any] | None = None, isolate: bool = False,
-                   direct: bool = False, step_timeout: float | None = None):  # noqa: ANN201
+                   direct: bool = False, step_timeout: float | None = None):
         from orchestrator.scenario.simulation import Simulation
 
         params = dict(self.parameters)
@@ -232,7 +232,7 @@ class Scenario:
         self._check_against(sim.system)
         return sim
 
-    def _check_against(self, system) -> None:  # noqa: ANN001
+    def _check_against(self, system) -> None:
         file = str(self.path)
         if self.output_interval is not None:
             ratio = self.output_interval / system.base_step
@@ -270,7 +270,7 @@ class Scenario:
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
             direct: bool = False, realtime: Any = None, start_time: float | None = None,
-            step_timeout: float | None = None):  # noqa: ANN201
+            step_timeout: float | None = None):
         """Run the scenario into ``out_dir``; the result has ``arrays``, ``kpis``, ``assertions``,
         ``summary`` and ``to_pandas()`` (:class:`orchestrator.scenario.simulation.RunResult`)."""
         from orchestrator.scenario import outdir
@@ -285,7 +285,7 @@ class Scenario:
             outdir.release(out_dir)
 
     def _run(self, sim: Any, out_dir: Path, stop_time: float | None, progress: Any, plots: bool,
-             realtime: Any, start_time: float | None):  # noqa: ANN202
+             realtime: Any, start_time: float | None):
         from orchestrator.scenario.simulation import write_summary, write_summary_or_report
 
         stop = stop_time if stop_time is not None else self.stop_time
@@ -355,14 +355,14 @@ def write_replay_if_possible(out_dir: Path) -> Path | None:
         return None
 
 
-def _matches_any(system, pattern: str) -> bool:  # noqa: ANN001
+def _matches_any(system, pattern: str) -> bool:
     import fnmatch
 
     return any(fnmatch.fnmatchcase(f"{u}.{v}", pattern) for u, unit in system.units.items()
                for v, info in unit.variables.items() if info.causality == "output")
 
 
-def _check_input(system, instance: str, variable: str, file: str, line: int | None) -> None:  # noqa: ANN001
+def _check_input(system, instance: str, variable: str, file: str, line: int | None) -> None:
     if instance not in system.units:
         raise InputError(f"instance {instance!r} is not in the system", file=file, line=line,
                          expected="one of " + ", ".join(system.units))
@@ -414,7 +414,7 @@ def _without(doc: LineDict, keys: set[str]) -> LineDict:
     return out
 
 
-def _check_value(system, instance: str, variable: str, value: Any, file: str,  # noqa: ANN001
+def _check_value(system, instance: str, variable: str, value: Any, file: str,
                  line: int | None) -> None:
     """An Integer input takes whole numbers within 32 bits (fmi2Integer is a C int)."""
     from orchestrator.model.system import INT32_MAX, INT32_MIN

@@ -94,7 +94,7 @@ class RunResult:
                 self._kpis["worst_bond_energy_residual_J"] = residual
         return self._kpis
 
-    def to_pandas(self):  # noqa: ANN201 - pandas is an optional extra
+    def to_pandas(self):  # pandas is an optional extra
         """The recorded arrays as a ``pandas.DataFrame`` indexed by ``time`` (``pip install cranesim[pandas]``)."""
         try:
             import pandas as pd
@@ -105,7 +105,7 @@ class RunResult:
         time = arrays.pop("time", None)
         return pd.DataFrame(arrays, index=pd.Index(time, name="time") if time is not None else None)
 
-    def __iter__(self):  # noqa: ANN204 - the (result, kpis, assertions) tuple scenario runs returned
+    def __iter__(self):  # the (result, kpis, assertions) tuple scenario runs returned
         return iter((self, self.kpis, self.assertions))
 
     def __getitem__(self, index: int) -> Any:
@@ -170,7 +170,7 @@ class Simulation:
         return cls(system, chosen, extrapolate, isolate, direct, {**system.structure.ecco, **(ecco or {})},
                    step_timeout)
 
-    def _make_algorithm(self):  # noqa: ANN202
+    def _make_algorithm(self):
         if self.algorithm == "gauss-seidel":
             return GaussSeidelAlgorithm()
         if self.algorithm == "ecco":

@@ -120,7 +120,7 @@ class SlaveInstance:
         self._addresses = {name: _address(dll, name) for name in hot}
         self.component: ctypes.c_void_p | None = None
 
-    def _on_log(self, env, instance, status, category, message) -> None:  # noqa: ANN001 - C callback
+    def _on_log(self, env, instance, status, category, message) -> None:  # C callback
         # fmpy's formatting proxy keeps one logger for the process: every FMU's messages arrive at
         # the instance that registered last, so the FMU's own instance name says whose they are.
         name = (instance or b"").decode(errors="replace")

@@ -33,7 +33,7 @@ class UnitProcessDied(Exception):
         super().__init__(f"the process of unit {name!r} died (exit code {exitcode})")
 
 
-def _serve(conn, md_path: str, unzip_dir: str, instance_name: str,  # noqa: ANN001 - child entry point
+def _serve(conn, md_path: str, unzip_dir: str, instance_name: str,  # child entry point
            parent_pid: int | None = None) -> None:
     from orchestrator.slaves.lifeline import die_with_parent
 

@@ -285,7 +285,7 @@ def _child_wrong_call(fmu: str, stop_time: float, step_size: float, start_values
     end_process(0)
 
 
-def _start_of(v) -> Any:  # noqa: ANN001
+def _start_of(v) -> Any:
     if v.start is None:
         return 0
     if v.type == "Real":

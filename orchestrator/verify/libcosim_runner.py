@@ -93,7 +93,7 @@ def _child(ssp_path: str, stop_time: float, variables: list[str] | None, out: st
     np.savez(out, **arrays)
 
 
-def _every_step(execution, series: list[tuple[str, int, int]], stop_time: float, out: str) -> None:  # noqa: ANN001
+def _every_step(execution, series: list[tuple[str, int, int]], stop_time: float, out: str) -> None:
     from libcosimpy.CosimObserver import CosimObserver
 
     last = CosimObserver.create_last_value()

@@ -225,7 +225,7 @@ def slack_snap(params: MultibodyParams, drop: float = 0.5, duration: float = 6.0
     model.inputs.wire_length = wire_length
     model.reset(*OVER_SIDE)
     hold = None if locked else hold_at(model, stiffness=1.0e8, damping=0.0, slew_free=True)
-    wire = model._wire_act  # noqa: SLF001 - the applied force is the check's point
+    wire = model._wire_act  # the applied force is the check's point
 
     def total(m: CraneMultibodyModel) -> float:
         e = m.mechanical_energy()
