@@ -172,22 +172,3 @@ def load_yaml(path: Path) -> Any:
     except RecursionError:
         raise InputError("YAML nested too deeply", file=str(path),
                          expected="mappings and lists nested a few levels deep") from None
-
-
-def check_keys(mapping: LineDict, allowed: tuple[str, ...], file: str, section: str | None = None) -> None:
-    """Refuse keys a mapping does not know, naming the line and the keys it does know."""
-    for key in mapping:
-        if key not in allowed:
-            name = f"{section}.{key}" if section else str(key)
-            raise InputError(f"unknown field {name!r}", file=file, line=mapping.lines[key],
-                             expected="one of " + ", ".join(allowed))
-
-
-def load_mapping(path: Path, allowed: tuple[str, ...], what: str, example: str) -> LineDict:
-    """A YAML file that must be a mapping of known fields (a scenario, a sweep)."""
-    doc = load_yaml(path)
-    if not isinstance(doc, LineDict):
-        raise InputError(f"{what} is a YAML mapping", file=str(path), line=getattr(doc, "line", 1),
-                         expected=f"keys such as {example}")
-    check_keys(doc, allowed, str(path))
-    return doc

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from orchestrator.errors import InputError, SimulationError
+from orchestrator.formats.yaml_check import YamlCheck
 from orchestrator.formats.yaml_lines import LineDict, LineList, load_yaml
 
 if TYPE_CHECKING:
@@ -148,31 +149,20 @@ def _fmt(value: float) -> str:
 
 
 def _number(raw: Any, what: str, file: str, line: int | None) -> float:
-    if isinstance(raw, bool):
-        return 1.0 if raw else 0.0
-    if isinstance(raw, (int, float)) and math.isfinite(raw):
-        return float(raw)
-    raise InputError(f"{what} is {raw!r}", file=file, line=line, expected="a finite number (or true/false)")
+    return float(YamlCheck(file).number(raw, what, line, "a finite number (or true/false)", booleans=True))
 
 
 def _index(raw: Any, what: str, file: str, line: int | None) -> int:
-    if isinstance(raw, bool) or not isinstance(raw, int) or raw < 0:
-        raise InputError(f"{what} is {raw!r}", file=file, line=line, expected="a device index 0, 1, 2, ...")
-    return raw
+    return YamlCheck(file).whole(raw, what, line, expected="a device index 0, 1, 2, ...")
 
 
 def _input_name(raw: Any, file: str, line: int | None) -> str:
-    if not isinstance(raw, str) or "." not in raw.strip(". "):
-        raise InputError(f"input {raw!r} is not instance.variable", file=file, line=line,
-                         expected="e.g. control.cmd.vx")
+    YamlCheck(file).dotted(raw, "input", line, "e.g. control.cmd.vx")
     return raw
 
 
 def _check_keys(entry: LineDict, allowed: set[str], file: str) -> None:
-    for key in entry:
-        if key not in allowed:
-            raise InputError(f"unknown key {key!r}", file=file, line=entry.lines.get(key),
-                             expected="one of " + ", ".join(sorted(allowed)))
+    YamlCheck(file).known_keys(entry, allowed, word="key", sort=True)
 
 
 def parse_mapping(data: Any, file: str = "<mapping>") -> OperatorMapping:

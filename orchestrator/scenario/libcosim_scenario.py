@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.errors import InputError
-from orchestrator.formats.yaml_lines import LineDict, LineList, check_keys, load_yaml
+from orchestrator.formats.yaml_check import check_keys
+from orchestrator.formats.yaml_lines import LineDict, LineList, load_yaml
 from orchestrator.manipulators.events import ACTIONS, Action, TimeEvent
 from orchestrator.model.system import LoadedSystem, _close_names, _coerce
 

@@ -23,7 +23,6 @@ Every mistake is an :class:`InputError` naming the file, the line and the field.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +30,8 @@ from typing import Any
 from orchestrator.crane.kpis import KPI_NAMES, signals_needed
 from orchestrator.errors import InputError, InputErrors
 from orchestrator.formats.expressions import ExpressionError, compile_expression
-from orchestrator.formats.yaml_lines import LineDict, LineList, check_keys, load_mapping
+from orchestrator.formats.yaml_check import YamlCheck, is_number, load_mapping
+from orchestrator.formats.yaml_lines import LineDict, LineList
 from orchestrator.manipulators.events import (
     ACTIONS,
     Action,
@@ -115,8 +115,12 @@ class Scenario:
             if required not in doc:
                 raise InputError(f"missing field {required!r}", file=file, line=doc.line,
                                  expected=f"{required}: ..." )
-        v = _Validator(file, doc)
-        system = path.parent / v.text("system")
+        v = YamlCheck(file)
+
+        def section(key: str) -> LineDict:
+            return v.mapping(doc, key, f"{key}: {{name: value, ...}}")
+
+        system = path.parent / v.text(doc, "system", "a relative path")
         if not system.exists():
             raise InputError(f"system {doc['system']!r} not found (looked in {path.parent})", file=file,
                              line=doc.lines["system"], expected="an .ssd/.ssp path relative to the scenario")
@@ -124,44 +128,37 @@ class Scenario:
 
         sc = cls(path=path, name=safe_name(str(doc.get("name", path.stem)), path.stem),
                  description=str(doc.get("description", "")),
-                 system=system, stop_time=v.positive("stop_time"), lines=dict(doc.lines))
+                 system=system, stop_time=v.positive(doc, "stop_time"), lines=dict(doc.lines))
         if "base_step" in doc:
-            sc.base_step = v.positive("base_step")
+            sc.base_step = v.positive(doc, "base_step")
         if "step_sizes" in doc:
-            sc.step_sizes = {k: v.positive_in(doc["step_sizes"], k, "step_sizes") for k in v.mapping("step_sizes")}
+            sizes = section("step_sizes")
+            sc.step_sizes = {k: v.positive(sizes, k, f"step_sizes.{k}") for k in sizes}
         if "algorithm" in doc:
-            sc.algorithm = v.choice("algorithm", ("jacobi", "gauss-seidel", "ecco"))
+            sc.algorithm = v.choice(doc, "algorithm", ("jacobi", "gauss-seidel", "ecco"))
         if "parameter_set" in doc:
-            if not isinstance(doc["parameter_set"], str):
-                raise InputError("parameter_set must be text", file=file, line=doc.lines["parameter_set"],
-                                 expected="the name of a parameter set, or '' for each component's first binding")
-            sc.parameter_set = doc["parameter_set"]
+            sc.parameter_set = v.text(doc, "parameter_set", "the name of a parameter set, or '' for each "
+                                      "component's first binding", empty=True)
         if "ecco" in doc:
-            ecco = v.mapping("ecco")
-            check_keys(ecco, _ECCO_FIELDS, file, "ecco")
-            sc.ecco = {key: v.positive_in(ecco, key, "ecco") for key in ecco}
-        for section in ("parameters", "initial"):
-            if section in doc:
-                params = v.mapping(section)
+            ecco = section("ecco")
+            v.known_keys(ecco, _ECCO_FIELDS, "ecco")
+            sc.ecco = {key: v.positive(ecco, key, f"ecco.{key}") for key in ecco}
+        for name in ("parameters", "initial"):
+            if name in doc:
+                params = v.mapping(doc, name, f"{name}: {{name: value, ...}}")
                 for key, value in params.items():
-                    v.dotted(key, section, params.lines[key])
-                    if isinstance(value, (dict, list)) or value is None:
-                        raise InputError(f"{section}.{key} must be a number, true/false or text", file=file,
-                                         line=params.lines[key], expected="a scalar value")
-                    if isinstance(value, float) and not math.isfinite(value):
-                        raise InputError(f"{section}.{key} is {value}", file=file, line=params.lines[key],
-                                         expected="a finite number")
-                    sc.parameters[key] = value
+                    v.dotted(key, f"{name} key", params.lines[key], "e.g. crane.load.mass")
+                    sc.parameters[key] = v.scalar(value, f"{name}.{key}", params.lines[key])
                     sc.parameter_lines[key] = params.lines[key]
         if "operator" in doc:
-            sc.timelines = [_timeline(v, k, doc["operator"]) for k in v.mapping("operator")]
+            sc.timelines = [_timeline(v, k, doc["operator"]) for k in section("operator")]
         if "events" in doc:
-            _events(v, sc)
+            _events(v, doc, sc)
         if "outputs" in doc:
-            outputs = v.mapping("outputs")
-            check_keys(outputs, ("interval", "variables"), file, "outputs")
+            outputs = section("outputs")
+            v.known_keys(outputs, ("interval", "variables"), "outputs")
             if "interval" in outputs:
-                sc.output_interval = v.positive_in(outputs, "interval", "outputs")
+                sc.output_interval = v.positive(outputs, "interval", "outputs.interval")
             if "variables" in outputs:
                 patterns = outputs["variables"]
                 if not isinstance(patterns, list) or not all(isinstance(p, str) for p in patterns):
@@ -169,8 +166,8 @@ class Scenario:
                                      line=outputs.lines["variables"], expected="e.g. ['crane.*', 'control.mode.*']")
                 sc.output_patterns = list(patterns)
         if "kpis" in doc:
-            kpis = v.mapping("kpis")
-            check_keys(kpis, ("window", "windows", "compute"), file, "kpis")
+            kpis = section("kpis")
+            v.known_keys(kpis, ("window", "windows", "compute"), "kpis")
             if "window" in kpis:
                 sc.kpi_window = _window(kpis["window"], file, kpis.lines["window"], "kpis.window")
             if "windows" in kpis:
@@ -178,7 +175,7 @@ class Scenario:
                 if not isinstance(windows, LineDict):
                     raise InputError("kpis.windows must map KPI names to [start, end]", file=file,
                                      line=kpis.lines["windows"], expected="e.g. {sway_settle_time_s: [0, 20]}")
-                check_keys(windows, KPI_NAMES, file, "kpis.windows")
+                v.known_keys(windows, KPI_NAMES, "kpis.windows")
                 sc.kpi_windows = {name: _window(w, file, windows.lines[name], f"kpis.windows.{name}")
                                   for name, w in windows.items()}
             if "compute" in kpis:
@@ -428,76 +425,27 @@ def _check_value(system, instance: str, variable: str, value: Any, file: str,
 
 
 def _window(window: Any, file: str, line: int, name: str) -> tuple[float, float | None]:
-    ok = isinstance(window, list) and len(window) == 2 and _is_number(window[0]) and \
-        (window[1] is None or _is_number(window[1]))
+    ok = isinstance(window, list) and len(window) == 2 and is_number(window[0]) and \
+        (window[1] is None or is_number(window[1]))
     if not ok or (window[1] is not None and window[1] <= window[0]):
         raise InputError(f"{name} must be [start, end] seconds with end > start", file=file, line=line,
                          expected="e.g. [20, 60] or [20, null]")
     return float(window[0]), None if window[1] is None else float(window[1])
 
 
-def _is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-class _Validator:
-    def __init__(self, file: str, doc: LineDict) -> None:
-        self.file = file
-        self.doc = doc
-
-    def text(self, key: str) -> str:
-        value = self.doc[key]
-        if not isinstance(value, str) or not value:
-            raise InputError(f"{key} must be text", file=self.file, line=self.doc.lines[key],
-                             expected="a relative path")
-        return value
-
-    def positive(self, key: str) -> float:
-        return self.positive_in(self.doc, key, None)
-
-    def positive_in(self, mapping: LineDict, key: str, section: str | None) -> float:
-        value = mapping[key]
-        name = f"{section}.{key}" if section else key
-        if not _is_number(value) or value <= 0:
-            raise InputError(f"{name} is {value!r}", file=self.file, line=mapping.lines[key],
-                             expected="a positive number of seconds")
-        return float(value)
-
-    def mapping(self, key: str) -> LineDict:
-        value = self.doc[key]
-        if not isinstance(value, LineDict):
-            raise InputError(f"{key} must be a mapping", file=self.file, line=self.doc.lines[key],
-                             expected=f"{key}: {{name: value, ...}}")
-        return value
-
-    def choice(self, key: str, options: tuple[str, ...]) -> str:
-        value = self.doc[key]
-        if value not in options:
-            raise InputError(f"{key} is {value!r}", file=self.file, line=self.doc.lines[key],
-                             expected="one of " + ", ".join(options))
-        return value
-
-    def dotted(self, key: Any, section: str, line: int) -> tuple[str, str]:
-        if not isinstance(key, str) or "." not in key or key.startswith(".") or key.endswith("."):
-            raise InputError(f"{section} key {key!r} is not instance.variable", file=self.file, line=line,
-                             expected="e.g. crane.load.mass")
-        instance, _, variable = key.partition(".")
-        return instance, variable
-
-
-def _timeline(v: _Validator, key: str, operator: LineDict) -> Timeline:
+def _timeline(v: YamlCheck, key: str, operator: LineDict) -> Timeline:
     line = operator.lines[key]
-    instance, variable = v.dotted(key, "operator", line)
+    instance, variable = v.dotted(key, "operator key", line, "e.g. crane.load.mass")
     points = operator[key]
-    if _is_number(points) or isinstance(points, bool):
+    if is_number(points) or isinstance(points, bool):
         return Timeline(instance, variable, [0.0], [float(points)], line=line)
     if not isinstance(points, list) or not points:
         raise InputError(f"operator.{key} must be a list of [time, value] points", file=v.file, line=line,
                          expected="e.g. [[0, 0], [5, 0.3], [20, 0.3], [22, 0]]")
     times, values = [], []
     for point in points:
-        if not (isinstance(point, list) and len(point) == 2 and _is_number(point[0])
-                and (_is_number(point[1]) or isinstance(point[1], bool))):
+        if not (isinstance(point, list) and len(point) == 2 and is_number(point[0])
+                and (is_number(point[1]) or isinstance(point[1], bool))):
             raise InputError(f"operator.{key}: point {point!r} is not [time, value]", file=v.file,
                              line=getattr(point, "line", line), expected="[seconds, number]")
         if times and point[0] < times[-1]:
@@ -508,20 +456,16 @@ def _timeline(v: _Validator, key: str, operator: LineDict) -> Timeline:
     return Timeline(instance, variable, times, values, line=line)
 
 
-def _events(v: _Validator, sc: Scenario) -> None:
-    items = v.doc["events"]
+def _events(v: YamlCheck, doc: LineDict, sc: Scenario) -> None:
+    items = doc["events"]
     if not isinstance(items, LineList):
-        raise InputError("events must be a list", file=v.file, line=v.doc.lines["events"],
+        raise InputError("events must be a list", file=v.file, line=doc.lines["events"],
                          expected="- {time: 10, model: control, variable: mode.ahc, action: override, value: 2}")
     for item, line in zip(items, items.lines, strict=True):
         if not isinstance(item, LineDict):
             raise InputError("an event must be a mapping", file=v.file, line=line,
                              expected="{time: ..., model: ..., variable: ..., action: ..., value: ...}")
-        allowed = ("time", "when", "model", "variable", "action", "value")
-        for key in item:
-            if key not in allowed:
-                raise InputError(f"unknown event field {key!r}", file=v.file, line=item.lines[key],
-                                 expected="one of " + ", ".join(allowed))
+        v.known_keys(item, ("time", "when", "model", "variable", "action", "value"), word="event field")
         if ("time" in item) == ("when" in item):
             raise InputError("an event needs exactly one of time: or when:", file=v.file, line=line,
                              expected="time: SECONDS or when: 'crane.load.z < 0.5'")
@@ -533,13 +477,13 @@ def _events(v: _Validator, sc: Scenario) -> None:
             raise InputError(f"event action {item['action']!r}", file=v.file, line=item.lines["action"],
                              expected="one of " + ", ".join(ACTIONS))
         if item["action"] != "reset":
-            if "value" not in item or not (_is_number(item["value"]) or isinstance(item["value"], bool)):
+            if "value" not in item or not (is_number(item["value"]) or isinstance(item["value"], bool)):
                 raise InputError(f"event value {item.get('value')!r}", file=v.file, line=item.lines.get("value", line),
                                  expected=f"a number for action {item['action']}")
         action = Action(item["model"], item["variable"], item["action"], item.get("value"), line)
         if "time" in item:
             t = item["time"]
-            if not _is_number(t) or t < 0:
+            if not is_number(t) or t < 0:
                 raise InputError(f"event time {t!r}", file=v.file, line=item.lines["time"],
                                  expected="seconds >= 0")
             sc.time_events.append(TimeEvent(float(t), action))

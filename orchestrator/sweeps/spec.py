@@ -38,7 +38,8 @@ from typing import Any
 from orchestrator.crane.kpis import KPI_NAMES
 from orchestrator.errors import InputError
 from orchestrator.formats.expressions import Expression, ExpressionError, compile_expression
-from orchestrator.formats.yaml_lines import LineDict, LineList, load_mapping
+from orchestrator.formats.yaml_check import YamlCheck, is_number, load_mapping
+from orchestrator.formats.yaml_lines import LineDict, LineList
 
 FIELDS = ("name", "description", "scenario", "stop_time", "parameters", "axes", "combination", "seeds",
           "criteria", "operability", "plots")
@@ -319,67 +320,37 @@ def check_against_system(spec: SweepSpec) -> None:
                              expected="an Integer seed parameter (seeds: {n: 5, parameter: INSTANCE.VARIABLE})")
 
 
-# ---------------------------------------------------------------------------- pieces
-class _Reader:
-    def __init__(self, file: str) -> None:
-        self.file = file
-
-    def fail(self, message: str, line: int | None, expected: str | None = None) -> InputError:
-        return InputError(message, file=self.file, line=line, expected=expected)
-
-    def mapping(self, doc: LineDict, key: str, expected: str) -> LineDict:
-        value = doc[key]
-        if not isinstance(value, LineDict):
-            raise self.fail(f"{key} must be a mapping", doc.lines[key], expected)
-        return value
-
-    def positive(self, doc: LineDict, key: str, what: str = "seconds") -> float:
-        value = doc[key]
-        if not _is_number(value) or value <= 0:
-            raise self.fail(f"{key} is {value!r}", doc.lines[key], f"a positive number of {what}")
-        return float(value)
+class _Reader(YamlCheck):
+    """The shared checks (orchestrator.formats.yaml_check) and what only a sweep file has: numbers
+    written as 1e3 in YAML 1.1 text, counts, seeds, required fields by section."""
 
     def number(self, mapping: LineDict, key: str, section: str) -> float | int:
         if key not in mapping:
             raise self.fail(f"{section}: missing {key!r}", mapping.line, f"{key}: NUMBER")
         value = _exponent_number(mapping[key])
-        if not _is_number(value):
+        if not is_number(value):
             raise self.fail(f"{section}.{key} is {value!r}", mapping.lines[key], "a finite number")
         return value
 
     def count(self, mapping: LineDict, key: str, section: str, limit: int = MAX_AXIS_POINTS) -> int:
         if key not in mapping:
             raise self.fail(f"{section}: missing {key!r}", mapping.line, f"{key}: a whole number >= 1")
-        value = mapping[key]
-        if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= limit:
-            raise self.fail(f"{section}.{key} is {value!r}", mapping.lines[key], f"a whole number from 1 to {limit}")
-        return value
+        return self.whole(mapping[key], f"{section}.{key}", mapping.lines[key], 1, limit)
 
     def seed(self, mapping: LineDict, section: str, why: str) -> int:
         if "seed" not in mapping:
             raise self.fail(f"{section} has no seed", mapping.line, f"seed: N ({why})")
-        value = mapping["seed"]
-        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-            raise self.fail(f"{section}.seed is {value!r}", mapping.lines["seed"], "a whole number >= 0")
-        return value
+        return self.whole(mapping["seed"], f"{section}.seed", mapping.lines["seed"])
 
     def only(self, mapping: LineDict, allowed: tuple[str, ...], section: str) -> None:
-        for key in mapping:
-            if key not in allowed:
-                raise self.fail(f"unknown field {section}.{key}", mapping.lines[key], "one of " + ", ".join(allowed))
+        self.known_keys(mapping, allowed, section, quoted=False)
 
     def dotted(self, key: Any, section: str, line: int) -> None:
-        if not isinstance(key, str) or not re.fullmatch(r"[^.\s]+\.[^\s]*[^.\s]", key):
-            raise self.fail(f"{section} key {key!r} is not instance.variable", line,
-                            "e.g. ship.sea.Hs" + (" or latin_hypercube" if section == "axes" else ""))
+        super().dotted(key, f"{section} key", line, "e.g. ship.sea.Hs" + (" or latin_hypercube" if section == "axes"
+                                                                           else ""))
 
     def scalar(self, value: Any, what: str, line: int) -> Any:
-        value = _exponent_number(value)
-        if isinstance(value, (dict, list)) or value is None:
-            raise self.fail(f"{what} must be a number, true/false or text", line, "a scalar value")
-        if isinstance(value, float) and not math.isfinite(value):
-            raise self.fail(f"{what} is {value}", line, "a finite number")
-        return value
+        return super().scalar(_exponent_number(value), what, line)
 
 
 _RANGE_BY_STEP = ("start", "stop", "step")
@@ -469,7 +440,7 @@ def _latin_hypercube(r: _Reader, value: Any, line: int) -> Axis:
         r.dotted(key, f"{section}.parameters", pline)
         if isinstance(b, list):
             b = [_exponent_number(x) for x in b]
-        ok = isinstance(b, list) and len(b) == 2 and all(_is_number(x) for x in b) and b[1] > b[0]
+        ok = isinstance(b, list) and len(b) == 2 and all(is_number(x) for x in b) and b[1] > b[0]
         if not ok:
             raise r.fail(f"{section}.parameters.{key} is {b!r}", pline, "[low, high] with low < high")
         names.append(key)
@@ -624,7 +595,3 @@ def _exponent_number(value: Any) -> Any:
     if isinstance(value, str) and _EXPONENT.fullmatch(value.strip()):
         return float(value)
     return value
-
-
-def _is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
