@@ -1,6 +1,6 @@
 /* cranesim replay page: playback, orbit camera, synchronized plot and two renderers.
  *
- * The data (replay-data JSON, written by orchestrator/replay.py) holds world-frame poses per
+ * The data (replay-data JSON, written by orchestrator/reports/replay.py) holds world-frame poses per
  * frame: z is up, x forward, y port. Frames are uniform in time, so a time maps to a frame
  * index directly; poses are interpolated between frames so playback stays smooth at any
  * speed. The three.js renderer is used when the page was written with three.js inlined and
