@@ -4,13 +4,17 @@ line and the exit code of a finished run (docs/architecture.md, "Layers")."""
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any, TextIO
+
+if TYPE_CHECKING:
+    from orchestrator.engine.master import Execution
+    from orchestrator.scenario.simulation import RunResult
 
 
 class Progress:
     """Progress on a terminal: simulated time, real-time factor, remaining wall time."""
 
-    def __init__(self, stop_time: float, stream=sys.stderr) -> None:
+    def __init__(self, stop_time: float, stream: TextIO = sys.stderr) -> None:
         import time
 
         self._clock = time.perf_counter
@@ -20,19 +24,19 @@ class Progress:
         self._last = 0.0
         self.every = 1  # base steps between calls (the master batches the steps between them)
 
-    def start(self, execution) -> None:
+    def start(self, execution: Execution) -> None:
         self._started = self._last = self._clock()
         # it redraws at most every 0.25 s of wall time: a look every 10 ms simulated is enough
         self.every = max(1, round(0.01 / execution.base_step))
 
-    def observe(self, execution, step_index: int, time: float) -> None:
+    def observe(self, execution: Execution, step_index: int, time: float) -> None:
         now = self._clock()
         if now - self._last < 0.25:
             return
         self._last = now
         self._draw(execution, time, now)
 
-    def _draw(self, execution, time: float, now: float) -> None:
+    def _draw(self, execution: Execution, time: float, now: float) -> None:
         elapsed = max(now - self._started, 1e-9)
         simulated = time - execution.start_time
         total = self.stop_time - execution.start_time
@@ -44,13 +48,14 @@ class Progress:
                           f"left {remaining:5.1f} s ")
         self.stream.flush()
 
-    def finish(self, execution) -> None:
+    def finish(self, execution: Execution) -> None:
         self._draw(execution, execution.time, self._clock())
         self.stream.write("\n")
         self.stream.flush()
 
 
-def report_run(result) -> int:
+def report_run(result: RunResult) -> int:
+    """Print how the run ended (the completion line, or the reason on stderr); its exit code."""
     s = result.summary
     if result.ok:
         print(completion_line(s, result.out_dir))
