@@ -22,6 +22,10 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from orchestrator.model.system import LoadedSystem
 
 REPO = Path(__file__).resolve().parent.parent
 H = 0.001
@@ -138,7 +142,7 @@ def _clock_pair(perf) -> float:
     return (perf() - t0) / n
 
 
-def connected_counts(system) -> dict[str, tuple[int, int]]:  # orchestrator.model.system.LoadedSystem
+def connected_counts(system: LoadedSystem) -> dict[str, tuple[int, int]]:
     """Per unit: how many distinct Real inputs the system's connections feed and how many of its
     Real outputs they read (what the master moves per step in a run that records nothing)."""
     ins: dict[str, set[str]] = {name: set() for name in system.units}

@@ -16,7 +16,7 @@ import math
 import platform
 import time as _time
 import traceback
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -94,7 +94,7 @@ class RunResult:
                 self._kpis["worst_bond_energy_residual_J"] = residual
         return self._kpis
 
-    def to_pandas(self):  # pandas is an optional extra
+    def to_pandas(self) -> Any:  # a pandas.DataFrame: pandas is an optional extra, not imported for the hint
         """The recorded arrays as a ``pandas.DataFrame`` indexed by ``time`` (``pip install cranesim[pandas]``)."""
         try:
             import pandas as pd
@@ -105,7 +105,7 @@ class RunResult:
         time = arrays.pop("time", None)
         return pd.DataFrame(arrays, index=pd.Index(time, name="time") if time is not None else None)
 
-    def __iter__(self):  # the (result, kpis, assertions) tuple scenario runs returned
+    def __iter__(self) -> Iterator[Any]:  # the (result, kpis, assertions) tuple scenario runs returned
         return iter((self, self.kpis, self.assertions))
 
     def __getitem__(self, index: int) -> Any:
