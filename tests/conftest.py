@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
@@ -14,12 +13,8 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parent.parent
-TESTS = Path(__file__).resolve().parent
-sys.path.insert(0, str(REPO))
-
-from orchestrator.crane.build import ensure_fmu_for_script  # noqa: E402
-from orchestrator.formats.ssp import (  # noqa: E402
+from orchestrator.crane.build import ensure_fmu_for_script
+from orchestrator.formats.ssp import (
     Component,
     Connection,
     Connector,
@@ -29,6 +24,9 @@ from orchestrator.formats.ssp import (  # noqa: E402
     SystemStructure,
     write_ssd,
 )
+
+REPO = Path(__file__).resolve().parent.parent
+TESTS = Path(__file__).resolve().parent
 
 _EXIT_STATUS: list[int] = []
 

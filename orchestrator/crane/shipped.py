@@ -9,10 +9,9 @@ what this module generates, so a unit's changed interface cannot leave a stale s
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-from orchestrator.crane.catalog import project_units
+from orchestrator.crane.holding import START_ATTITUDE, holding_efforts
 from orchestrator.crane.resolver import PROJECT_UNITS
 from orchestrator.formats.ssp import PowerBond, SystemStructure
 from orchestrator.model.wiring import InstanceSpec, compose, write_system
@@ -36,26 +35,13 @@ def _bonds(actuators: str, winch: str) -> list[PowerBond]:
     return bonds
 
 
-def holding_efforts(angles: tuple[float, float, float] | None = None,
-                    load_mass: float | None = None) -> dict[str, float]:
-    """Actuator start efforts that hold the crane and its hanging payload still at the start
-    attitude (virtual work), so a run starts without a sag while the PI loops wind up."""
-    from units.mechanics.params import MultibodyParams
-    from units.mechanics.statics import static_cylinder_forces
-
-    params = MultibodyParams()
-    angles = angles or DEFAULT_ATTITUDE
-    mass = params.load_mass if load_mass is None else load_mass
-    torque, boom, jib = static_cylinder_forces(params, angles, mass * params.gravity)
-    return {"slew.torque0": torque, "boom_cyl.force0": boom, "jib_cyl.force0": jib}
-
-
 def ideal_system() -> SystemStructure:
     """Ship, crane, ideal actuators (the paper's Fig. 5 level) and the controller."""
     return compose("ideal", [
         InstanceSpec("ship", "ShipMotion", SHIP_STEP),
         InstanceSpec("crane", "CraneMultibody", BASE_STEP),
-        InstanceSpec("actuators", "IdealActuators", BASE_STEP, holding_efforts()),
+        InstanceSpec("actuators", "IdealActuators", BASE_STEP,
+                     holding_efforts(dict(zip(START_ATTITUDE, DEFAULT_ATTITUDE, strict=True)))),
         InstanceSpec("control", "CraneController", CONTROL_STEP),
     ], BASE_STEP, 60.0, unconnected_ok=OPERATOR_INPUTS + ("crane.wave_elevation",),
         sources={"crane.wave_elevation": "ship"}, power_bonds=_bonds("actuators", "actuators"), resolver=PROJECT_UNITS)
@@ -73,44 +59,11 @@ def hydraulic_system() -> SystemStructure:
         power_bonds=_bonds("hydraulics", "winch"), resolver=PROJECT_UNITS)
 
 
-SHIPPED = {"ideal": (ideal_system, ("ShipMotion", "CraneMultibody", "IdealActuators", "CraneController")),
-           "hydraulic": (hydraulic_system, ("ShipMotion", "CraneMultibody", "CraneHydraulics", "WinchHydraulics",
-                                            "CraneController"))}
-
-
-class _Shipped(Mapping[str, SystemStructure]):
-    """Names known at once, systems composed on first access: composing one builds its units'
-    FMUs, and test modules ask for the names while they are collected."""
-
-    def __init__(self, names: list[str]) -> None:
-        self._names = names
-        self._made: dict[str, SystemStructure] = {}
-
-    def __getitem__(self, name: str) -> SystemStructure:
-        if name not in self._names:
-            raise KeyError(name)
-        if name not in self._made:
-            self._made[name] = SHIPPED[name][0]()
-        return self._made[name]
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._names  # Mapping's own would compose the system
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._names)
-
-    def __len__(self) -> int:
-        return len(self._names)
-
-
-def available() -> Mapping[str, SystemStructure]:
-    """The shipped systems whose units all exist in this checkout (each composed when read)."""
-    units = project_units()
-    return _Shipped([name for name, (_make, needs) in SHIPPED.items() if all(u in units for u in needs)])
+SHIPPED = {"ideal": ideal_system, "hydraulic": hydraulic_system}
 
 
 def write_shipped(root: Path = SYSTEMS_DIR) -> list[Path]:
-    return [write_system(system, root / name) for name, system in available().items()]
+    return [write_system(make(), root / name) for name, make in SHIPPED.items()]
 
 
 if __name__ == "__main__":
