@@ -36,6 +36,7 @@ def test_a_heavier_boom_asks_the_boom_cylinder_for_its_extra_moment_and_nothing_
     assert heavy["slew.torque0"] == pytest.approx(light["slew.torque0"], abs=1e-6)
 
 
+@pytest.mark.slow
 def test_the_efforts_are_those_the_crane_reports_for_itself_at_another_attitude_and_masses():
     changed = {**ATTITUDE, "load.mass": 14000.0, "boom.mass": 15000.0, "jib.mass": 4000.0}
     sim = Simulation.from_ssd(IDEAL, parameters={f"crane.{k}": v for k, v in changed.items()})

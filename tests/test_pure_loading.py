@@ -43,6 +43,7 @@ def test_without_a_resolver_a_unit_named_by_its_model_is_not_found_and_nothing_i
         assert problem.expected == "an existing .fmu path" and problem.line is not None
 
 
+@pytest.mark.slow
 def test_with_a_resolver_the_loader_asks_it_for_each_model_the_system_names(tmp_path):
     ssd = write_system(read_ssd(IDEAL), tmp_path)
     resolver = CountingResolver()
@@ -55,6 +56,7 @@ def test_with_a_resolver_the_loader_asks_it_for_each_model_the_system_names(tmp_
     assert exc.value.expected == "an existing .fmu path or one of the project units: " + ", ".join(resolver.names())
 
 
+@pytest.mark.slow
 def test_the_public_load_system_passes_the_project_units():
     system = cranesim.load_system(IDEAL)
     assert {u.model_name for u in system.units.values()} >= {"CraneMultibody", "CraneController"}
