@@ -8,7 +8,6 @@ buffers: fmpy's convenience wrappers rebuild arrays on every call (8-11 us each 
 from __future__ import annotations
 
 import ctypes
-import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,6 +22,8 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 from fmpy.model_description import ModelDescription
+
+from orchestrator.process import busy_threads
 
 STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending", -3: "process died"}
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = 0, 1, 2, 3, 4
@@ -189,8 +190,9 @@ class SlaveInstance:
         """A prototype for one hot call. A PythonFMU unit runs in this interpreter and takes the
         GIL back at once, so while this is the only thread it is kept over the call (0.1 us a
         call); with other threads running (a live view's server) it is released, or they would
-        wait for the interpreter's switch interval (a live page loads 3-10x slower)."""
-        get_set, do_step = _HOT_PYTHON if self._python_unit and threading.active_count() == 1 else _HOT_NATIVE
+        wait for the interpreter's switch interval (a live page loads 3-10x slower). The run's
+        watchdog does not count: it wakes five times a second."""
+        get_set, do_step = _HOT_PYTHON if self._python_unit and busy_threads() == 1 else _HOT_NATIVE
         return (do_step if name == "fmi2DoStep" else get_set)(self._addresses[name])
 
     def _component_address(self) -> int:

@@ -10,7 +10,17 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 from typing import NoReturn
+
+QUIET_THREAD = "cranesim-watchdog"  # the name of orchestrator.watchdog's thread
+
+
+def busy_threads() -> int:
+    """Threads that compete for the GIL: every thread but a run's watchdog, which wakes five
+    times a second (:meth:`orchestrator.fmi.SlaveInstance._hot` keeps the GIL over PythonFMU
+    calls while the run is the only such thread)."""
+    return sum(1 for t in threading.enumerate() if t.name != QUIET_THREAD)
 
 
 def end_process(code: int | None = 0) -> NoReturn:

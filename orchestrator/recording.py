@@ -6,6 +6,7 @@ import csv
 import fnmatch
 import io
 import os
+import threading
 import time as _time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -103,9 +104,11 @@ def header_line(names: list[str]) -> str:
 class CsvRecorder(_Sampler):
     """Streams rows to ``results.csv`` as the run goes; every written line is complete.
 
-    Rows go to the file at least every ``flush_seconds`` of wall time while the run records
-    (and every ``flush_rows`` rows), and all of them at any end the process lives to see. A
-    write the disk refuses is undone back to the last whole line and ends the run (see
+    Rows go to the file every ``flush_rows`` rows and when one has waited ``flush_seconds`` of
+    wall time: the master's thread writes at the next row, and the run's
+    :class:`orchestrator.watchdog.Watchdog` calls :meth:`flush_older_than` between rows (a unit
+    that hangs, a slow step), both under one lock; all rows at any end the process lives to
+    see. A write the disk refuses is undone back to the last whole line and ends the run (see
     docs/architecture.md, results on disk).
     """
 
@@ -124,6 +127,9 @@ class CsvRecorder(_Sampler):
         self.rows = 0  # rows in the file
         self.last_time: float | None = None  # time of the file's last row
         self._pending_last: float | None = None
+        self._pending_since = 0.0  # when the oldest waiting row was recorded
+        # re-entrant: a signal handler's emergency write may interrupt the master's thread inside it
+        self._lock = threading.RLock()
 
     def start(self, execution: Execution) -> None:
         self._setup(execution)
@@ -141,11 +147,30 @@ class CsvRecorder(_Sampler):
             return
         row = [repr(time)]
         row.extend([repr(float(v)) for v in values])
-        self._pending.append(",".join(row) + "\n")
-        self._pending_rows += 1
-        self._pending_last = time
-        if len(self._pending) >= self.flush_rows or _time.monotonic() - self._flushed_at >= self.flush_seconds:
+        line = ",".join(row) + "\n"
+        with self._lock:
+            now = _time.monotonic()
+            if not self._pending:
+                self._pending_since = now
+            self._pending.append(line)
+            self._pending_rows += 1
+            self._pending_last = time
+            if len(self._pending) >= self.flush_rows or now - self._flushed_at >= self.flush_seconds:
+                self._write_pending()
+
+    def flush_older_than(self, age: float) -> None:
+        """Write the waiting rows if the oldest has waited ``age`` seconds (from the watchdog's
+        thread; never raises: a refused write is the master's to report at its next row)."""
+        if not self._pending or _time.monotonic() - self._pending_since < age:
+            return
+        if not self._lock.acquire(blocking=False):
+            return  # the master's thread is writing them now
+        try:
             self._write_pending()
+        except Exception:  # noqa: BLE001 - write_error holds the reason
+            pass
+        finally:
+            self._lock.release()
 
     def _write(self, text: str) -> None:
         data = memoryview(text.encode("utf-8"))
@@ -166,7 +191,10 @@ class CsvRecorder(_Sampler):
         self._good += len(data)
 
     def _write_pending(self) -> None:
-        if self._file is not None and self._pending and self.write_error is None:
+        if self._file is not None and self._pending and self.write_error is not None:
+            # the watchdog's write met the full disk: the run ends at the master's next write
+            raise SimulationError(f"cannot write {self.path.name}: {self.write_error}")
+        if self._file is not None and self._pending:
             rows = self._pending_rows
             text = "".join(self._pending)
             self._pending.clear()
@@ -180,12 +208,17 @@ class CsvRecorder(_Sampler):
             self.last_time = self._pending_last
 
     def flush_now(self) -> None:
-        """Write the pending rows and close, never raising (a signal handler's last act)."""
+        """Write the pending rows and close, never raising (a signal handler's or the watchdog's
+        last act; the lock waits for a write the master's thread is in the middle of)."""
+        if not self._lock.acquire(timeout=2.0):
+            return  # a write that never ends (a hung disk): a second writer would only tear its line
         try:
             self._write_pending()
         except Exception:  # noqa: BLE001 - the file ends at its last whole line all the same
             pass
-        self._close()
+        finally:
+            self._close()
+            self._lock.release()
 
     def _close(self) -> None:
         if self._file is not None:
@@ -196,10 +229,11 @@ class CsvRecorder(_Sampler):
             self._file = None
 
     def finish(self, execution: Execution) -> None:
-        try:
-            self._write_pending()
-        finally:
-            self._close()
+        with self._lock:
+            try:
+                self._write_pending()
+            finally:
+                self._close()
 
 
 class MemoryRecorder(_Sampler):

@@ -14,6 +14,7 @@ import hashlib
 import json
 import math
 import platform
+import threading
 import time as _time
 import traceback
 from collections.abc import Iterable
@@ -28,6 +29,7 @@ from orchestrator.interrupts import EXIT_INTERRUPTED, StopHandlers
 from orchestrator.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm, Manipulator, Observer
 from orchestrator.recording import CsvRecorder, MemoryRecorder
 from orchestrator.system import LoadedSystem, load_system
+from orchestrator.watchdog import Watchdog
 
 ALGORITHMS = ("jacobi", "gauss-seidel", "ecco")
 
@@ -254,7 +256,7 @@ class Simulation:
             # summary, no unit process left, and out
             import sys
 
-            if out_path is None:
+            if out_path is None and threading.current_thread() is threading.main_thread():
                 # nothing on disk to keep (the Python API without a folder): the caller's interpreter
                 # stays, and the interrupt goes where Ctrl-C would have gone
                 raise KeyboardInterrupt(message)
@@ -270,18 +272,22 @@ class Simulation:
                 summary = self._summary(execution, "interrupted", err, stop, _time.perf_counter() - started, csv)
             except Exception:  # noqa: BLE001 - a unit in an unknown state: the reason still gets out
                 summary = {"status": "interrupted", "error": err}
-            write_summary_or_report(out_path, summary)
+            if out_path is not None:
+                write_summary_or_report(out_path, summary)
             from orchestrator.archive import remove_temporary
 
             remove_temporary()
-            print(f"cranesim: run interrupted: {message}; results so far in {out_path}", file=sys.stderr)
+            where = f"; results so far in {out_path}" if out_path is not None else ""
+            print(f"cranesim: run interrupted: {message}{where}", file=sys.stderr)
             from orchestrator.process import end_process
 
             end_process(EXIT_INTERRUPTED)
 
         # The first request only sets a flag: raising from a handler could land inside a unit's
         # Python code (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
-        handlers = StopHandlers(execution.request_stop, emergency, lambda: execution.time).install()
+        handlers = StopHandlers(execution.request_stop, emergency, lambda: execution.time,
+                                lambda: execution.runtimes).install()
+        watchdog = Watchdog(csv.flush_older_than if csv is not None else None, handlers, lambda: execution.time).start()
         try:
             execution.initialize()
             execution.simulate_until(stop)
@@ -302,6 +308,7 @@ class Simulation:
                      "time": execution.time, "detail": traceback.format_exc()}
         finally:
             wall = _time.perf_counter() - started
+            watchdog.stop()
             execution.terminate()
             handlers.restore()
         if csv is not None and csv.write_error is not None and status != "failed":

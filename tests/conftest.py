@@ -47,16 +47,17 @@ def pytest_unconfigure(config):
         end_process(_EXIT_STATUS[-1])
 
 
-def build_native_oscillator(dest: Path) -> Path:
-    """Compile tests/native/native_oscillator.c into an FMI 2.0 co-simulation FMU."""
+def build_native_oscillator(dest: Path, defines: tuple[str, ...] = ()) -> Path:
+    """Compile tests/native/native_oscillator.c into an FMI 2.0 co-simulation FMU (``defines``:
+    ``-D`` options, e.g. ``CRANESIM_TEST_HANG_AT_STEP=29`` for a unit that never returns)."""
     import fmpy
 
     headers = Path(fmpy.__file__).parent / "c-code"
-    work = dest.parent / "native_build"
+    work = dest.parent / f"native_build_{dest.stem}"
     (work / "binaries" / "linux64").mkdir(parents=True, exist_ok=True)
     so = work / "binaries" / "linux64" / "NativeOscillator.so"
-    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", f"-I{headers}", str(TESTS / "native" / "native_oscillator.c"),
-                    "-o", str(so), "-lm"], check=True)
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", f"-I{headers}", *[f"-D{d}" for d in defines],
+                    str(TESTS / "native" / "native_oscillator.c"), "-o", str(so), "-lm"], check=True)
     with zipfile.ZipFile(dest, "w") as zf:
         zf.write(TESTS / "native" / "modelDescription.xml", "modelDescription.xml")
         zf.write(so, "binaries/linux64/NativeOscillator.so")

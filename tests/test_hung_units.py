@@ -171,8 +171,9 @@ def test_a_second_run_into_a_busy_folder_exits_2_naming_the_holder(system_builde
     ssd = hung_system(system_builder)
     out = system_builder.folder / "out"
     first = start(ssd, out)
-    wait_until_hung(first, out, 0.5)
+    wait_until_hung(first, out)  # hung, and its rows written within the second that bounds their wait
     before = (out / "results.csv").read_bytes()
+    assert len(before.splitlines()) == 1 + round(HANG_AT / 0.01)
     second = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(ssd), "--out", str(out), "--quiet"],
                             cwd=REPO, capture_output=True, text=True, timeout=60)
     assert second.returncode == 2, second.stderr

@@ -4,6 +4,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 #include "fmi2Functions.h"
 
 enum { VR_MASS, VR_K, VR_KC, VR_X0, VR_V0, VR_X_OTHER, VR_X, VR_V, N_REALS };
@@ -83,6 +84,11 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Osc *o = c;
     if (!(h > 0)) { log_error(o, "step size must be positive"); return fmi2Error; }
+#ifdef CRANESIM_TEST_HANG_AT_STEP
+    /* a native unit that never returns (tests/test_hung_native.py): pause() returns after each
+       signal handler, and the loop goes on in C, where no Python handler runs */
+    if (o->steps >= CRANESIM_TEST_HANG_AT_STEP) for (;;) pause();
+#endif
     double k_eff = o->r[VR_K] + o->r[VR_KC];
     double x_eq = o->r[VR_KC] * o->r[VR_X_OTHER] / k_eff;
     double w = sqrt(k_eff / o->r[VR_MASS]);
