@@ -4,7 +4,8 @@ Every member is checked before anything is written (no absolute paths, no ``..``
 at most ``MAX_ARCHIVE_MEMBERS`` files), the declared sizes against caps on the total and on
 the compression ratio, and the bytes actually inflated are counted again while writing, so
 an archive that lies in its headers is stopped at the cap too. A corrupt archive is an input
-error. The caps are configurable:
+error. The caps are configurable, by the commands' ``--max-unpacked-mb`` and
+``--max-compression-ratio`` (:mod:`orchestrator.archive_caps`) or the environment:
 
 - ``CRANESIM_MAX_UNPACKED_MB`` (default 512): the most an archive may expand to;
 - ``CRANESIM_MAX_COMPRESSION_RATIO`` (default 100): the largest ratio of uncompressed to
@@ -35,6 +36,9 @@ _RATIO_MEMBER_FLOOR = 1 << 20  # small members compress far (text, zeros) withou
 _CHUNK = 1 << 20
 
 _TEMPORARY: list[Path] = []
+# where a refusal tells the user to raise the cap (orchestrator.archive_caps sets the variables)
+_SIZE_SOURCE = "--max-unpacked-mb or CRANESIM_MAX_UNPACKED_MB"
+_RATIO_SOURCE = "--max-compression-ratio or CRANESIM_MAX_COMPRESSION_RATIO"
 
 
 def _env_number(name: str, default: float) -> float:
@@ -80,14 +84,14 @@ def check_members(zf: zipfile.ZipFile, archive: Path) -> list[zipfile.ZipInfo]:
         if m.file_size > _RATIO_MEMBER_FLOOR and m.file_size > max_ratio * max(m.compress_size, 1):
             raise InputError(f"archive member {name!r} expands {m.file_size / max(m.compress_size, 1):.0f}x",
                              file=str(archive), expected=f"a compression ratio of at most {max_ratio:g} "
-                             "(CRANESIM_MAX_COMPRESSION_RATIO)")
+                             f"({_RATIO_SOURCE})")
     if total > max_total:
         raise InputError(f"archive expands to {total} bytes", file=str(archive),
-                         expected=f"at most {max_total} bytes (CRANESIM_MAX_UNPACKED_MB)")
+                         expected=f"at most {max_total} bytes ({max_total / 1048576:.3g} MB; {_SIZE_SOURCE})")
     if total > _RATIO_MEMBER_FLOOR and total > max_ratio * max(packed, 1):
         raise InputError(f"archive expands {total / max(packed, 1):.0f}x ({packed} to {total} bytes)",
                          file=str(archive), expected=f"a compression ratio of at most {max_ratio:g} "
-                         "(CRANESIM_MAX_COMPRESSION_RATIO)")
+                         f"({_RATIO_SOURCE})")
     return members
 
 

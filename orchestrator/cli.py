@@ -486,6 +486,9 @@ def build_parser() -> argparse.ArgumentParser:
     from orchestrator.replay import add_replay_parsers
 
     add_replay_parsers(sub)
+    from orchestrator.archive_caps import add_archive_arguments
+
+    add_archive_arguments(sub)
     return parser
 
 
@@ -493,6 +496,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     _stop_on_sigterm()
+    from orchestrator.archive_caps import apply_archive_arguments
+
+    apply_archive_arguments(args)
     try:
         profile_path = getattr(args, "profile", None)
         if profile_path:
