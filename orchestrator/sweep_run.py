@@ -283,6 +283,10 @@ class DaskBackend(Backend):
                                         dashboard_address=None, silence_logs=logging.CRITICAL,
                                         env={k: os.environ.get(k, "1") for k in _THREAD_VARIABLES})
             self.client = Client(self.cluster)
+            # distributed's own watch of its parent is a thread: a case holding the GIL in C starves it
+            from orchestrator.sweep_dask import DieWithSweep
+
+            self.client.register_plugin(DieWithSweep(os.getpid()), name="cranesim-die-with-sweep")
             self.description = f"a Dask LocalCluster of {local_workers or 1} workers"
         else:
             try:

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from conftest import REPO, oscillator_pair
 from test_hung_units import alive, children_of
 
@@ -111,3 +112,52 @@ def test_the_pending_count_of_an_interrupted_sweep_is_the_one_in_sweep_csv(syste
     assert f"with {pending} case(s) pending and {interrupted} interrupted (as in sweep.csv)" in stderr
     assert f"{pending} pending" in stdout and f"{interrupted} interrupted" in stdout
     assert os.path.exists(out / "sweep.csv")
+
+
+def test_dask_local_workers_die_with_a_sweep_killed_by_sigkill(system_builder):
+    pytest.importorskip("distributed")
+    path = _long_sweep(system_builder)
+    out = system_builder.folder / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(path), "--out", str(out),
+                             "--workers", "2", "--dask-local"], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_running_cases(proc, out)
+        workers = children_of(proc.pid)
+        assert len(workers) >= 2  # the two Dask workers (and multiprocessing's resource tracker)
+        proc.kill()
+        proc.communicate(timeout=30)
+        deadline = time.time() + 15
+        while [p for p in workers if alive(p)] and time.time() < deadline:
+            time.sleep(0.1)
+        assert not [p for p in workers if alive(p)], "a Dask worker outlived the sweep"
+        for summary in (out / "cases").glob("*/summary.json"):
+            assert json.loads(summary.read_text())["status"] == "running"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=30)
+        for p in children_of(proc.pid):
+            if alive(p):
+                os.kill(p, signal.SIGKILL)
+
+
+def test_dask_local_workers_ask_the_kernel_to_kill_them_with_the_sweep():
+    pytest.importorskip("distributed")
+    from orchestrator.sweep_run import DaskBackend
+
+    def death_signal():
+        import ctypes
+
+        value = ctypes.c_int(0)
+        ctypes.CDLL(None).prctl(2, ctypes.byref(value), 0, 0, 0)  # PR_GET_PDEATHSIG
+        return value.value, os.getppid()
+
+    backend = DaskBackend(local_workers=2)
+    try:
+        answers = backend.client.run(death_signal)
+    finally:
+        backend.close()
+    assert len(answers) == 2
+    # not only distributed's watching thread, which a case holding the GIL would starve
+    assert all(answer == (signal.SIGKILL, os.getpid()) for answer in answers.values()), answers
