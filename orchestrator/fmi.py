@@ -7,6 +7,7 @@ buffers: fmpy's convenience wrappers rebuild arrays on every call (8-11 us each 
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import weakref
 from collections.abc import Callable
@@ -83,6 +84,28 @@ class FmiCallError(Exception):
         super().__init__(f"{function} returned {STATUS_NAMES.get(status, status)}")
 
 
+# (unzip folder, model identifier, guid) -> the first fmpy FMU2Slave made for it
+_LOADED: dict[tuple[str, str, str], FMU2Slave] = {}
+
+
+def _fmu2_slave(md: ModelDescription, unzip_dir: Path, instance_name: str) -> FMU2Slave:
+    """An fmpy FMU2Slave for one more instance. fmpy looks every FMI function up again for each
+    FMU2Slave, through ``inspect.signature`` (7 ms each here: 70 s for a system of 10,000
+    instances); instances of one FMU share that table and the library (dlopen gives the same
+    handle again anyway) and differ only in their name and component pointer."""
+    key = (str(unzip_dir), md.coSimulation.modelIdentifier, md.guid)
+    first = _LOADED.get(key)
+    if first is None:
+        first = _LOADED[key] = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
+                                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        return first
+    fmu = copy.copy(first)
+    fmu.instanceName = instance_name
+    fmu.component = None
+    fmu.callbacks = None
+    return fmu
+
+
 # instance name -> the newest live SlaveInstance of that name (see SlaveInstance._on_log)
 _LIVE: weakref.WeakValueDictionary[str, SlaveInstance] = weakref.WeakValueDictionary()
 
@@ -97,9 +120,7 @@ class SlaveInstance:
         self.unzip_dir = unzip_dir
         self._log_sink = log_sink
         self.log: list[LogRecord] = []
-        self._fmu = FMU2Slave(guid=model_description.guid, unzipDirectory=str(unzip_dir),
-                              modelIdentifier=model_description.coSimulation.modelIdentifier,
-                              instanceName=instance_name)
+        self._fmu = _fmu2_slave(model_description, unzip_dir, instance_name)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)

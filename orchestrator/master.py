@@ -17,6 +17,7 @@ from typing import Any, Protocol
 
 from orchestrator.errors import SimulationError
 from orchestrator.fmi import C_TYPES, FMI_WARNING, STATUS_NAMES, Buffer, FmiCallError, SlaveInstance
+from orchestrator.load_progress import LoadProgress
 from orchestrator.system import LoadedSystem, ResolvedConnection, UnitInstance
 
 _FMI_TYPES = ("Real", "Integer", "Boolean")
@@ -921,7 +922,9 @@ class Execution:
             runtime = UnitRuntime(unit, slave, periods.get(unit.name), read_periods.get(unit.name))
             self.runtimes.append(runtime)
             self.by_name[unit.name] = runtime
-        for unit_rt in self.runtimes:
+        progress = LoadProgress("instantiating units", len(self.runtimes))
+        for done, unit_rt in enumerate(self.runtimes, 1):
+            progress.tick(done - 1)
             try:
                 unit_rt.slave.instantiate()
             except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception, a remote one its own
@@ -929,6 +932,7 @@ class Execution:
                                       ) from None
             unit_rt.bind(everything=True)
             self._apply_start_values(unit_rt)
+        progress.tick(len(self.runtimes))
         for conn in self.system.connections:
             src, dst = self.by_name[conn.source], self.by_name[conn.target]
             sbuf, si = src.out_index[conn.source_variable]

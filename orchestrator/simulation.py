@@ -10,9 +10,11 @@ recorded so far stay on disk and ``summary.json`` says why it ended.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
+import os
 import platform
 import threading
 import time as _time
@@ -118,6 +120,20 @@ class RunResult:
 
 
 def _sha256(path: Path) -> str:
+    """The file's SHA-256, read once per file and version (10,000 instances of one FMU in a summary)."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return _sha256_uncached(path)
+    return _sha256_of(str(path), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _sha256_of(path: str, mtime_ns: int, size: int) -> str:
+    return _sha256_uncached(Path(path))
+
+
+def _sha256_uncached(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):

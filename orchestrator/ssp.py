@@ -298,15 +298,17 @@ def parse_ssd(root: etree._Element, file: str, base_dir: Path) -> SystemStructur
     validate_schema(root, "SystemStructureDescription.xsd", file)
     system_el = root.find("ssd:System", NS)
     system = SystemStructure(name=root.get("name", ""), system_name=system_el.get("name", ""))
+    seen_components: set[str] = set()  # a set, not a scan of the list: big systems load in linear time
     for el in system_el.iterfind("ssd:Elements/*", NS):
         local = etree.QName(el).localname
         if local != "Component":
             raise InputError(f"<ssd:{local}> elements are not supported", file=file, line=el.sourceline,
                              expected="a flat system of <ssd:Component> elements")
         name = el.get("name")
-        if system.component(name) is not None:
+        if name in seen_components:
             raise InputError(f"component {name!r} is defined twice", file=file, line=el.sourceline,
                              expected="unique component names")
+        seen_components.add(name)
         comp = Component(name=name, source=el.get("source"), line=el.sourceline,
                          step_size=_step_hint(el, file))
         seen_connectors: set[str] = set()

@@ -12,6 +12,7 @@ from fmpy.model_description import ModelDescription
 
 from orchestrator.catalog import project_units
 from orchestrator.errors import InputError, InputErrors
+from orchestrator.load_progress import LoadProgress
 from orchestrator.ssp import Component, Connection, SystemStructure, parse_xml_bytes, read_ssd, safe_extract
 from units.common.si_units import UNIT_EXPONENTS
 
@@ -374,8 +375,9 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     warnings: list[str] = []
     units: dict[str, UnitInstance] = {}
     step_sizes = dict(step_sizes or {})
+    names = {c.name for c in structure.components}
     for name in step_sizes:
-        if structure.component(name) is None:
+        if name not in names:
             raise InputError(f"step size given for unknown instance {name!r}", file=override_source,
                              expected="one of " + ", ".join(c.name for c in structure.components))
     _check_parameter_set(structure, parameter_set, file, "--parameter-set" if override_source == "--set"
@@ -388,7 +390,9 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     # Every problem of the file is reported, not only the first: each check below appends its
     # error and the next one runs; the checks that need a complete unit table run only with one.
     problems: list[InputError] = []
-    for comp in structure.components:
+    progress = LoadProgress(f"loading {file}", len(structure.components))
+    for done, comp in enumerate(structure.components):
+        progress.tick(done)
         try:
             unit = _load_component(comp, base_dir, file, base, step_sizes, round_step_sizes, warnings)
         except InputError as exc:
@@ -400,6 +404,7 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
         for pname, param in comp.parameter_values(parameter_set).items():
             _collect(problems, _bind_parameter, comp, pname, param, unit, files.get(pname, file))
         units[comp.name] = unit
+    progress.tick(len(structure.components))
 
     origins = override_origins or {}
     for key, value in (overrides or {}).items():
@@ -422,7 +427,8 @@ def check_structure(structure: SystemStructure, overrides: dict[str, Any] | None
     return LoadedSystem(structure, units, connections, base, file, warnings, bonds=bonds)
 
 
-MAX_COMPONENTS = 1000  # a run instantiates each one: 1000 PythonFMU units take about 10 s to start
+# a sanity bound: 10,000 trivial PythonFMU units load and start in about a minute (benchmarks/system_load.py)
+MAX_COMPONENTS = 100_000
 
 
 def _check_size(structure: SystemStructure, file: str) -> None:
@@ -564,8 +570,12 @@ def _check_connections(structure: SystemStructure, units: dict[str, UnitInstance
                        file: str) -> list[ResolvedConnection]:
     fed: dict[tuple[str, str], int | None] = {}
     out: list[ResolvedConnection] = []
+    # looked up by name, not scanned: 10,000 connections would otherwise cost 10^8 comparisons
+    by_name: dict[str, Component] = {}
+    for comp in structure.components:
+        by_name.setdefault(comp.name, comp)
     for c in structure.connections:
-        src, dst = _end(c, "start", structure, units, file), _end(c, "end", structure, units, file)
+        src, dst = _end(c, "start", structure, units, file, by_name), _end(c, "end", structure, units, file, by_name)
         (_, src_var, src_conn), (_, dst_var, dst_conn) = src, dst
         if src_var.causality not in ("output",) or (src_conn and src_conn.kind not in ("output",)):
             raise InputError(f"connection starts at {c.start_element}.{c.start_connector}, a "
@@ -598,13 +608,14 @@ def _check_connections(structure: SystemStructure, units: dict[str, UnitInstance
     return out
 
 
-def _end(c: Connection, which: str, structure: SystemStructure, units: dict[str, UnitInstance], file: str):
+def _end(c: Connection, which: str, structure: SystemStructure, units: dict[str, UnitInstance], file: str,
+         by_name: dict[str, Component]):
     element = c.start_element if which == "start" else c.end_element
     connector = c.start_connector if which == "start" else c.end_connector
     if not element:
         raise InputError(f"connection {which}s at the system boundary ({connector!r}); system connectors are "
                          "not supported", file=file, line=c.line, expected="startElement and endElement")
-    comp = structure.component(element)
+    comp = by_name.get(element)
     if comp is None:
         raise InputError(f"connection {which}Element {element!r} is not a component", file=file, line=c.line,
                          expected="one of " + ", ".join(x.name for x in structure.components))

@@ -390,7 +390,9 @@ def test_a_system_of_more_components_than_the_limit_is_refused_before_any_unit_l
                            connectors=[("u", "input", None), ("y", "output", None)])
     ssd = system_builder.write(0.01, 0.1)
     started = time.perf_counter()
-    proc = cranesim("run", ssd, "--out", system_builder.folder / "out")
+    # the default bound is 100,000 (10,000 components load: tests/test_scale.py); a lower one given
+    # by the environment is honoured the same way
+    proc = cranesim("run", ssd, "--out", system_builder.folder / "out", env={"CRANESIM_MAX_COMPONENTS": "1000"})
     assert time.perf_counter() - started < 30
     assert_refused(proc, f"{ssd}:", "the system has 1001 components", "at most 1000 (CRANESIM_MAX_COMPONENTS)")
     proc = cranesim("inspect", ssd, env={"CRANESIM_MAX_COMPONENTS": "2000"})
