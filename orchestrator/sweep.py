@@ -85,9 +85,7 @@ def run_sweep(sweep: str | Path | SweepSpec, out_dir: str | Path | None = None, 
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
     check_against_system(spec)
     out = Path(out_dir) if out_dir is not None else Path("results") / spec.name
-    if spec.case_count() > 10_000:
-        log(f"sweep {spec.name}: preparing {spec.case_count()} cases (about 0.1 ms each) ...")
-    cases = spec.cases()
+    cases = spec.lazy_cases()  # made as they are sent to the workers (orchestrator.sweep_cases)
     judge: Callable[[CaseOutcome], bool | None] | None = None
     if spec.criteria:
         def judge(o: CaseOutcome) -> bool | None:
@@ -165,7 +163,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep(args.target)
     if getattr(args, "dry_run", False):
         check_against_system(spec)
-        for case in spec.cases():
+        for case in spec.lazy_cases():
             print(f"{case.index:6d}  {case.id}  " + ", ".join(f"{k}={v}" for k, v in case.parameters.items()))
         print(f"{spec.case_count()} cases")
         return 0
@@ -175,7 +173,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     outcomes = [report.outcomes[i] for i in sorted(report.outcomes)]
     bad = [o for o in outcomes if not o.ok]
     # counted as sweep.csv lists them: a case never handed out is pending there too
-    listed = outcomes + [CaseOutcome(c.id, c.index, "pending") for c in report.cases if c.index not in report.outcomes]
+    unlisted = report.pending - sum(1 for o in outcomes if o.status == "pending")
+    listed = outcomes + [CaseOutcome("", -1, "pending")] * unlisted
     print(f"{'interrupted' if report.interrupted else 'done'}: {describe(listed) or 'no cases'}"
           + (f" ({report.skipped} finished earlier)" if report.skipped else "")
           + f" in {report.wall_time_s:.1f} s; table in {report.csv}")

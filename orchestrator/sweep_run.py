@@ -20,8 +20,8 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Iterable
-from concurrent.futures import CancelledError, Executor, Future, as_completed
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, CancelledError, Executor, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -314,7 +314,7 @@ class DaskBackend(Backend):
 class SweepReport:
     spec: SweepSpec
     out_dir: Path
-    cases: list[Case]
+    cases: Sequence[Case]  # a CaseList: each case made when read (orchestrator.sweep_cases)
     outcomes: dict[int, CaseOutcome]
     interrupted: bool = False
     stop_reason: str | None = None
@@ -340,8 +340,8 @@ class SweepReport:
     @property
     def pending(self) -> int:
         """Cases sweep.csv lists as pending: never handed out, or handed out and not begun."""
-        return sum(1 for c in self.cases if self.outcomes.get(c.index) is None
-                   or self.outcomes[c.index].status == "pending")
+        # every case has an index in range(len(cases)); counted from the outcomes, not the cases
+        return len(self.cases) - sum(1 for o in self.outcomes.values() if o.status != "pending")
 
     @property
     def exit_code(self) -> int:
@@ -354,9 +354,9 @@ def scenario_digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def make_tasks(spec: SweepSpec, cases: list[Case], out_dir: Path) -> list[CaseTask]:
+def make_tasks(spec: SweepSpec, cases: Iterable[Case], out_dir: Path) -> Iterator[CaseTask]:
+    """One task per case, made as the cases are read."""
     digest = scenario_digest(spec.scenario)
-    tasks = []
     # resolved once: resolving per case cost 0.2 ms each, 20 s for a sweep of 10^5 cases
     scenario = str(spec.scenario.resolve())
     cases_dir = str((out_dir / CASES_FOLDER).resolve())
@@ -366,9 +366,8 @@ def make_tasks(spec: SweepSpec, cases: list[Case], out_dir: Path) -> list[CaseTa
         # What makes a finished case the same case: its values, its stop time, its scenario's text.
         fingerprint = json.loads(json.dumps({"parameters": overrides, "stop_time": spec.stop_time,
                                              "scenario_sha256": digest}, sort_keys=True))
-        tasks.append(CaseTask(case.id, case.index, scenario, os.path.join(cases_dir, case.id), overrides,
-                              spec.stop_time, spec.plots, fingerprint, stop_file))
-    return tasks
+        yield CaseTask(case.id, case.index, scenario, os.path.join(cases_dir, case.id), overrides,
+                       spec.stop_time, spec.plots, fingerprint, stop_file)
 
 
 def finished_outcome(task: CaseTask) -> CaseOutcome | None:
@@ -387,43 +386,63 @@ def finished_outcome(task: CaseTask) -> CaseOutcome | None:
                        not_evaluated=dict(summary.get("kpis_not_evaluated") or {}))
 
 
-def drive(tasks: list[CaseTask], backend: Backend, on_done: Callable[[CaseOutcome], None]) -> None:
-    """Run ``tasks`` on ``backend``; calls ``on_done`` once per task, in completion order.
+# Cases handed to the executor ahead of the running ones: enough to keep every worker busy, few
+# enough that a sweep of 10^6 cases never holds 10^6 futures (cases are made as they are sent).
+SUBMIT_WINDOW = 256
+
+
+def drive(tasks: Iterable[CaseTask], backend: Backend, on_done: Callable[[CaseOutcome], None],
+          window: int = SUBMIT_WINDOW) -> None:
+    """Run ``tasks`` on ``backend``, read as they are sent, at most ``window`` waiting at a time;
+    calls ``on_done`` once per task, in completion order.
 
     A local pool breaks as a whole when one of its processes dies: every case not finished by then
     fails with BrokenProcessPool, and nothing says which one died. Cases that had started are the
     suspects: each is run alone, where a death is that case's own. The others go to a fresh pool.
     """
-    queue = list(tasks)
+    source = iter(tasks)
+    again: list[CaseTask] = []  # from a broken pool: sent before the rest
     unstarted_retries: dict[int, int] = {}
-    while queue:
+    exhausted = False
+
+    def next_task() -> CaseTask | None:
+        nonlocal exhausted
+        if again:
+            return again.pop(0)
+        task = next(source, None)
+        exhausted = task is None
+        return task
+
+    while not (exhausted and not again):
         executor = backend.executor()
         futures: dict[Future, CaseTask] = {}
+        waiting: set[Future] = set()
         broken: list[CaseTask] = []
         delivered: set[Future] = set()
         interrupted = False
+
+        refused = False
+
         try:
-            to_submit, queue = queue, []
-            for i, task in enumerate(to_submit):
-                (Path(task.folder) / STARTED_MARKER).unlink(missing_ok=True)
-                try:
-                    futures[executor.submit(run_case, task)] = task
-                except BrokenProcessPool:  # broke while we were still submitting: the rest never started
-                    queue.extend(to_submit[i:])
-                    break
-            for fut in as_completed(futures):
-                task = futures[fut]
-                try:
-                    outcome = fut.result()
-                except BrokenProcessPool:
-                    broken.append(task)
-                    continue
-                except CancelledError:
-                    outcome = crashed(task, "cancelled by the executor")
-                except Exception as exc:  # noqa: BLE001 - e.g. Dask's KilledWorker: the case's worker died
-                    outcome = crashed(task, f"{type(exc).__name__}: {exc}")
-                delivered.add(fut)
-                on_done(outcome)
+            refused = _fill(executor, futures, waiting, window, next_task, again)
+            while waiting:
+                done, _ = wait(waiting, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    waiting.discard(fut)
+                    task = futures[fut]
+                    try:
+                        outcome = fut.result()
+                    except BrokenProcessPool:
+                        broken.append(task)
+                        continue
+                    except CancelledError:
+                        outcome = crashed(task, "cancelled by the executor")
+                    except Exception as exc:  # noqa: BLE001 - e.g. Dask's KilledWorker: the case's worker died
+                        outcome = crashed(task, f"{type(exc).__name__}: {exc}")
+                    delivered.add(fut)
+                    on_done(outcome)
+                if not (broken or refused):  # after a break nothing more goes to this executor
+                    refused = _fill(executor, futures, waiting, window, next_task, again)
         except KeyboardInterrupt:
             interrupted = True
             # Cases already handed to a worker but not begun must not begin now: a fresh process
@@ -439,6 +458,7 @@ def drive(tasks: list[CaseTask], backend: Backend, on_done: Callable[[CaseOutcom
         finally:
             if not interrupted:
                 backend.release(executor, interrupted=False)
+        requeue = []
         for task in sorted(broken, key=lambda t: t.index):
             started = (Path(task.folder) / STARTED_MARKER).exists()
             tries = unstarted_retries.get(task.index, 0)
@@ -447,21 +467,46 @@ def drive(tasks: list[CaseTask], backend: Backend, on_done: Callable[[CaseOutcom
                         crashed(task, "the worker pool broke"))
             else:
                 unstarted_retries[task.index] = tries + 1
-                queue.append(task)
+                requeue.append(task)
+        again[:0] = requeue
+
+
+def _fill(executor: Executor, futures: dict[Future, CaseTask], waiting: set[Future], window: int,
+          next_task: Callable[[], CaseTask | None], again: list[CaseTask]) -> bool:
+    """Send tasks until ``window`` wait; True when the executor refused one (a broken pool)."""
+    while len(waiting) < window:
+        task = next_task()
+        if task is None:
+            return False
+        (Path(task.folder) / STARTED_MARKER).unlink(missing_ok=True)
+        try:
+            fut = executor.submit(run_case, task)
+        except BrokenProcessPool:  # broke while we were still submitting: this one never started
+            again.insert(0, task)
+            return True
+        futures[fut] = task
+        waiting.add(fut)
+    return False
 
 
 class CsvTable:
     """``sweep.csv``: one row per case (case id, parameters, KPIs, criteria, status, error, wall time)."""
 
-    def __init__(self, path: Path, spec: SweepSpec, cases: list[Case],
+    def __init__(self, path: Path, spec: SweepSpec, cases: Sequence[Case],
                  criteria_met: Callable[[CaseOutcome], bool | None] | None) -> None:
         self.path = path
         self.spec = spec
         self.cases = cases
         self.criteria_met = criteria_met
         self._last_write = 0.0
+        self._write_cost = 0.0
 
     def rows(self, outcomes: dict[int, CaseOutcome]) -> tuple[list[str], list[dict[str, Any]]]:
+        header, rows = self.iter_rows(outcomes)
+        return header, list(rows)
+
+    def iter_rows(self, outcomes: dict[int, CaseOutcome]) -> tuple[list[str], Iterator[dict[str, Any]]]:
+        """The header and the rows, each made as it is read (a sweep of 10^6 cases)."""
         from orchestrator.kpis import KPI_NAMES
 
         params = self.spec.swept_parameters
@@ -469,27 +514,29 @@ class CsvTable:
         kpis = [k for k in KPI_NAMES if k in present] + sorted(present - set(KPI_NAMES))
         header = ["case", "index", *params, *kpis] + (["criteria_met"] if self.criteria_met else []) + \
             ["status", "error", "wall_time_s"]
-        rows = []
-        for case in self.cases:
-            o = outcomes.get(case.index)
-            row: dict[str, Any] = {"case": case.id, "index": case.index, **case.parameters}
-            if o is None:
-                row["status"] = "pending"
-            else:
-                row.update(o.kpis)
-                row.update(status=o.status, error=o.error or "", wall_time_s=o.wall_time_s)
-                if self.criteria_met:
-                    row["criteria_met"] = self.criteria_met(o)
-            rows.append(row)
-        return header, rows
+
+        def rows() -> Iterator[dict[str, Any]]:
+            for case in self.cases:
+                o = outcomes.get(case.index)
+                row: dict[str, Any] = {"case": case.id, "index": case.index, **case.parameters}
+                if o is None:
+                    row["status"] = "pending"
+                else:
+                    row.update(o.kpis)
+                    row.update(status=o.status, error=o.error or "", wall_time_s=o.wall_time_s)
+                    if self.criteria_met:
+                        row["criteria_met"] = self.criteria_met(o)
+                yield row
+
+        return header, rows()
 
     def write(self, outcomes: dict[int, CaseOutcome], force: bool = True) -> None:
         now = time.monotonic()
-        # Rewritten whole, so throttled: a per-case rewrite would cost O(cases^2) on big sweeps.
-        if not force and now - self._last_write < 2.0:
+        # Rewritten whole, so throttled: a per-case rewrite would cost O(cases^2) on big sweeps,
+        # and a write of 10^6 rows takes seconds itself (never more than a tenth of the time).
+        if not force and now - self._last_write < max(2.0, 10 * self._write_cost):
             return
-        self._last_write = now
-        header, rows = self.rows(outcomes)
+        header, rows = self.iter_rows(outcomes)
         tmp = self.path.with_suffix(".csv.partial")
         with open(tmp, "w", newline="", encoding="utf-8") as f:
             w = csv.DictWriter(f, fieldnames=header, extrasaction="ignore")
@@ -497,6 +544,8 @@ class CsvTable:
             for row in rows:
                 w.writerow({k: _cell(v) for k, v in row.items()})
         tmp.replace(self.path)
+        self._last_write = time.monotonic()
+        self._write_cost = self._last_write - now
 
 
 def _cell(value: Any) -> Any:
@@ -560,18 +609,28 @@ def _run_cases(spec: SweepSpec, cases: list[Case], out_dir: Path, backend: Backe
     (out_dir / STOP_FILE).unlink(missing_ok=True)
     tasks = make_tasks(spec, cases, out_dir)
     outcomes: dict[int, CaseOutcome] = {}
-    todo: list[CaseTask] = []
-    for task in tasks:
-        done = finished_outcome(task)
-        if done is not None:
-            outcomes[task.index] = done
-        else:
-            todo.append(task)
+    todo: Iterable[CaseTask]
+    if len(cases) <= LAZY_FROM:
+        todo = []
+        for task in tasks:
+            done = finished_outcome(task)
+            if done is not None:
+                outcomes[task.index] = done
+            else:
+                todo.append(task)
+        log(f"sweep {spec.name}: {len(cases)} cases" + (f", {len(outcomes)} finished earlier" if outcomes else "")
+            + (f"; running {len(todo)} on {backend.description}" if todo else "; nothing to run"))
+        to_run = len(todo)
+    else:
+        # made and checked for an earlier finish as they are sent: the first case starts at once
+        todo = _unfinished(tasks, outcomes)
+        log(f"sweep {spec.name}: {len(cases)} cases, made as they run (those finished earlier are skipped); "
+            f"running on {backend.description}")
+        to_run = len(cases)
     table = CsvTable(out_dir / "sweep.csv", spec, cases, criteria_met)
+    table._last_write = time.monotonic()  # noqa: SLF001 - the first throttled write waits too
     report = SweepReport(spec, out_dir, cases, outcomes)
-    log(f"sweep {spec.name}: {len(cases)} cases" + (f", {len(outcomes)} finished earlier" if outcomes else "")
-        + (f"; running {len(todo)} on {backend.description}" if todo else "; nothing to run"))
-    bar = Progress(len(todo)) if progress and todo else None
+    bar = Progress(to_run) if progress and to_run else None
 
     def on_done(outcome: CaseOutcome) -> None:
         outcomes[outcome.index] = outcome
@@ -582,8 +641,7 @@ def _run_cases(spec: SweepSpec, cases: list[Case], out_dir: Path, backend: Backe
     stop = _StopOnSignal()
     try:
         stop.install()
-        if todo:
-            drive(todo, backend, on_done)
+        drive(todo, backend, on_done)
     except KeyboardInterrupt:
         report.interrupted = True
         report.stop_reason = stop.reason or "SIGINT (Ctrl-C)"
@@ -594,6 +652,20 @@ def _run_cases(spec: SweepSpec, cases: list[Case], out_dir: Path, backend: Backe
             bar.finish()
         table.write(outcomes)
     return report
+
+
+# Sweeps of more cases than this are made as they run: no up-front count of those finished earlier.
+LAZY_FROM = 10_000
+
+
+def _unfinished(tasks: Iterable[CaseTask], outcomes: dict[int, CaseOutcome]) -> Iterator[CaseTask]:
+    """The tasks not finished earlier, read lazily; the finished ones go into ``outcomes``."""
+    for task in tasks:
+        done = finished_outcome(task)
+        if done is not None:
+            outcomes[task.index] = done
+        else:
+            yield task
 
 
 class _StopOnSignal:

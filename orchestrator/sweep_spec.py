@@ -27,18 +27,20 @@ Every mistake is an :class:`InputError` naming the sweep file, the line and what
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from orchestrator.errors import InputError
 from orchestrator.expressions import Expression, ExpressionError, compile_expression
 from orchestrator.kpis import KPI_NAMES
 from orchestrator.yaml_lines import LineDict, LineList, load_mapping
+
+if TYPE_CHECKING:
+    from orchestrator.sweep_cases import CaseList
 
 FIELDS = ("name", "description", "scenario", "stop_time", "parameters", "axes", "combination", "seeds",
           "criteria", "operability", "plots")
@@ -46,9 +48,10 @@ COMBINATIONS = ("grid", "zip")
 RANDOM_KINDS = ("uniform", "normal")
 DEFAULT_SEED_PARAMETER = "ship.sea.seed"
 MAX_AXIS_POINTS = 100_000
-# Every case has a folder, a row in sweep.csv and a future in the pool: 10^5 cases take about
-# 10 s and 250 MB before the first one starts; 10^6 would take minutes and gigabytes.
-MAX_CASES = 200_000
+# Cases are made as they run (orchestrator.sweep_cases): a sweep of 10^6 starts its first case in
+# about a second (benchmarks/sweep_start.py); each still gets a folder and a row of sweep.csv,
+# which is rewritten whole as cases finish (10^7 rows: a file of a gigabyte).
+MAX_CASES = 10_000_000
 
 
 def max_cases() -> int:
@@ -147,22 +150,13 @@ class SweepSpec:
 
     def cases(self) -> list[Case]:
         """Every case in a fixed order: axes combined as the file says, seeds innermost."""
-        if self.combination == "zip":
-            combos: Any = zip(*(axis.points for axis in self.axes), strict=True)
-        else:
-            combos = itertools.product(*(axis.points for axis in self.axes))
-        seeds = self.seeds.values if self.seeds else (None,)
-        out: list[Case] = []
-        for combo in combos:
-            base: dict[str, Any] = {}
-            for axis, point in zip(self.axes, combo, strict=True):
-                base.update(zip(axis.parameters, point, strict=True))
-            for seed in seeds:
-                params = dict(base)
-                if self.seeds is not None:
-                    params[self.seeds.parameter] = seed
-                out.append(Case(len(out), case_id(params), params))
-        return out
+        return list(self.lazy_cases())
+
+    def lazy_cases(self) -> CaseList:
+        """The same cases as :meth:`cases`, each made when read (:mod:`orchestrator.sweep_cases`)."""
+        from orchestrator.sweep_cases import CaseList
+
+        return CaseList(self)
 
     def case_count(self) -> int:
         n = len(self.seeds.values) if self.seeds else 1

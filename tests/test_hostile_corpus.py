@@ -399,13 +399,14 @@ def test_a_system_of_more_components_than_the_limit_is_refused_before_any_unit_l
     assert proc.returncode == 0, proc.stderr
 
 
-def test_a_sweep_of_a_million_cases_is_refused_at_once(gain_system):
+def test_a_sweep_over_its_case_limit_is_refused_at_once(gain_system):
+    # a million cases run (tests/test_scale.py); a lower bound given by the environment refuses them
     (gain_system / "scenario.yaml").write_text("system: SystemStructure.ssd\nstop_time: 0.1\n")
     path = gain_system / "sweep.yaml"
     path.write_text("scenario: scenario.yaml\naxes:\n  g.gain: {start: 0, stop: 1, num: 1000}\n"
                     "  g.u: {start: 0, stop: 1, num: 1000}\n")
     started = time.perf_counter()
-    proc = cranesim("sweep", path, "--out", gain_system / "sw")
+    proc = cranesim("sweep", path, "--out", gain_system / "sw", env={"CRANESIM_MAX_SWEEP_CASES": "200000"})
     assert time.perf_counter() - started < 30
     assert_refused(proc, f"{path}:2:", "the axes make 1000000 cases", "at most 200000 cases")
     assert not (gain_system / "sw").exists()

@@ -51,3 +51,108 @@ def test_a_small_system_loads_without_progress_lines(test_fmus, tmp_path):
     proc = cranesim("run", ssd, "--out", tmp_path / "out", "--quiet", cwd=REPO)
     assert proc.returncode == 0, proc.stderr
     assert "instantiating units" not in proc.stderr and "loading" not in proc.stderr
+
+
+# ---------------------------------------------------------------------------- a sweep of 10^6 cases
+def _million(folder, fmus):
+    shutil.copy2(fmus["TestGain"], folder / "TestGain.fmu")
+    from orchestrator.ssp import Component, Connector, SystemStructure, write_ssd
+
+    c = Component("g", "TestGain.fmu", step_size=0.01)
+    c.connectors = [Connector("u", "input", "Real", None), Connector("y", "output", "Real", None)]
+    write_ssd(SystemStructure("one", "one", [c], [], 0.0, 0.02, 0.01), folder / "SystemStructure.ssd")
+    (folder / "scenario.yaml").write_text("system: SystemStructure.ssd\nstop_time: 0.02\n")
+    path = folder / "sweep.yaml"
+    path.write_text("scenario: scenario.yaml\naxes:\n  g.gain: {start: 0, stop: 1, num: 1000}\n"
+                    "  g.u: {start: 0, stop: 1, num: 1000}\n")
+    return path
+
+
+def _peak_rss_mb(pid: int) -> float:
+    from pathlib import Path
+
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    raise AssertionError("no VmHWM")
+
+
+def test_a_sweep_of_a_million_cases_starts_its_first_case_without_making_them_all(test_fmus, tmp_path):
+    import json
+    import subprocess
+    import sys
+    import time
+
+    from test_hung_units import alive, children_of
+
+    path = _million(tmp_path, test_fmus)
+    out = tmp_path / "sw"
+    started = time.time()
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(path), "--out", str(out),
+                             "--workers", "1", "--quiet"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        first = None
+        while first is None:
+            assert proc.poll() is None, proc.communicate()
+            # made as they run: ~1.5 s measured (benchmarks/sweep_start.py), minutes when all were made first
+            assert time.time() - started < 120, "no case finished"
+            for summary in (out / "cases").glob("*/summary.json") if (out / "cases").exists() else ():
+                try:
+                    if json.loads(summary.read_text()).get("status") == "completed":
+                        first = summary
+                except ValueError:  # being written
+                    pass
+            time.sleep(0.1)
+        # about 50 MB measured; making every case, task and future first took about a gigabyte
+        assert _peak_rss_mb(proc.pid) < 300
+        assert len(list((out / "cases").iterdir())) < 1000  # folders only for the cases sent out
+        workers = children_of(proc.pid)
+    finally:
+        proc.kill()  # a Ctrl-C would write sweep.csv's million rows (37 s measured): not this test's subject
+        proc.communicate(timeout=60)
+    deadline = time.time() + 15
+    while [p for p in workers if alive(p)] and time.time() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in workers if alive(p)]
+
+
+LAZY = ("import sys; sys.path.insert(0, sys.argv[1]); import orchestrator.sweep_run as r; r.LAZY_FROM = 0; "
+        "from orchestrator.cli import main; sys.exit(main(sys.argv[2:]))")
+
+
+def test_a_sweep_made_as_it_runs_resumes_and_counts_pending_as_sweep_csv_does(system_builder):
+    """The big sweeps' path, on a small sweep (LAZY_FROM lowered): interrupted, then resumed."""
+    import csv
+    import signal
+    import subprocess
+    import sys
+
+    from test_sweep_hardening import _long_sweep, _wait_for_running_cases
+
+    path = _long_sweep(system_builder, (1, 2, 3, 4, 5))
+    out = system_builder.folder / "out"
+    command = [sys.executable, "-c", LAZY, str(REPO), "sweep", str(path), "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_running_cases(proc, out)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert "made as they run" in stdout
+    with open(out / "sweep.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 5 and [int(r["index"]) for r in rows] == list(range(5))
+    pending = sum(r["status"] == "pending" for r in rows)
+    interrupted = sum(r["status"] == "interrupted" for r in rows)
+    assert pending >= 1 and interrupted >= 1 and pending + interrupted == 5
+    assert f"with {pending} case(s) pending and {interrupted} interrupted (as in sweep.csv)" in stderr
+    # a short sweep over the same folder completes; run again, every case is found finished
+    (system_builder.folder / "scenario.yaml").write_text("system: SystemStructure.ssd\nstop_time: 0.01\n")
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    again = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert "done: 5 completed (5 finished earlier)" in again.stdout
+    with open(out / "sweep.csv", newline="") as f:
+        assert [r["status"] for r in csv.DictReader(f)] == ["completed"] * 5
