@@ -104,3 +104,18 @@ def test_master_overhead_benchmark_reports_cost_per_unit_step_beside_libcosim():
     # a difference of two measured times (may come out at or below zero on a short noisy run)
     assert all(v > 0.0 for key in ("master_per_unit_step_us", "libcosim_per_unit_step_us")
                for v in report[key].values())
+
+
+def test_system_load_benchmark_reports_each_phase_for_each_size():
+    report = _last_json_line(["benchmarks/system_load.py", "--sizes", "5", "20", "--json"])
+    assert set(report) == {"5", "20"}
+    for row in report.values():
+        assert set(row) == {"load_s", "instantiate_s", "initialize_s", "first_step_s"}
+        assert all(v > 0 for v in row.values())
+
+
+def test_sweep_start_benchmark_reports_time_and_memory_to_the_first_case():
+    report = _last_json_line(["benchmarks/sweep_start.py", "--sizes", "4", "16", "--json"])
+    assert [row["cases"] for row in report] == [4, 16]
+    for row in report:
+        assert row["first_case_s"] > 0 and row["peak_rss_mb"] > 10 and row["exit_code"] in (0, 130)
