@@ -156,3 +156,32 @@ def test_a_sweep_made_as_it_runs_resumes_and_counts_pending_as_sweep_csv_does(sy
     assert "done: 5 completed (5 finished earlier)" in again.stdout
     with open(out / "sweep.csv", newline="") as f:
         assert [r["status"] for r in csv.DictReader(f)] == ["completed"] * 5
+
+
+def test_a_lazy_case_list_gives_each_case_by_index_as_iteration_makes_it(tmp_path):
+    import itertools
+
+    import pytest
+
+    from orchestrator.sweep_spec import load_sweep
+
+    (tmp_path / "s.yaml").write_text("system: x.ssd\nstop_time: 1\n")
+    for combination, axes in (("grid", "  a.x: [1, 2, 3]\n  b.y: {start: 0, stop: 1, num: 4}\n  c.z: [true, false]\n"),
+                              ("zip", "  a.x: [1, 2, 3]\n  b.y: [4, 5, 6]\n")):
+        path = tmp_path / f"{combination}.yaml"
+        path.write_text(f"scenario: s.yaml\ncombination: {combination}\naxes:\n{axes}"
+                        "seeds: {parameter: ship.sea.seed, n: 2, first: 7}\n")
+        spec = load_sweep(path)
+        lazy = spec.lazy_cases()
+        made = list(lazy)
+        assert len(lazy) == len(made) == spec.case_count()
+        assert [lazy[i] for i in range(len(lazy))] == made == spec.cases()
+        assert lazy[-1] == made[-1] and lazy[1:4] == made[1:4]
+        assert [c.index for c in made] == list(range(len(made)))
+        with pytest.raises(IndexError):
+            lazy[len(lazy)]
+        # seeds innermost, the last axis fastest: the order of itertools.product
+        points = [a.points for a in spec.axes]
+        combos = list(itertools.product(*points)) if combination == "grid" else list(zip(*points, strict=True))
+        assert [tuple(c.parameters[p] for a in spec.axes for p in a.parameters) for c in made[::2]] == \
+            [tuple(v for point in combo for v in point) for combo in combos]
