@@ -30,8 +30,8 @@ sys.path.insert(0, str(REPO))
 def write_sweep(folder: Path, cases: int) -> Path:
     import shutil
 
-    from orchestrator.build import ensure_fmu_for_script
-    from orchestrator.ssp import Component, Connection, Connector, SystemStructure, write_ssd
+    from orchestrator.crane.build import ensure_fmu_for_script
+    from orchestrator.formats.ssp import Component, Connection, Connector, SystemStructure, write_ssd
 
     fmu = ensure_fmu_for_script(REPO / "tests" / "fmus" / "cranesim_test_oscillator.py")
     shutil.copy2(fmu, folder / "TestOscillator.fmu")

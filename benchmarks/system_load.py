@@ -29,8 +29,8 @@ def write_chain(folder: Path, n: int) -> Path:
     """An SSD of ``n`` TestGain components, each feeding the next (the FMU beside it)."""
     import shutil
 
-    from orchestrator.build import ensure_fmu_for_script
-    from orchestrator.ssp import (
+    from orchestrator.crane.build import ensure_fmu_for_script
+    from orchestrator.formats.ssp import (
         Component,
         Connection,
         Connector,
@@ -58,8 +58,8 @@ def write_chain(folder: Path, n: int) -> Path:
 
 def measure(path: Path) -> dict[str, float]:
     """Run in a child process: the phases' wall times for the system at ``path``."""
-    from orchestrator.master import Execution, JacobiAlgorithm
-    from orchestrator.system import load_system
+    from orchestrator.engine.master import Execution, JacobiAlgorithm
+    from orchestrator.model.system import load_system
 
     times = {}
     started = time.perf_counter()

@@ -12,7 +12,7 @@ from test_hostile_corpus import cranesim
 
 
 def _chain(folder, fmu, n: int):
-    from orchestrator.ssp import (
+    from orchestrator.formats.ssp import (
         Component,
         Connection,
         Connector,
@@ -56,7 +56,7 @@ def test_a_small_system_loads_without_progress_lines(test_fmus, tmp_path):
 # ---------------------------------------------------------------------------- a sweep of 10^6 cases
 def _million(folder, fmus):
     shutil.copy2(fmus["TestGain"], folder / "TestGain.fmu")
-    from orchestrator.ssp import Component, Connector, SystemStructure, write_ssd
+    from orchestrator.formats.ssp import Component, Connector, SystemStructure, write_ssd
 
     c = Component("g", "TestGain.fmu", step_size=0.01)
     c.connectors = [Connector("u", "input", "Real", None), Connector("y", "output", "Real", None)]
@@ -117,7 +117,7 @@ def test_a_sweep_of_a_million_cases_starts_its_first_case_without_making_them_al
     assert not [p for p in workers if alive(p)]
 
 
-LAZY = ("import sys; sys.path.insert(0, sys.argv[1]); import orchestrator.sweep_run as r; r.LAZY_FROM = 0; "
+LAZY = ("import sys; sys.path.insert(0, sys.argv[1]); import orchestrator.sweeps.run as r; r.LAZY_FROM = 0; "
         "from orchestrator.cli import main; sys.exit(main(sys.argv[2:]))")
 
 
@@ -163,7 +163,7 @@ def test_a_lazy_case_list_gives_each_case_by_index_as_iteration_makes_it(tmp_pat
 
     import pytest
 
-    from orchestrator.sweep_spec import load_sweep
+    from orchestrator.sweeps.spec import load_sweep
 
     (tmp_path / "s.yaml").write_text("system: x.ssd\nstop_time: 1\n")
     for combination, axes in (("grid", "  a.x: [1, 2, 3]\n  b.y: {start: 0, stop: 1, num: 4}\n  c.z: [true, false]\n"),
