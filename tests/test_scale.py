@@ -118,7 +118,7 @@ def test_a_sweep_of_a_million_cases_starts_its_first_case_without_making_them_al
 
 
 LAZY = ("import sys; sys.path.insert(0, sys.argv[1]); import orchestrator.sweeps.run as r; r.LAZY_FROM = 0; "
-        "from orchestrator.cli import main; sys.exit(main(sys.argv[2:]))")
+        "from orchestrator.cli.main import main; sys.exit(main(sys.argv[2:]))")
 
 
 def test_a_sweep_made_as_it_runs_resumes_and_counts_pending_as_sweep_csv_does(system_builder):
