@@ -31,9 +31,25 @@ def hung_system(builder, hang_at: float = HANG_AT):
     return builder.write(0.01, 10.0)
 
 
+_STARTED: list[subprocess.Popen] = []
+
+
 def start(ssd, out, *extra):
-    return subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(ssd), "--out", str(out), "--quiet",
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(ssd), "--out", str(out), "--quiet",
                              *extra], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _STARTED.append(proc)
+    return proc
+
+
+@pytest.fixture(autouse=True)
+def _no_run_outlives_its_test():
+    """A test that fails before it ends its hung run would leave the run hanging: SIGKILL it."""
+    yield
+    while _STARTED:
+        proc = _STARTED.pop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=30)
 
 
 def children_of(pid: int) -> set[int]:
