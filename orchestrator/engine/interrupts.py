@@ -99,14 +99,14 @@ def _generated_call(frame: FrameType, runtimes: list) -> tuple[str, str] | None:
     called = [local[n] for n in re.findall(r"\b([A-Za-z_]\w*)\(", lines[frame.f_lineno - 1]) if n in local]
     for rt in runtimes:
         for fn in called:
-            if fn is rt._do_step:  # noqa: SLF001 - the master's own bound calls
+            if fn is rt._do_step:
                 return rt.name, "doStep"
-            for calls, buffers in ((rt._set_calls, list(rt.inputs.values())),  # noqa: SLF001
-                                   (rt._get_calls, [b for b, _, _ in rt._get_slices]),  # noqa: SLF001
-                                   (rt._get_calls_frequent, [b for b, _, _ in rt._get_slices_frequent])):  # noqa: SLF001
+            for calls, buffers in ((rt._set_calls, list(rt.inputs.values())),
+                                   (rt._get_calls, [b for b, _, _ in rt._get_slices]),
+                                   (rt._get_calls_frequent, [b for b, _, _ in rt._get_slices_frequent])):
                 for call, buffer in zip(calls, buffers):  # noqa: B905 - bound together in UnitRuntime.bind
                     if fn is call:
-                        verb = "Set" if calls is rt._set_calls else "Get"  # noqa: SLF001
+                        verb = "Set" if calls is rt._set_calls else "Get"
                         return rt.name, f"fmi2{verb}{buffer.type_name}"
     return None
 

@@ -133,4 +133,4 @@ class Watchdog:
 
 def main_thread_frame() -> Any:
     """The main thread's innermost Python frame (where it is stuck, seen from another thread)."""
-    return sys._current_frames().get(threading.main_thread().ident)  # noqa: SLF001 - the only way to see it
+    return sys._current_frames().get(threading.main_thread().ident)  # the only way to see another thread

@@ -628,7 +628,7 @@ def _run_cases(spec: SweepSpec, cases: list[Case], out_dir: Path, backend: Backe
             f"running on {backend.description}")
         to_run = len(cases)
     table = CsvTable(out_dir / "sweep.csv", spec, cases, criteria_met)
-    table._last_write = time.monotonic()  # noqa: SLF001 - the first throttled write waits too
+    table._last_write = time.monotonic()  # the first throttled write waits too
     report = SweepReport(spec, out_dir, cases, outcomes)
     bar = Progress(to_run) if progress and to_run else None
 
