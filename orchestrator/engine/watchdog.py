@@ -30,7 +30,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from orchestrator.slaves.process import QUIET_THREAD, busy_threads  # noqa: F401 - busy_threads is reexported
+from orchestrator.slaves.process import QUIET_THREAD
 
 FLUSH_SECONDS = 1.0  # the bound on a recorded row's wait for the disk
 TICK_SECONDS = 0.2  # the thread's wake-up period; rows are written at FLUSH_SECONDS - TICK_SECONDS of age
