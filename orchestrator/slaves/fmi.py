@@ -7,8 +7,8 @@ buffers: fmpy's convenience wrappers rebuild arrays on every call (8-11 us each 
 
 from __future__ import annotations
 
+import copy
 import ctypes
-import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,6 +23,8 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 from fmpy.model_description import ModelDescription
+
+from orchestrator.slaves.process import busy_threads
 
 STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending", -3: "process died"}
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = 0, 1, 2, 3, 4
@@ -82,6 +84,28 @@ class FmiCallError(Exception):
         super().__init__(f"{function} returned {STATUS_NAMES.get(status, status)}")
 
 
+# (unzip folder, model identifier, guid) -> the first fmpy FMU2Slave made for it
+_LOADED: dict[tuple[str, str, str], FMU2Slave] = {}
+
+
+def _fmu2_slave(md: ModelDescription, unzip_dir: Path, instance_name: str) -> FMU2Slave:
+    """An fmpy FMU2Slave for one more instance. fmpy looks every FMI function up again for each
+    FMU2Slave, through ``inspect.signature`` (7 ms each here: 70 s for a system of 10,000
+    instances); instances of one FMU share that table and the library (dlopen gives the same
+    handle again anyway) and differ only in their name and component pointer."""
+    key = (str(unzip_dir), md.coSimulation.modelIdentifier, md.guid)
+    first = _LOADED.get(key)
+    if first is None:
+        first = _LOADED[key] = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
+                                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        return first
+    fmu = copy.copy(first)
+    fmu.instanceName = instance_name
+    fmu.component = None
+    fmu.callbacks = None
+    return fmu
+
+
 # instance name -> the newest live SlaveInstance of that name (see SlaveInstance._on_log)
 _LIVE: weakref.WeakValueDictionary[str, SlaveInstance] = weakref.WeakValueDictionary()
 
@@ -96,9 +120,7 @@ class SlaveInstance:
         self.unzip_dir = unzip_dir
         self._log_sink = log_sink
         self.log: list[LogRecord] = []
-        self._fmu = FMU2Slave(guid=model_description.guid, unzipDirectory=str(unzip_dir),
-                              modelIdentifier=model_description.coSimulation.modelIdentifier,
-                              instanceName=instance_name)
+        self._fmu = _fmu2_slave(model_description, unzip_dir, instance_name)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -189,8 +211,9 @@ class SlaveInstance:
         """A prototype for one hot call. A PythonFMU unit runs in this interpreter and takes the
         GIL back at once, so while this is the only thread it is kept over the call (0.1 us a
         call); with other threads running (a live view's server) it is released, or they would
-        wait for the interpreter's switch interval (a live page loads 3-10x slower)."""
-        get_set, do_step = _HOT_PYTHON if self._python_unit and threading.active_count() == 1 else _HOT_NATIVE
+        wait for the interpreter's switch interval (a live page loads 3-10x slower). The run's
+        watchdog does not count: it wakes five times a second."""
+        get_set, do_step = _HOT_PYTHON if self._python_unit and busy_threads() == 1 else _HOT_NATIVE
         return (do_step if name == "fmi2DoStep" else get_set)(self._addresses[name])
 
     def _component_address(self) -> int:
