@@ -31,9 +31,25 @@ def hung_system(builder, hang_at: float = HANG_AT):
     return builder.write(0.01, 10.0)
 
 
+_STARTED: list[subprocess.Popen] = []
+
+
 def start(ssd, out, *extra):
-    return subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(ssd), "--out", str(out), "--quiet",
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(ssd), "--out", str(out), "--quiet",
                              *extra], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _STARTED.append(proc)
+    return proc
+
+
+@pytest.fixture(autouse=True)
+def _no_run_outlives_its_test():
+    """A test that fails before it ends its hung run would leave the run hanging: SIGKILL it."""
+    yield
+    while _STARTED:
+        proc = _STARTED.pop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=30)
 
 
 def children_of(pid: int) -> set[int]:
@@ -171,8 +187,9 @@ def test_a_second_run_into_a_busy_folder_exits_2_naming_the_holder(system_builde
     ssd = hung_system(system_builder)
     out = system_builder.folder / "out"
     first = start(ssd, out)
-    wait_until_hung(first, out, 0.5)
+    wait_until_hung(first, out)  # hung, and its rows written within the second that bounds their wait
     before = (out / "results.csv").read_bytes()
+    assert len(before.splitlines()) == 1 + round(HANG_AT / 0.01)
     second = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(ssd), "--out", str(out), "--quiet"],
                             cwd=REPO, capture_output=True, text=True, timeout=60)
     assert second.returncode == 2, second.stderr
