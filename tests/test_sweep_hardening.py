@@ -142,6 +142,7 @@ def test_dask_local_workers_die_with_a_sweep_killed_by_sigkill(system_builder):
                 os.kill(p, signal.SIGKILL)
 
 
+@pytest.mark.slow
 def test_dask_local_workers_ask_the_kernel_to_kill_them_with_the_sweep():
     pytest.importorskip("distributed")
     from orchestrator.sweeps.run import DaskBackend
