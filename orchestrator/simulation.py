@@ -241,6 +241,11 @@ class Simulation:
 
             energy = EnergyMonitor(self.system.bonds)
             all_observers.append(energy)
+        from orchestrator.mechanical_energy import MechanicalEnergyReport, energy_instances
+
+        mechanical = MechanicalEnergyReport(energy_instances(self.system))
+        if mechanical.instances:
+            all_observers.append(mechanical)
         if progress is not None:
             all_observers.append(progress)
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
@@ -313,6 +318,8 @@ class Simulation:
         summary.update(execution.unit_log.summary())
         if energy is not None:
             summary.update(energy.summary())
+        if mechanical.instances:
+            summary.update(mechanical.summary())
         algorithm = execution.algorithm
         if getattr(algorithm, "variable_step", False):
             sizes = algorithm.step_sizes

@@ -68,6 +68,8 @@ _OUTPUTS = (
     ("wire.tension", "N", "Wire tension at the hook, 0 when slack"),
     ("wire.distance", "m", "Distance jib tip to hook (the stretched length when taut)"),
     ("load.submerged", "1", "Submerged fraction of the payload's height"),
+    ("mechanical_energy", "J", "Kinetic and gravitational (zero at world z = 0) energy of the crane links and "
+                               "the payload plus the wire's strain energy"),
 )
 
 

@@ -59,7 +59,9 @@ def build_mjcf(p: MultibodyParams) -> str:
     integrator = {"euler": "Euler", "rk4": "RK4"}[p.integrator]
     return f"""<mujoco model="cranesim_crane_multibody">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{_f(p.max_step)}" gravity="0 0 {_f(-p.gravity)}" integrator="{integrator}"/>
+  <option timestep="{_f(p.max_step)}" gravity="0 0 {_f(-p.gravity)}" integrator="{integrator}">
+    <flag energy="enable"/>
+  </option>
   <visual><map znear="0.1" zfar="500"/></visual>
   <default>
     <geom contype="0" conaffinity="0" {contact}/>

@@ -88,7 +88,7 @@ VALUE_LAYOUT = (
     "tip_x", "tip_y", "tip_z", "tip_vx", "tip_vy", "tip_vz", "_hook_x", "_hook_y", "_hook_z",
     "_base_x", "_base_y", "base_z",
     "load_x", "load_y", "load_z", "load_qw", "load_qx", "load_qy", "load_qz", "load_vx", "load_vy", "load_vz",
-    "sway_x", "sway_y", "wire_tension", "load_submerged", "load_contact",
+    "sway_x", "sway_y", "wire_tension", "load_submerged", "load_contact", "mechanical_energy",
 )
 SLOT = {name: i for i, name in enumerate(VALUE_LAYOUT)}
 N_SENSOR_VALUES = SLOT["sway_x"]  # what sensordata fills; the rest is derived
@@ -215,6 +215,9 @@ class CraneMultibodyModel:
         self._lean = self._euler and not p.locked  # step()'s lean path: see there
         self._mj_h = float(m.opt.timestep)  # the timestep MuJoCo holds (read in mj_step1 too)
         self._sens_mv = memoryview(d.sensordata)
+        self._energy_mv = memoryview(d.energy)
+        ship_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "ship")
+        self._ship_weight = float(m.body_mass[ship_body]) * p.gravity
         self._views = (self._qpos_mv, self._qvel_mv, self._qfrc_mv, self._qacc_mv, self._ctrl_mv, self._sens_mv)
         self._bias_key = _SLACK  # what the wire actuator's bias holds: see _write_bias
         self._law_length, self._law_kc = math.nan, (0.0, 0.0)
@@ -588,7 +591,7 @@ class CraneMultibodyModel:
             tension = 0.0
         s = (eta - v[26] + self._half_lz) / self._lz
         v += (_atan2(hx - tx, -wz), _atan2(hy - ty, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
-              d.ncon > 0)
+              d.ncon > 0, self._crane_energy(dist, length, v[26]))
         self.values = v
         self._primed = True
 
@@ -692,9 +695,34 @@ class CraneMultibodyModel:
             tension = 0.0
         s = (self._water_eta - v[26] + self._half_lz) / self._lz
         v += (_atan2(hx - tx, -wz), _atan2(hy - ty, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
-              self.data.ncon > 0)
+              self.data.ncon > 0, self._crane_energy(dist, length, v[26]))
         self.values = v
         self._primed = True
+
+    def _crane_energy(self, dist: float, length: float, load_z: float) -> float:
+        """Kinetic and gravitational energy of the crane links and the payload plus the wire's
+        strain (J), at the state mj_step1 has just taken (``mechanical_energy``; docs/physics.md).
+
+        MuJoCo computes the kinetic ``qvel' M qvel / 2`` and gravitational energy of every body
+        (the MJCF enables its energy flag); what belongs to no crane body comes off: the armature
+        of the prescribed joints (1e12 against the ship's motion), the ship body's own unit mass
+        and inertia at its origin, and the weight of the payload's added mass, which an equal
+        buoyancy cancels (the water's kinetic energy, moving with the payload, stays). MuJoCo
+        does not know the wire, an actuator: its strain ``k (d - L)^2 / 2`` is added."""
+        qvel, arm = self._qvel_mv, self._arm
+        prescribed = 0.0
+        for i in range(self._n_prescribed):
+            prescribed += qvel[i] * qvel[i]
+        zd, pd, rd = qvel[0], qvel[1], qvel[2]
+        # the ship body: mass 1 at the heave slide's origin, unit inertia (so |omega|^2 is frame-free)
+        ship = 0.5 * (zd * zd + pd * pd + rd * rd) + self._ship_weight * self._qpos_mv[0]
+        energy = self._energy_mv[0] + self._energy_mv[1] - 0.5 * arm * prescribed - ship
+        if self._added_mass != 0.0:
+            energy -= self._added_mass * self.params.gravity * load_z
+        if dist > length:
+            stretch = dist - length
+            energy += 0.5 * self._wire[0] / length * stretch * stretch
+        return energy
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict[str, Any]:
