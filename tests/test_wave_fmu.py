@@ -66,7 +66,7 @@ def test_slave_outputs_are_the_model_at_the_end_of_each_step(step_size):
     for _ in range(50):
         assert slave.do_step(t, step_size) is True
         t_end = t + step_size
-        assert np.array_equal(_outputs(slave)[:10], model.motion(t_end)[[1, 2, 3, 4, 5, 6, 7, 8, 9, 0]])
+        assert np.array_equal(_outputs(slave)[:19], model.motion(t_end)[[*range(1, 19), 0]])
         t = t_end
 
 

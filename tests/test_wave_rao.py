@@ -41,7 +41,7 @@ def test_parametric_rotations_follow_the_wave_slope_of_long_waves():
     heading = 2.0  # waves travelling to forward-port: both slopes present
     w = np.array([1e-5])  # periods of days: the second-order lag 2 zeta w / wn is below 1e-4
     k = float(wave_number(w)[0])
-    heave, roll, pitch = raos.evaluate(w, heading)[:, 0]
+    heave, roll, pitch = raos.evaluate(w, heading)[:3, 0]
     assert heave == pytest.approx(1.0, abs=1e-4)
     # Surface a cos(wt - k(x cos b + y sin b)); the deck follows it: roll = d eta/dy, pitch = -d eta/dx,
     # a quarter period behind the elevation.
@@ -104,10 +104,20 @@ def test_table_over_half_the_circle_is_mirrored_with_roll_reversed():
     np.testing.assert_allclose(port[0], starboard[0], rtol=1e-12)
     np.testing.assert_allclose(port[2], starboard[2], rtol=1e-12)
     np.testing.assert_allclose(port[1], -starboard[1], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(port[3], starboard[3], rtol=1e-12)  # surge as heave and pitch
+    np.testing.assert_allclose(port[4:], -starboard[4:], rtol=1e-12, atol=1e-15)  # sway and yaw as roll
     # And the parametric RAOs agree that this is the physics.
     raos = ParametricRaos()
-    mirrored = raos.evaluate(w, 2.0 * math.pi - 1.0)[1]
-    np.testing.assert_allclose(mirrored, -raos.evaluate(w, 1.0)[1], rtol=1e-12)
+    mirrored = raos.evaluate(w, 2.0 * math.pi - 1.0)
+    np.testing.assert_allclose(mirrored[[1, 4, 5]], -raos.evaluate(w, 1.0)[[1, 4, 5]], rtol=1e-12)
+    np.testing.assert_allclose(mirrored[[0, 2, 3]], raos.evaluate(w, 1.0)[[0, 2, 3]], rtol=1e-12)
+
+
+def test_a_heave_roll_pitch_table_is_read_with_no_horizontal_motion(tmp_path):
+    path = tmp_path / "three.csv"
+    path.write_text(",".join(CSV_COLUMNS[:8]) + "\n0.1,0,1,0,0,0,0,0\n0.2,0,1,0,0,0,0,0\n")
+    rao = TabulatedRaos.from_csv(path).evaluate([0.15], 0.0)
+    assert rao[0, 0] == pytest.approx(1.0) and np.all(rao[3:] == 0.0)
 
 
 def test_table_all_round_is_periodic_in_heading():
@@ -123,8 +133,8 @@ def test_table_all_round_is_periodic_in_heading():
 
 def test_table_phase_interpolates_the_short_way_round():
     freqs = np.array([0.5, 1.0])
-    amp = np.ones((3, 1, 2))
-    phase = np.zeros((3, 1, 2))
+    amp = np.ones((6, 1, 2))
+    phase = np.zeros((6, 1, 2))
     phase[:, 0, 0], phase[:, 0, 1] = math.radians(170.0), math.radians(-170.0)
     table = TabulatedRaos(freqs, np.array([0.0]), amp, phase)
     mid = table.evaluate([0.75], 0.0)[0, 0]
@@ -174,7 +184,7 @@ def test_shipped_example_csv_is_the_example_table(tmp_path):
 
     assert header(shipped_path) == header(fresh_path), regenerate  # the comment and the column headings
     assert header(shipped_path)[1] == ",".join(CSV_COLUMNS)
-    assert shipped.amplitude.shape == (3, 13, 30)
+    assert shipped.amplitude.shape == (6, 13, 30)
     _assert_same_table(shipped, fresh, regenerate)
 
 
@@ -204,8 +214,9 @@ def test_example_table_comparison_takes_a_phase_of_pi_and_minus_pi_as_equal():
 
 @pytest.mark.parametrize("content, message", [
     ("frequency,heading,heave_amp\n0.1,0,1\n", "lacks columns"),
-    (",".join(CSV_COLUMNS) + "\n0.1,0,1,0,0,0,0,0\n0.2,0,1,0,0,0,0,0\n0.1,1,1,0,0,0,0,0\n", "grid"),
-    (",".join(CSV_COLUMNS) + "\n0.1,0,1,0,0,0,0,0\n0.2,0,x,0,0,0,0,0\n", "non-numeric"),
+    (",".join(CSV_COLUMNS[:8]) + "\n0.1,0,1,0,0,0,0,0\n0.2,0,1,0,0,0,0,0\n0.1,1,1,0,0,0,0,0\n", "grid"),
+    (",".join(CSV_COLUMNS[:8]) + "\n0.1,0,1,0,0,0,0,0\n0.2,0,x,0,0,0,0,0\n", "non-numeric"),
+    (",".join(CSV_COLUMNS[:10]) + "\n0.1,0,1,0,0,0,0,0,1,0\n0.2,0,1,0,0,0,0,0,1,0\n", "lacks columns"),
 ])
 def test_bad_csv_is_rejected_with_a_reason(tmp_path, content, message):
     path = tmp_path / "bad.csv"

@@ -35,15 +35,35 @@ _OUTPUTS = (
     ("pitch", "rad", "Pitch angle, bow down positive (about ship y)"),
     ("pitch_rate", "rad/s", "Pitch rate"),
     ("pitch_acc", "rad/s2", "Pitch acceleration"),
-    ("wave_elevation", "m", "Wave elevation at the ship's reference point (kind 1: the prescribed heave)"),
+    ("surge", "m", "Surge of the ship's reference point, world x, forward positive"),
+    ("surge_rate", "m/s", "Surge velocity"),
+    ("surge_acc", "m/s2", "Surge acceleration"),
+    ("sway", "m", "Sway of the ship's reference point, world y, to port positive"),
+    ("sway_rate", "m/s", "Sway velocity"),
+    ("sway_acc", "m/s2", "Sway acceleration"),
+    ("yaw", "rad", "Yaw angle, bow to port positive (about z)"),
+    ("yaw_rate", "rad/s", "Yaw rate"),
+    ("yaw_acc", "rad/s2", "Yaw acceleration"),
+    ("wave_elevation", "m", "Wave elevation at the world point (load.x, load.y), the payload's in the shipped "
+                            "systems (kind 1: the prescribed heave)"),
     ("mru.heave", "m", "Heave of the MRU monitoring point as the MRU reports it"),
     ("mru.heave_rate", "m/s", "Heave rate of the MRU monitoring point as the MRU reports it"),
+    ("mru.surge", "m", "Surge of the MRU monitoring point as the MRU reports it"),
+    ("mru.surge_rate", "m/s", "Surge rate of the MRU monitoring point as the MRU reports it"),
+    ("mru.sway", "m", "Sway of the MRU monitoring point as the MRU reports it"),
+    ("mru.sway_rate", "m/s", "Sway rate of the MRU monitoring point as the MRU reports it"),
+    ("mru.roll", "rad", "Roll as the MRU reports it"),
+    ("mru.roll_rate", "rad/s", "Roll rate as the MRU reports it"),
+    ("mru.pitch", "rad", "Pitch as the MRU reports it"),
+    ("mru.pitch_rate", "rad/s", "Pitch rate as the MRU reports it"),
+    ("mru.yaw", "rad", "Yaw as the MRU reports it"),
+    ("mru.yaw_rate", "rad/s", "Yaw rate as the MRU reports it"),
 )
 assert tuple(name for name, _, _ in _OUTPUTS) == OUTPUT_NAMES
 
 
 class ShipMotion(CranesimSlave):
-    description = "Sea state and ship heave/roll/pitch at the crane, MRU sensor"
+    description = "Sea state and ship motion in six degrees of freedom, wave elevation at the payload, MRU sensor"
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -73,7 +93,8 @@ class ShipMotion(CranesimSlave):
           description="Random shift of each component's frequency within its bin, as a fraction of the bin "
                       "width (kind 3); 0 gives equal spacing, which repeats every 2 pi / d omega")
         # Prescribed motion (kind 1)
-        for dof, unit, amplitude in (("heave", "m", 1.0), ("roll", "rad", 0.0), ("pitch", "rad", 0.0)):
+        for dof, unit, amplitude in (("heave", "m", 1.0), ("roll", "rad", 0.0), ("pitch", "rad", 0.0),
+                                     ("surge", "m", 0.0), ("sway", "m", 0.0), ("yaw", "rad", 0.0)):
             d(f"{dof}.amplitude", "parameter", amplitude, unit=unit,
               description=f"Amplitude of the prescribed sine {dof} (kind 1)")
             d(f"{dof}.period", "parameter", 10.0, unit="s", minimum=0.0,
@@ -96,6 +117,12 @@ class ShipMotion(CranesimSlave):
               description=f"Damping ratio of the parametric {dof} RAO")
             d(f"rao.{dof}.gain", "parameter", rao.gain, unit="1",
               description=f"Long-wave gain of the parametric {dof} RAO on the {excitation}")
+        d("rao.hull_length", "parameter", defaults.hull_length, unit="m", minimum=0.0,
+          description="Waterline length over which the parametric surge, sway and yaw RAOs average the water's "
+                      "horizontal motion")
+        d("rao.hull_beam", "parameter", defaults.hull_beam, unit="m", minimum=0.0,
+          description="Waterline beam over which the parametric surge, sway and yaw RAOs average the water's "
+                      "horizontal motion")
         # MRU
         d("mru.kind", "parameter", 0,
           description="0 ideal (true motion, optional delay and noise), 1 heave by band-limited double "
@@ -105,9 +132,13 @@ class ShipMotion(CranesimSlave):
               description=f"MRU monitoring point, {axis} in the ship frame")
         d("mru.delay", "parameter", 0.0, unit="s", minimum=0.0, description="MRU output delay")
         d("mru.noise_std", "parameter", 0.0, unit="m", minimum=0.0,
-          description="Standard deviation of white noise on the MRU heave")
+          description="Standard deviation of white noise on the MRU heave (and surge and sway)")
         d("mru.rate_noise_std", "parameter", 0.0, unit="m/s", minimum=0.0,
-          description="Standard deviation of white noise on the MRU heave rate")
+          description="Standard deviation of white noise on the MRU heave rate (and surge and sway rates)")
+        d("mru.angle_noise_std", "parameter", 0.0, unit="rad", minimum=0.0,
+          description="Standard deviation of white noise on the MRU roll, pitch and yaw")
+        d("mru.angle_rate_noise_std", "parameter", 0.0, unit="rad/s", minimum=0.0,
+          description="Standard deviation of white noise on the MRU roll, pitch and yaw rates")
         d("mru.acc_noise_std", "parameter", 0.0, unit="m/s2", minimum=0.0,
           description="Standard deviation of white accelerometer noise (mru.kind 1)")
         d("mru.acc_bias", "parameter", 0.0, unit="m/s2", description="Accelerometer bias (mru.kind 1)")
@@ -117,8 +148,13 @@ class ShipMotion(CranesimSlave):
           description="Cut-off period of the heave filter (mru.kind 1); phase and gain errors grow as "
                       "(wave period / filter period)^3")
         d("mru.seed", "parameter", 1, description="Seed of the MRU noise")
+        d("load.x", "input", 0.0, unit="m",
+          description="World x of the point the wave elevation is evaluated at (the payload's); 0: the reference point")
+        d("load.y", "input", 0.0, unit="m",
+          description="World y of the point the wave elevation is evaluated at (the payload's); 0: the reference point")
         for name, unit, description in _OUTPUTS:
-            d(name, "output", 0.0, unit=unit, description=description)
+            d(name, "output", 0.0, unit=unit, description=description,
+              **({"depends_on": ["load.x", "load.y"]} if name == "wave_elevation" else {}))
 
         self._start_time = 0.0
         self._model: ShipMotionModel | None = None
@@ -137,7 +173,7 @@ class ShipMotion(CranesimSlave):
         motions = {dof: SineMotion(float(getattr(self, f"{dof}_amplitude")),
                                    float(getattr(self, f"{dof}_period")),
                                    float(getattr(self, f"{dof}_phase")))
-                   for dof in ("heave", "roll", "pitch")}
+                   for dof in ("heave", "roll", "pitch", "surge", "sway", "yaw")}
         raos: ParametricRaos | TabulatedRaos
         if str(self.rao_file).strip():
             raos = TabulatedRaos.from_csv(resolve_rao_file(str(self.rao_file).strip(), self.resources))
@@ -145,16 +181,17 @@ class ShipMotion(CranesimSlave):
             raos = ParametricRaos(*(SecondOrderRao(float(getattr(self, f"rao_{dof}_natural_period")),
                                                    float(getattr(self, f"rao_{dof}_damping_ratio")),
                                                    float(getattr(self, f"rao_{dof}_gain")))
-                                    for dof in ("heave", "roll", "pitch")))
+                                    for dof in ("heave", "roll", "pitch")),
+                                  hull_length=float(self.rao_hull_length), hull_beam=float(self.rao_hull_beam))
         mru = MruParameters(
             kind=int(self.mru_kind), x=float(self.mru_x), y=float(self.mru_y), z=float(self.mru_z),
             delay=float(self.mru_delay), noise_std=float(self.mru_noise_std),
-            rate_noise_std=float(self.mru_rate_noise_std), acc_noise_std=float(self.mru_acc_noise_std),
+            rate_noise_std=float(self.mru_rate_noise_std), angle_noise_std=float(self.mru_angle_noise_std),
+            angle_rate_noise_std=float(self.mru_angle_rate_noise_std), acc_noise_std=float(self.mru_acc_noise_std),
             acc_bias=float(self.mru_acc_bias), noise_period=float(self.mru_noise_period),
             filter_period=float(self.mru_filter_period), seed=int(self.mru_seed))
-        return ShipMotionParameters(sea=sea, heave=motions["heave"], roll=motions["roll"],
-                                    pitch=motions["pitch"], ramp_time=float(self.ramp_time), raos=raos,
-                                    mru=mru)
+        return ShipMotionParameters(sea=sea, ramp_time=float(self.ramp_time), raos=raos,
+                                    mru=mru, **motions)
 
     def setup_experiment(self, start_time: float, stop_time: float | None, tolerance: float | None) -> None:
         self._start_time = float(start_time or 0.0)
@@ -163,7 +200,8 @@ class ShipMotion(CranesimSlave):
         # An exception here would become fmi2Fatal: report it and fail the first step instead.
         try:
             self._model = ShipMotionModel(self._parameters())
-            self._data = self._model.make_data(self._start_time)
+            data = ShipMotionData(probe_x=float(self.load_x), probe_y=float(self.load_y))
+            self._data = self._model.reset(data, self._start_time)
             self._publish()
             self._error = None
         except Exception as exc:  # noqa: BLE001
@@ -187,6 +225,7 @@ class ShipMotion(CranesimSlave):
             self.log(f"step from t={current_time!r} is before the unit's time {data.time!r}; "
                      "restore a saved FMU state to go back", Fmi2Status.error)
             return False
+        data.probe_x, data.probe_y = self.load_x, self.load_y
         # as _publish, from the floats the model has at hand (no round trip through its array)
         self.__dict__.update(zip(self._output_attrs, model.advance_outputs(data, max(t, data.time)), strict=True))
         return True

@@ -1,4 +1,5 @@
-"""ShipMotion model: sea state -> ship heave, roll, pitch (with rates and accelerations), MRU output.
+"""ShipMotion model: sea state -> ship heave, roll, pitch, surge, sway, yaw (with rates and
+accelerations), the wave elevation at a point, MRU output.
 
 Split like MuJoCo's ``MjModel`` / ``MjData``: :class:`ShipMotionParameters` (frozen) and
 the :class:`ShipMotionModel` built from them hold everything fixed for a run, including
@@ -7,7 +8,9 @@ holds what changes (time, the MRU filter states, the outputs).
 
 Every motion output is a sum of harmonics evaluated at t, and its rate and acceleration
 are the analytic derivatives of the same sum, multiplied by a C2 start-up ramp with the
-product rule. Motion therefore depends on t only: not on the step size, bit for bit.
+product rule. Motion therefore depends on t only: not on the step size, bit for bit. The
+wave elevation is evaluated at a world point (the payload's, in the shipped systems), so it
+depends on t and that point.
 """
 
 from __future__ import annotations
@@ -29,20 +32,32 @@ from units.wave.mru import (
     NoiseSource,
     sample_index,
 )
-from units.wave.rao import ParametricRaos, TabulatedRaos
+from units.wave.rao import ParametricRaos, TabulatedRaos, wave_number
 
 SEA_CALM, SEA_PRESCRIBED, SEA_REGULAR, SEA_JONSWAP = 0, 1, 2, 3
 
-# Rows of the motion vector returned by ShipMotionModel.motion().
-MOTION_ROWS = ("wave_elevation", "heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc",
-               "pitch", "pitch_rate", "pitch_acc")
+# The six degrees of freedom, in the order of the RAOs' rows (units.wave.rao.DOFS).
+DOFS = ("heave", "roll", "pitch", "surge", "sway", "yaw")
+# Rows of the motion vector returned by ShipMotionModel.motion(): the elevation at the reference
+# point, then value, rate and acceleration of each degree of freedom.
+MOTION_ROWS = ("wave_elevation", *(f"{dof}{suffix}" for dof in DOFS for suffix in ("", "_rate", "_acc")))
+_DOF_ROWS = tuple(range(1, len(MOTION_ROWS), 3))
+# What the MRU reports: each degree of freedom and its rate (heave, surge, sway at its monitoring point).
+MRU_DOFS = ("heave", "surge", "sway", "roll", "pitch", "yaw")
+MRU_NAMES = tuple(f"mru.{dof}{suffix}" for dof in MRU_DOFS for suffix in ("", "_rate"))
 # Outputs in the order ShipMotionData.outputs holds them (the FMU's output names).
-OUTPUT_NAMES = ("heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc", "pitch", "pitch_rate",
-                "pitch_acc", "wave_elevation", "mru.heave", "mru.heave_rate")
-_motion_to_output = operator.itemgetter(*(MOTION_ROWS.index(n) for n in OUTPUT_NAMES[:10]))
-# An ideal MRU at the reference point without delay or noise reports heave and heave rate as they are.
-_motion_to_output_ideal_mru = operator.itemgetter(*(MOTION_ROWS.index(n) for n in OUTPUT_NAMES[:10]),
-                                                  MOTION_ROWS.index("heave"), MOTION_ROWS.index("heave_rate"))
+OUTPUT_NAMES = (*MOTION_ROWS[1:], "wave_elevation", *MRU_NAMES)
+_N_MOTION_OUT = len(MOTION_ROWS)  # the motion outputs, the elevation last among them
+# Noise streams of the MRU's channels in MRU_NAMES order: heave's two are the streams they always
+# were; the others follow the accelerometer's (NoiseSource rows are drawn in order, so adding rows
+# left the first three of a seed as they were).
+_CHANNEL_STREAMS = (NOISE_HEAVE, NOISE_RATE, *range(NOISE_ACC + 1, NOISE_ACC + len(MRU_NAMES) - 1))
+_N_NOISE_STREAMS = NOISE_ACC + len(MRU_NAMES) - 1
+_motion_to_output = operator.itemgetter(*(MOTION_ROWS.index(n) for n in OUTPUT_NAMES[:_N_MOTION_OUT]))
+# An ideal MRU at the reference point without delay or noise reports the motion as it is.
+_motion_to_output_ideal_mru = operator.itemgetter(
+    *(MOTION_ROWS.index(n) for n in OUTPUT_NAMES[:_N_MOTION_OUT]),
+    *(MOTION_ROWS.index(n[len("mru."):]) for n in MRU_NAMES))
 
 
 @dataclass(frozen=True)
@@ -84,6 +99,9 @@ class ShipMotionParameters:
     heave: SineMotion = SineMotion(1.0, 10.0)
     roll: SineMotion = SineMotion()
     pitch: SineMotion = SineMotion()
+    surge: SineMotion = SineMotion()
+    sway: SineMotion = SineMotion()
+    yaw: SineMotion = SineMotion()
     ramp_time: float = 5.0
     raos: ParametricRaos | TabulatedRaos = field(default_factory=ParametricRaos)
     mru: MruParameters = field(default_factory=MruParameters)
@@ -97,7 +115,7 @@ class ShipMotionParameters:
         if not math.isfinite(sea.heading):
             raise ValueError(f"sea.heading must be finite, got {sea.heading!r}")
         if sea.kind == SEA_PRESCRIBED:
-            for name in ("heave", "roll", "pitch"):
+            for name in DOFS:
                 motion = getattr(self, name)
                 if motion.amplitude != 0.0 and not motion.period > 0.0:
                     raise ValueError(f"{name}.period must be positive, got {motion.period!r}")
@@ -136,7 +154,7 @@ def smooth_ramp(t: float, ramp_time: float) -> tuple[float, float, float]:
 def _ramped(raw: list[float], r: float, dr: float, ddr: float) -> list[float]:
     """Motion rows (MOTION_ROWS) of the un-ramped sums ``raw`` times the ramp r(t)."""
     out = [x * r for x in raw]
-    for row in (1, 4, 7):
+    for row in _DOF_ROWS:
         # Product rule: (r y)' = r' y + r y', (r y)'' = r'' y + 2 r' y' + r y''.
         out[row + 1] += dr * raw[row]
         out[row + 2] += ddr * raw[row] + 2.0 * dr * raw[row + 1]
@@ -147,9 +165,9 @@ def point_vertical_motion(motion: NDArray[np.float64] | list[float], x: float, y
                           z: float) -> tuple[float, float, float]:
     """Vertical displacement, velocity and acceleration of a ship-fixed point (x, y, z).
 
-    Full rotation ``R = Ry(pitch) Rx(roll)`` (z-y-x Euler angles with zero yaw): the point
-    is at ``heave - sin(p) x + cos(p) sin(r) y + cos(p) cos(r) z``; small angles give
-    ``heave + y roll - x pitch``. Rates and accelerations by the chain rule.
+    Full rotation ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (z-y-x Euler angles), whose bottom row
+    does not depend on yaw: the point is at ``heave - sin(p) x + cos(p) sin(r) y + cos(p) cos(r) z``;
+    small angles give ``heave + y roll - x pitch``. Rates and accelerations by the chain rule.
     """
     h, dh, ddh = motion[1], motion[2], motion[3]
     if x == 0.0 and y == 0.0 and z == 0.0:
@@ -169,6 +187,32 @@ def point_vertical_motion(motion: NDArray[np.float64] | list[float], x: float, y
     return float(dz), float(vz), float(az)
 
 
+def point_horizontal_motion(motion: NDArray[np.float64] | list[float], x: float, y: float,
+                            z: float) -> tuple[float, float, float, float]:
+    """Horizontal displacement (x, y) and velocity (x, y) of a ship-fixed point (x, y, z).
+
+    Exact: the point is at ``(surge, sway, heave) + R r`` with ``R = Rz(yaw) Ry(pitch) Rx(roll)``,
+    its velocity ``(surge', sway', heave') + w x (R r)`` with the angular velocity
+    ``w = yaw' e_z + pitch' Rz e_y + roll' Rz Ry e_x``; small angles give ``surge + z pitch - y yaw``
+    and ``sway - z roll + x yaw``.
+    """
+    r, dr = motion[4], motion[5]
+    p, dp = motion[7], motion[8]
+    su, dsu = motion[10], motion[11]
+    sw, dsw = motion[13], motion[14]
+    ya, dya = motion[16], motion[17]
+    sr, cr, sp, cp, sy, cy = math.sin(r), math.cos(r), math.sin(p), math.cos(p), math.sin(ya), math.cos(ya)
+    # R r, row by row (R = Rz Ry Rx)
+    rx = cy * cp * x + (cy * sp * sr - sy * cr) * y + (cy * sp * cr + sy * sr) * z
+    ry = sy * cp * x + (sy * sp * sr + cy * cr) * y + (sy * sp * cr - cy * sr) * z
+    rz = -sp * x + cp * sr * y + cp * cr * z
+    wx = -sy * dp + cy * cp * dr
+    wy = cy * dp + sy * cp * dr
+    wz = dya - sp * dr
+    return (float(su + rx - x), float(sw + ry - y),
+            float(dsu + wy * rz - wz * ry), float(dsw + wz * rx - wx * rz))
+
+
 @dataclass
 class ShipMotionData:
     """What changes during a run: time, MRU filter states and the outputs (OUTPUT_NAMES order)."""
@@ -179,6 +223,9 @@ class ShipMotionData:
     noise_state: NDArray[np.float64] = field(default_factory=lambda: np.zeros(HeaveFilter.order))
     noise_index: int = 0
     last_acc: float = 0.0
+    # The world point (x, y) the wave elevation is evaluated at (the payload's, as an input)
+    probe_x: float = 0.0
+    probe_y: float = 0.0
 
     def output(self, name: str) -> float:
         return float(self.outputs[OUTPUT_NAMES.index(name)])
@@ -187,13 +234,15 @@ class ShipMotionData:
         """JSON-serialisable copy (for FMU get/set state)."""
         return {"time": self.time, "outputs": self.outputs.tolist(),
                 "filter_state": self.filter_state.tolist(), "noise_state": self.noise_state.tolist(),
-                "noise_index": self.noise_index, "last_acc": self.last_acc}
+                "noise_index": self.noise_index, "last_acc": self.last_acc,
+                "probe_x": self.probe_x, "probe_y": self.probe_y}
 
     @classmethod
     def from_dict(cls, state: dict) -> ShipMotionData:
         return cls(float(state["time"]), np.array(state["outputs"], dtype=float),
                    np.array(state["filter_state"], dtype=float), np.array(state["noise_state"], dtype=float),
-                   int(state["noise_index"]), float(state["last_acc"]))
+                   int(state["noise_index"]), float(state["last_acc"]),
+                   float(state.get("probe_x", 0.0)), float(state.get("probe_y", 0.0)))
 
 
 class ShipMotionModel:
@@ -221,7 +270,16 @@ class ShipMotionModel:
             columns = [cols[0] if cols else -1 for cols in nonzero]
             coefs = [float(self.matrix[i, j]) if j >= 0 else 0.0 for i, j in enumerate(columns)]
             self._sparse = (omega.tolist(), phase.tolist(), coefs, operator.itemgetter(*columns))
-        self._noise = NoiseSource(params.mru.seed)
+        # The sea's components travel towards the heading: a world point (x, y) sees component i
+        # k_i (x cos b + y sin b) later in phase than the reference point (deep water, k = w^2 / g).
+        comps = self.wave_components(params)
+        if comps is None:
+            self._wave: tuple[NDArray, NDArray, NDArray, float, float] | None = None
+        else:
+            self._wave = (comps.omega.astype(float), comps.phase.astype(float), comps.amplitude.astype(float),
+                          math.cos(params.sea.heading), math.sin(params.sea.heading))
+            self._wave_k = wave_number(comps.omega)
+        self._noise = NoiseSource(params.mru.seed, streams=_N_NOISE_STREAMS)
         mru = params.mru
         self._plain_mru = (mru.kind == 0 and mru.delay == 0.0 and not mru.has_output_noise
                            and mru.x == 0.0 and mru.y == 0.0 and mru.z == 0.0)
@@ -246,19 +304,20 @@ class ShipMotionModel:
             return np.zeros(0), np.zeros(0), np.zeros((len(MOTION_ROWS), 0))
         if sea.kind == SEA_PRESCRIBED:
             omegas, phases, rows = [], [], []
-            for dof, motion in (("heave", params.heave), ("roll", params.roll), ("pitch", params.pitch)):
+            for dof in DOFS:
+                motion = getattr(params, dof)
                 if motion.amplitude == 0.0:
                     continue
                 omegas.append(2.0 * math.pi / motion.period)
                 phases.append(motion.phase - 0.5 * math.pi)  # sin(x) = cos(x - pi/2)
-                coeff = np.zeros(4, dtype=complex)  # elevation, heave, roll, pitch
-                coeff[1 + ("heave", "roll", "pitch").index(dof)] = motion.amplitude
+                coeff = np.zeros(1 + len(DOFS), dtype=complex)  # elevation, then DOFS
+                coeff[1 + DOFS.index(dof)] = motion.amplitude
                 if dof == "heave":
                     # No wave is modelled: the ship is taken to ride a long wave, as the paper's
                     # wave block does, so the elevation at the ship is the prescribed heave.
                     coeff[0] = motion.amplitude
                 rows.append(coeff)
-            coeffs = np.array(rows, dtype=complex).T.reshape(4, len(rows))
+            coeffs = np.array(rows, dtype=complex).T.reshape(1 + len(DOFS), len(rows))
             return cls._matrix(np.array(omegas), np.array(phases), coeffs)
         comps = cls.wave_components(params)
         assert comps is not None
@@ -268,7 +327,7 @@ class ShipMotionModel:
 
     @staticmethod
     def _matrix(omega: NDArray, phase: NDArray, coeffs: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-        """Output matrix from complex amplitudes ``coeffs`` (rows elevation, heave, roll, pitch).
+        """Output matrix from complex amplitudes ``coeffs`` (rows elevation, then :data:`DOFS`).
 
         ``Re(C e^{i theta}) = P cos(theta) - Q sin(theta)``; its derivatives follow from
         ``d theta / dt = omega``.
@@ -277,7 +336,7 @@ class ShipMotionModel:
         m = np.zeros((len(MOTION_ROWS), 2 * n))
         p, q = coeffs.real, coeffs.imag
         m[0, :n], m[0, n:] = p[0], -q[0]
-        for d in range(3):
+        for d in range(len(DOFS)):
             row = 1 + 3 * d
             pd, qd = p[1 + d], q[1 + d]
             m[row, :n], m[row, n:] = pd, -qd
@@ -347,7 +406,7 @@ class ShipMotionModel:
             ramps = np.array([smooth_ramp(float(ti), self.params.ramp_time) for ti in t]).T
             r, dr, ddr = ramps if ramps.size else np.zeros((3, 0))
             block = raw * r
-            for row in (1, 4, 7):
+            for row in _DOF_ROWS:
                 block[row + 1] += dr * raw[row]
                 block[row + 2] += ddr * raw[row] + 2.0 * dr * raw[row + 1]
             result[:, start:start + chunk] = block
@@ -359,26 +418,47 @@ class ShipMotionModel:
         mru = self.params.mru
         return point_vertical_motion(motion_at_sensor_time, mru.x, mru.y, mru.z)[2] + mru.acc_bias
 
-    def _mru_outputs(self, data: ShipMotionData, t: float, motion_now: list[float]) -> tuple[float, float]:
+    def elevation_at(self, t: float, x: float, y: float) -> float:
+        """Wave elevation at the world point (x, y) at t, ramped like the motion.
+
+        A regular or JONSWAP sea: ``sum a_i cos(w_i t + e_i - k_i (x cos b + y sin b))``; a
+        prescribed sea (kind 1) is taken as a long wave, the prescribed heave everywhere; calm: 0.
+        """
+        wave = self._wave
+        if wave is None or (x == 0.0 and y == 0.0):
+            return float(self._motion_list(t)[0])
+        omega, phase, amp, cb, sb = wave
+        theta = omega * t + phase - self._wave_k * (x * cb + y * sb)
+        return float(amp @ np.cos(theta)) * smooth_ramp(t, self.params.ramp_time)[0]
+
+    def _mru_outputs(self, data: ShipMotionData, t: float, motion_now: list[float]) -> list[float]:
+        """The MRU's channels (MRU_NAMES): heave, surge, sway of its monitoring point, the angles, rates."""
         mru = self.params.mru
         t_s = t - mru.delay
+        sensed = motion_now if mru.delay == 0.0 else self._motion_list(t_s)
         if mru.kind == 0:
-            sensed = motion_now if mru.delay == 0.0 else self._motion_list(t_s)
             heave, rate, _ = point_vertical_motion(sensed, mru.x, mru.y, mru.z)
         else:
             assert self._filter is not None
             heave, rate = self._filter.outputs(data.filter_state + data.noise_state).tolist()
+        sx, sy, vx, vy = point_horizontal_motion(sensed, mru.x, mru.y, mru.z)
+        out = [heave, rate, sx, vx, sy, vy, sensed[4], sensed[5], sensed[7], sensed[8], sensed[16], sensed[17]]
         if mru.has_output_noise:
             k = sample_index(t_s, mru.noise_period)
-            heave += mru.noise_std * self._noise.sample(NOISE_HEAVE, k)
-            rate += mru.rate_noise_std * self._noise.sample(NOISE_RATE, k)
-        return heave, rate
+            stds = (mru.noise_std, mru.rate_noise_std) * 3 + (mru.angle_noise_std, mru.angle_rate_noise_std) * 3
+            for i, (std, stream) in enumerate(zip(stds, _CHANNEL_STREAMS, strict=True)):
+                if std > 0.0:
+                    out[i] += std * self._noise.sample(stream, k)
+        return out
 
-    def _fill(self, data: ShipMotionData, t: float, motion_now: list[float]) -> tuple[float, ...]:
+    def _fill(self, data: ShipMotionData, t: float, motion_now: list[float]) -> tuple[float, ...] | list[float]:
         if self._plain_mru:
-            values = _motion_to_output_ideal_mru(motion_now)
+            values: tuple[float, ...] | list[float] = _motion_to_output_ideal_mru(motion_now)
         else:
-            values = (*_motion_to_output(motion_now), *self._mru_outputs(data, t, motion_now))
+            values = [*_motion_to_output(motion_now), *self._mru_outputs(data, t, motion_now)]
+        if self._wave is not None and (data.probe_x != 0.0 or data.probe_y != 0.0):
+            values = list(values)
+            values[_N_MOTION_OUT - 1] = self.elevation_at(t, data.probe_x, data.probe_y)
         data.outputs[:] = values
         return values
 

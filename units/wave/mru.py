@@ -50,6 +50,8 @@ class MruParameters:
     delay: float = 0.0
     noise_std: float = 0.0
     rate_noise_std: float = 0.0
+    angle_noise_std: float = 0.0
+    angle_rate_noise_std: float = 0.0
     acc_noise_std: float = 0.0
     acc_bias: float = 0.0
     noise_period: float = 0.01
@@ -61,7 +63,7 @@ class MruParameters:
             raise ValueError(f"mru.kind must be 0 (ideal) or 1 (double integration), got {self.kind!r}")
         if not self.delay >= 0.0:
             raise ValueError(f"mru.delay must not be negative, got {self.delay!r}")
-        for name in ("noise_std", "rate_noise_std", "acc_noise_std"):
+        for name in ("noise_std", "rate_noise_std", "angle_noise_std", "angle_rate_noise_std", "acc_noise_std"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"mru.{name} must not be negative, got {getattr(self, name)!r}")
         if not self.noise_period > 0.0:
@@ -71,7 +73,8 @@ class MruParameters:
 
     @property
     def has_output_noise(self) -> bool:
-        return self.noise_std > 0.0 or self.rate_noise_std > 0.0
+        return (self.noise_std > 0.0 or self.rate_noise_std > 0.0 or self.angle_noise_std > 0.0
+                or self.angle_rate_noise_std > 0.0)
 
 
 class NoiseSource:

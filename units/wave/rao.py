@@ -1,4 +1,4 @@
-"""Response amplitude operators: wave elevation at the ship's reference point -> heave, roll, pitch.
+"""Response amplitude operators: wave elevation at the ship's reference point -> its six motions.
 
 Conventions (ship frame: x forward, y port, z up; zero forward speed, deep water):
 
@@ -6,10 +6,12 @@ Conventions (ship frame: x forward, y port, z up; zero forward speed, deep water
   port: 0 following seas, pi/2 waves from starboard (travelling to port), pi head seas.
 * A wave ``eta(t) = a cos(omega t + eps)`` at the reference point gives a response
   ``Re(a H e^{i(omega t + eps)}) = a |H| cos(omega t + eps + arg H)``: the RAO ``H`` is
-  complex, its phase a lead on the wave elevation. Heave RAOs are in m/m, roll and pitch
-  RAOs in rad/m.
-* Roll is positive port side up (about +x), pitch positive bow down (about +y), so a point
-  ``(x, y)`` of the deck rises by ``heave + y roll - x pitch`` for small angles.
+  complex, its phase a lead on the wave elevation. Heave, surge and sway RAOs are in m/m,
+  roll, pitch and yaw RAOs in rad/m.
+* Roll is positive port side up (about +x), pitch positive bow down (about +y), yaw
+  positive bow to port (about +z), so a point ``(x, y)`` of the deck rises by
+  ``heave + y roll - x pitch`` for small angles and moves sideways by ``sway + x yaw``.
+  See docs/physics.md (ShipMotion) for the horizontal modes' model and its validity.
 """
 
 from __future__ import annotations
@@ -23,9 +25,15 @@ from numpy.typing import ArrayLike, NDArray
 
 GRAVITY = 9.80665
 DATA_DIR = Path(__file__).resolve().parent / "data"  # bundled into the FMU with the package
-DOFS = ("heave", "roll", "pitch")
+DOFS = ("heave", "roll", "pitch", "surge", "sway", "yaw")
 CSV_COLUMNS = ("frequency", "heading", "heave_amp", "heave_phase", "roll_amp", "roll_phase",
-               "pitch_amp", "pitch_phase")
+               "pitch_amp", "pitch_phase", "surge_amp", "surge_phase", "sway_amp", "sway_phase",
+               "yaw_amp", "yaw_phase")
+# A table from before the horizontal modes (heave, roll and pitch only) is still read: its
+# surge, sway and yaw are zero (the ship does not move horizontally).
+_OPTIONAL_COLUMNS = CSV_COLUMNS[8:]
+# Degrees of freedom whose sign flips for the mirror heading 2 pi - beta (port-starboard symmetry).
+_ANTISYMMETRIC = (DOFS.index("roll"), DOFS.index("sway"), DOFS.index("yaw"))
 
 
 def wave_number(omega: ArrayLike) -> NDArray[np.float64]:
@@ -62,32 +70,71 @@ class SecondOrderRao:
         return self.gain * wn * wn / (wn * wn - w * w + 2j * self.damping_ratio * wn * w)
 
 
+def _sinc(z: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sin z / z`` (1 at 0)."""
+    return np.sinc(z / math.pi)
+
+
+def _sinc_derivative(z: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``d/dz (sin z / z) = (z cos z - sin z) / z^2``, by its series near 0 (where it is ``-z/3``)."""
+    small = np.abs(z) < 1e-3
+    zs = np.where(small, 1.0, z)
+    exact = (zs * np.cos(zs) - np.sin(zs)) / (zs * zs)
+    return np.where(small, -z / 3.0 + z**3 / 30.0, exact)
+
+
 @dataclass(frozen=True)
 class ParametricRaos:
-    """Second-order RAOs: heave driven by the elevation, roll and pitch by the wave slope.
+    """Second-order RAOs: heave driven by the elevation, roll and pitch by the wave slope;
+    surge, sway and yaw follow the water's horizontal motion averaged over the hull.
 
     With gain 1 the ship follows the surface of long waves: heave equals the elevation and
     the deck takes the slope of the surface (roll ``d eta / d y``, pitch ``-d eta / d x``).
     The defaults are representative of a 100 m offshore construction vessel, not a real one.
     The slope grows as ``omega^2``, so roll and pitch tend to ``gain wn^2 / g`` rad/m for
     short waves (no hull-length averaging); the spectrum's upper cut-off bounds that.
+
+    Horizontal modes have no hydrostatic restoring force (mooring or DP act at periods far
+    above the waves'), so a hull small against the wavelength moves with the water: the
+    surface particles of ``a cos(omega t - k (x cos b + y sin b))`` move by ``a sin(...)``
+    along the direction of travel, a quarter period behind the elevation. A hull of length
+    ``hull_length`` and beam ``hull_beam`` takes their average over its waterplane (the
+    Froude-Krylov force over the mass it displaces): surge ``-i cos b F``, sway
+    ``-i sin b F`` with ``F = sinc(k L cos b / 2) sinc(k B sin b / 2)``; yaw is the
+    least-squares rotation of the sway motion along the length,
+    ``(6 / L) sin b sinc(k B sin b / 2) sinc'(k L cos b / 2)``, which tends to
+    ``-k sin b cos b``: zero for long waves, as the slope does for roll and pitch.
     """
 
     heave: SecondOrderRao = SecondOrderRao(8.0, 0.35)
     roll: SecondOrderRao = SecondOrderRao(12.0, 0.10)
     pitch: SecondOrderRao = SecondOrderRao(7.0, 0.35)
+    hull_length: float = 100.0
+    hull_beam: float = 20.0
+
+    def __post_init__(self) -> None:
+        if not (self.hull_length > 0.0 and self.hull_beam > 0.0):
+            raise ValueError(f"hull length and beam must be positive, got {self.hull_length!r}, {self.hull_beam!r}")
 
     def evaluate(self, omega: ArrayLike, heading: float) -> NDArray[np.complex128]:
-        """Complex RAOs, shape ``(3, len(omega))``, rows heave (m/m), roll, pitch (rad/m)."""
+        """Complex RAOs, shape ``(6, len(omega))``, rows :data:`DOFS`: m/m for heave, surge and
+        sway, rad/m for roll, pitch and yaw."""
         w = np.atleast_1d(np.asarray(omega, dtype=float))
         k = wave_number(w)
+        cb, sb = math.cos(heading), math.sin(heading)
         # The slope of a cos(omega t - k(x cos b + y sin b)) at the origin is a k (cos b, sin b) sin(...):
         # a quarter period behind the elevation, hence the factors -i and +i.
-        roll_excitation = -1j * k * math.sin(heading)
-        pitch_excitation = 1j * k * math.cos(heading)
+        roll_excitation = -1j * k * sb
+        pitch_excitation = 1j * k * cb
+        along = 0.5 * k * self.hull_length * cb
+        across = _sinc(0.5 * k * self.hull_beam * sb)
+        average = _sinc(along) * across
         return np.vstack([self.heave.transfer(w),
                           roll_excitation * self.roll.transfer(w),
-                          pitch_excitation * self.pitch.transfer(w)])
+                          pitch_excitation * self.pitch.transfer(w),
+                          -1j * cb * average,
+                          -1j * sb * average,
+                          (6.0 / self.hull_length) * sb * across * _sinc_derivative(along) + 0j])
 
 
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -116,12 +163,12 @@ def _interp_polar(x: NDArray[np.float64], xp: NDArray[np.float64], amp: NDArray[
 class TabulatedRaos:
     """RAOs tabulated on a frequency x heading grid (amplitude and phase per DOF).
 
-    ``amplitude`` and ``phase`` have shape ``(3, n_headings, n_frequencies)``. Between grid
+    ``amplitude`` and ``phase`` have shape ``(6, n_headings, n_frequencies)`` (rows :data:`DOFS`). Between grid
     points amplitude and phase are interpolated linearly (phase the short way round).
     Below the lowest frequency the lowest row is used (long waves: the ship follows them);
     above the highest the response is zero (waves shorter than the table describes do not
     move the ship). Headings: a table covering only ``[0, pi]`` is mirrored for the other
-    side (port-starboard symmetry: roll changes sign); a table with headings all round is
+    side (port-starboard symmetry: roll, sway and yaw change sign); a table with headings all round is
     periodic; any other heading outside the table is an error.
     """
 
@@ -134,8 +181,9 @@ class TabulatedRaos:
         nf, nh = self.frequency.size, self.heading.size
         if nf < 2:
             raise ValueError("an RAO table needs at least two frequencies")
-        if self.amplitude.shape != (3, nh, nf) or self.phase.shape != (3, nh, nf):
-            raise ValueError(f"amplitude and phase must have shape (3, {nh}, {nf})")
+        nd = len(DOFS)
+        if self.amplitude.shape != (nd, nh, nf) or self.phase.shape != (nd, nh, nf):
+            raise ValueError(f"amplitude and phase must have shape ({nd}, {nh}, {nf})")
         if np.any(np.diff(self.frequency) <= 0.0) or np.any(np.diff(self.heading) <= 0.0):
             raise ValueError("RAO table frequencies and headings must be strictly increasing")
         if self.frequency[0] < 0.0:
@@ -148,7 +196,8 @@ class TabulatedRaos:
         """Read a table with the columns of :data:`CSV_COLUMNS` (SI: rad/s, rad, m/m, rad/m, rad).
 
         One row per (frequency, heading) pair; every pair of the grid present exactly once.
-        Lines starting with ``#`` are comments.
+        Lines starting with ``#`` are comments. The surge, sway and yaw columns may be left
+        out together (a heave-roll-pitch table): those motions are then zero.
         """
         path = Path(path)
         try:
@@ -160,11 +209,15 @@ class TabulatedRaos:
         if not rows:
             raise ValueError(f"{path}: RAO table is empty; expected a header {','.join(CSV_COLUMNS)}")
         names = [c.strip() for c in rows[0][1].split(",")]
-        missing = [c for c in CSV_COLUMNS if c not in names]
+        columns = CSV_COLUMNS
+        if not any(c in names for c in _OPTIONAL_COLUMNS):
+            columns = CSV_COLUMNS[:len(CSV_COLUMNS) - len(_OPTIONAL_COLUMNS)]
+        missing = [c for c in columns if c not in names]
         if missing:
-            raise ValueError(f"{path}: RAO table lacks columns {missing}; expected {list(CSV_COLUMNS)}")
-        where = [names.index(c) for c in CSV_COLUMNS]
-        values = np.empty((len(rows) - 1, len(CSV_COLUMNS)))
+            raise ValueError(f"{path}: RAO table lacks columns {missing}; expected {list(CSV_COLUMNS)} "
+                             f"(the last {len(_OPTIONAL_COLUMNS)} may be left out together)")
+        where = [names.index(c) for c in columns]
+        values = np.empty((len(rows) - 1, len(columns)))
         for i, (n, line) in enumerate(rows[1:]):
             cells = [c.strip() for c in line.split(",")]
             try:
@@ -175,7 +228,7 @@ class TabulatedRaos:
                 raise ValueError(f"{path}:{n}: non-numeric or missing cell ({exc})") from exc
         if not np.all(np.isfinite(values)):
             raise ValueError(f"{path}: RAO table has non-finite cells")
-        data = {c: values[:, j] for j, c in enumerate(CSV_COLUMNS)}
+        data = {c: values[:, j] for j, c in enumerate(columns)}
         if values.shape[0] == 0:
             raise ValueError(f"{path}: RAO table has a header but no rows")
         freqs = np.unique(data["frequency"])
@@ -189,9 +242,11 @@ class TabulatedRaos:
         np.add.at(seen, (hi, fi), 1)
         if np.any(seen != 1):
             raise ValueError(f"{path}: every (frequency, heading) pair must appear exactly once")
-        amp = np.zeros((3, heads.size, freqs.size))
+        amp = np.zeros((len(DOFS), heads.size, freqs.size))
         phase = np.zeros_like(amp)
         for d, dof in enumerate(DOFS):
+            if f"{dof}_amp" not in data:
+                continue
             amp[d, hi, fi] = data[f"{dof}_amp"]
             phase[d, hi, fi] = data[f"{dof}_phase"]
         return cls(freqs, heads, amp, phase)
@@ -203,13 +258,13 @@ class TabulatedRaos:
         for h, beta in enumerate(self.heading):
             for f, w in enumerate(self.frequency):
                 cells = [repr(float(w)), repr(float(beta))]
-                for d in range(3):
+                for d in range(len(DOFS)):
                     cells += [repr(float(self.amplitude[d, h, f])), repr(float(self.phase[d, h, f]))]
                 lines.append(",".join(cells))
         Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
 
     def _at_heading(self, heading: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Amplitude and phase per DOF and frequency at one heading, shape ``(3, n_frequencies)``."""
+        """Amplitude and phase per DOF and frequency at one heading, shape ``(6, n_frequencies)``."""
         beta = float(np.mod(heading, 2.0 * math.pi))
         heads, amp, phase = self.heading, self.amplitude, self.phase
         tol = 1e-9
@@ -217,11 +272,12 @@ class TabulatedRaos:
         if lo - tol <= beta <= hi + tol or lo - tol <= beta - 2.0 * math.pi <= hi + tol:
             beta = beta if lo - tol <= beta <= hi + tol else beta - 2.0 * math.pi
         elif lo >= -tol and hi <= math.pi + tol and lo - tol <= 2.0 * math.pi - beta <= hi + tol:
-            # Port-starboard symmetry: the mirror heading sees the same heave and pitch and
-            # the opposite roll (a half-period phase shift).
+            # Port-starboard symmetry: the mirror heading sees the same heave, pitch and surge
+            # and the opposite roll, sway and yaw (a half-period phase shift).
             a, p = self._at_heading(2.0 * math.pi - beta)
             p = p.copy()
-            p[1] = _wrap(p[1] + math.pi)
+            for d in _ANTISYMMETRIC:
+                p[d] = _wrap(p[d] + math.pi)
             return a, p
         elif heads.size > 1 and hi - lo + np.max(np.diff(heads)) >= 2.0 * math.pi - tol:
             heads = np.append(heads, lo + 2.0 * math.pi)
@@ -237,7 +293,7 @@ class TabulatedRaos:
         return a[..., 0], p[..., 0]
 
     def evaluate(self, omega: ArrayLike, heading: float) -> NDArray[np.complex128]:
-        """Complex RAOs, shape ``(3, len(omega))``, rows heave (m/m), roll, pitch (rad/m)."""
+        """Complex RAOs, shape ``(6, len(omega))``, rows :data:`DOFS`."""
         w = np.atleast_1d(np.asarray(omega, dtype=float))
         amp_h, phase_h = self._at_heading(heading)
         a, p = _interp_polar(w, self.frequency, amp_h, phase_h)
@@ -281,8 +337,9 @@ Synthetic example RAO table (not a real vessel): the default parametric RAOs of
 units.wave.rao.ParametricRaos sampled on a grid, in the format TabulatedRaos.from_csv reads.
 Regenerate with: python -m units.wave.rao units/wave/data/rao_example.csv
 Units: frequency rad/s, heading rad (direction the waves travel towards, 0 following seas,
-pi/2 from starboard, pi head seas), heave_amp m/m, roll_amp and pitch_amp rad/m, phases rad
-(lead on the wave elevation at the reference point). Headings 0..pi: the other side mirrors."""
+pi/2 from starboard, pi head seas), heave_amp, surge_amp and sway_amp m/m, roll_amp, pitch_amp
+and yaw_amp rad/m, phases rad (lead on the wave elevation at the reference point).
+Headings 0..pi: the other side mirrors (roll, sway and yaw reversed)."""
 
 
 def example_table() -> TabulatedRaos:
