@@ -226,13 +226,21 @@ class Frames:
     sway_x: np.ndarray
     sway_y: np.ndarray
     tension: np.ndarray | None
+    surge: np.ndarray | None = None  # None: a run without horizontal ship motion recorded
+    sway: np.ndarray | None = None
+    yaw: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t.size)
 
     def qpos(self, i: int) -> np.ndarray:
-        """MuJoCo qpos of the generated MJCF at frame i (ship heave, pitch, roll; slew, boom, jib; load)."""
-        return np.concatenate([[self.heave[i], self.pitch[i], self.roll[i], self.slew[i], self.boom[i], self.jib[i]],
+        """MuJoCo qpos of the generated MJCF at frame i (ship surge, sway, heave, yaw, pitch, roll; slew,
+        boom, jib; load)."""
+        def at(signal: np.ndarray | None) -> float:
+            return 0.0 if signal is None else float(signal[i])
+
+        return np.concatenate([[at(self.surge), at(self.sway), self.heave[i], at(self.yaw), self.pitch[i],
+                                self.roll[i], self.slew[i], self.boom[i], self.jib[i]],
                                self.load_pos[i], self.load_quat[i]])
 
 
@@ -254,6 +262,7 @@ def resample(run: RunData, fps: float = DEFAULT_FPS, max_frames: int = MAX_FRAME
     return Frames(
         t=times, fps=fps,
         heave=at(s, "heave", 0.0), roll=at(s, "roll", 0.0), pitch=at(s, "pitch", 0.0),
+        surge=at(s, "surge", 0.0), sway=at(s, "sway", 0.0), yaw=at(s, "yaw", 0.0),
         slew=at(c, "slew.angle"), boom=at(c, "boom.angle"), jib=at(c, "jib.angle"),
         load_pos=load_pos, load_quat=_normalise_quats(quat),
         wave_elevation=at(s, "wave_elevation", 0.0),
@@ -321,7 +330,8 @@ def build_scene(params: Any, frames: Frames) -> Scene:
     for i in range(n):
         poses = body_poses(params, float(frames.heave[i]), float(frames.roll[i]), float(frames.pitch[i]),
                            float(frames.slew[i]), float(frames.boom[i]), float(frames.jib[i]),
-                           tuple(frames.load_pos[i]), tuple(frames.load_quat[i]))
+                           tuple(frames.load_pos[i]), tuple(frames.load_quat[i]),
+                           *(0.0 if x is None else float(x[i]) for x in (frames.surge, frames.sway, frames.yaw)))
         for b in names:
             p, r = poses[b]
             pos[b][i] = p

@@ -164,6 +164,9 @@ def test_the_deck_accelerates_exactly_as_prescribed():
         inp.heave, inp.heave_rate, inp.heave_acc = math.sin(w * t), w * math.cos(w * t), -w * w * math.sin(w * t)
         inp.roll, inp.roll_rate, inp.roll_acc = 0.05 * inp.heave, 0.05 * inp.heave_rate, 0.05 * inp.heave_acc
         inp.pitch, inp.pitch_rate, inp.pitch_acc = -0.02 * inp.heave, -0.02 * inp.heave_rate, -0.02 * inp.heave_acc
+        inp.surge, inp.surge_rate, inp.surge_acc = 0.4 * inp.heave, 0.4 * inp.heave_rate, 0.4 * inp.heave_acc
+        inp.sway, inp.sway_rate, inp.sway_acc = -0.6 * inp.heave, -0.6 * inp.heave_rate, -0.6 * inp.heave_acc
+        inp.yaw, inp.yaw_rate, inp.yaw_acc = 0.01 * inp.heave, 0.01 * inp.heave_rate, 0.01 * inp.heave_acc
 
     model = CraneMultibodyModel(P)
     model.inputs.wire_length = 20.0
@@ -173,10 +176,11 @@ def test_the_deck_accelerates_exactly_as_prescribed():
     errors = []
     for i in range(3000):
         drive(i * 0.001, model.inputs)
-        prescribed = [model.inputs.heave_acc, model.inputs.pitch_acc, model.inputs.roll_acc]  # joint order
+        inp = model.inputs
+        prescribed = [inp.surge_acc, inp.sway_acc, inp.heave_acc, inp.yaw_acc, inp.pitch_acc, inp.roll_acc]
         hold.apply(model)
         model.step(0.001)
-        errors.append(float(np.max(np.abs(model.data.qacc[:3] - prescribed))))  # the step just taken
+        errors.append(float(np.max(np.abs(model.data.qacc[:6] - prescribed))))  # the step just taken (joint order)
     # without the reaction feed-forward the error is the crane's pull on the ship over the
     # armature, 5e-6 rad/s2; with it 1e-9 (the reaction's change over a step); 1e-7 between
     assert max(errors[1:]) < 1e-7

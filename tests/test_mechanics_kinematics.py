@@ -67,7 +67,7 @@ def test_mujoco_site_jacobian_equals_the_papers_eq1(model):
     for theta, ship in _poses(10, seed=5):
         _place(model, theta, ship)
         mujoco.mj_jacSite(m, d, jacp, jacr, tip)
-        in_base = ship_rotation(ship[1], ship[2]).T @ jacp[:, 3:6]  # the crane's joint columns, frame 0
+        in_base = ship_rotation(ship[1], ship[2]).T @ jacp[:, 6:9]  # the crane's joint columns, frame 0
         assert np.allclose(in_base, G.jacobian(theta), rtol=0.0, atol=ATOL)
 
 
@@ -81,10 +81,10 @@ def test_cylinders_are_the_geometry_triangles_and_push_with_f_dl_dtheta(model):
         # the wire is an actuator too: its tension's torque cancels in the difference
         d.ctrl[:] = 0.0
         mujoco.mj_forward(m, d)
-        tau0 = d.qfrc_actuator[3:6].copy()
+        tau0 = d.qfrc_actuator[6:9].copy()
         d.ctrl[:] = [0.0, 2.0e6, -1.0e6, 0.0]  # slew, boom cylinder, jib cylinder, wire (bias only)
         mujoco.mj_forward(m, d)
-        tau = d.qfrc_actuator[3:6] - tau0
+        tau = d.qfrc_actuator[6:9] - tau0
         assert tau[0] == pytest.approx(0.0, abs=1e-6)
         # rel 1e-9: MuJoCo's tendon Jacobian and the law-of-cosines derivative are both exact
         assert tau[1] == pytest.approx(2.0e6 * G.boom_cylinder_dl_dtheta(theta[1]), rel=1e-9)
@@ -122,7 +122,9 @@ def test_end_stops_hold_the_cylinders_within_their_stroke():
         strokes.append((model.outputs.boom_cyl_stroke, model.outputs.jib_cyl_stroke))
     strokes = np.array(strokes)
     # MuJoCo's limit is a soft constraint (5 ms time constant): measured overshoot 1.4 mm
-    # driven into the stop at full force, 4.1 mm for the boom falling onto it; 6 mm bounds both
+    # driven into the stop at full force, 6.9 mm for the boom falling onto it (5.8 mm before the
+    # ship had its surge, sway and yaw joints: the fall's overshoot follows the constraint
+    # solver's round-off, where smooth motion agrees to 1e-10); 6 mm and 8 mm bound them
     assert strokes[:, 0].max() < G.boom_cylinder.stroke + 0.006
     assert strokes[:, 1].max() < G.jib_cylinder.stroke + 0.006
     assert strokes[-1, 0] == pytest.approx(G.boom_cylinder.stroke, abs=0.001)  # resting on the stop
@@ -130,7 +132,7 @@ def test_end_stops_hold_the_cylinders_within_their_stroke():
     model.inputs.boom_cyl_force = model.inputs.jib_cyl_force = 0.0  # the boom falls onto its retracted stop
     for _ in range(6000):
         model.step(0.001)
-        assert model.outputs.boom_cyl_stroke > -0.006 and model.outputs.jib_cyl_stroke > -0.006
+        assert model.outputs.boom_cyl_stroke > -0.008 and model.outputs.jib_cyl_stroke > -0.008
     assert model.outputs.boom_cyl_stroke == pytest.approx(0.0, abs=0.001)
     assert 0.0 < model.outputs.jib_cyl_stroke < G.jib_cylinder.stroke  # the jib hangs between its stops
 
@@ -160,3 +162,22 @@ def test_drawing_poses_from_recorded_signals_equal_mujocos(model):
                                                        (out.load_qw, out.load_qx, out.load_qy, out.load_qz)),
                            atol=1e-9)
         assert np.allclose(tip, [out.tip_x, out.tip_y, out.tip_z], atol=1e-9)
+
+
+def test_the_crane_base_and_tip_follow_all_six_ship_motions_with_the_exact_rotation():
+    from units.common.crane_geometry import ship_to_world
+
+    model = CraneMultibodyModel(MultibodyParams(locked=True))
+    inp = model.inputs
+    pose = {"surge": 0.7, "sway": -0.4, "heave": 0.3, "roll": 0.04, "pitch": -0.03, "yaw": 0.05}
+    for name, value in pose.items():
+        setattr(inp, name, value)
+    model.reset(0.3, 0.6, -0.9)
+    model.step(0.001)
+    out, m, d = model.outputs, model.model, model.data
+    args = (pose["heave"], pose["roll"], pose["pitch"], pose["surge"], pose["sway"], pose["yaw"])
+    base = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "crane_base")]
+    # 1e-12 m: MuJoCo's joint chain and Rz Ry Rx are the same exact rotation (round-off only)
+    assert np.allclose(base, ship_to_world(G.base_position, *args), atol=1e-12)
+    tip_ship = np.asarray(G.base_position) + G.tip_position((0.3, 0.6, -0.9))
+    assert np.allclose([out.tip_x, out.tip_y, out.tip_z], ship_to_world(tip_ship, *args), atol=1e-9)

@@ -153,3 +153,37 @@ def test_the_outputs_carry_the_elevation_at_the_probe_and_the_motion_stays_the_r
         assert data.output("wave_elevation") == pytest.approx(model.elevation_at(t, 30.0, -8.0), abs=1e-12)
         assert data.output("wave_elevation") != reference.output("wave_elevation")
         assert data.output("heave") == reference.output("heave")
+
+
+def test_the_shipped_system_feeds_the_crane_the_elevation_at_the_payload(tmp_path):
+    from conftest import REPO
+
+    from orchestrator.simulation import Simulation
+
+    ssd = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
+    hs, tp, heading = 2.0, 8.0, 0.75 * math.pi
+    params = {"ship.sea.kind": 2, "ship.sea.Hs": hs, "ship.sea.Tp": tp, "ship.sea.heading": heading,
+              "ship.ramp_time": 0.0}
+    result = Simulation.from_ssd(ssd, parameters=params).run(
+        stop_time=0.5, outputs=["ship.wave_elevation", "ship.load.*", "crane.wave_elevation", "crane.load.x",
+                                "crane.load.y"])
+    a = result.arrays
+    omega = 2.0 * math.pi / tp
+    k = omega * omega / 9.80665
+    x, y = a["ship.load.x"], a["ship.load.y"]
+    # the payload, 33 m out, moving with the ship
+    assert np.all(np.abs(x - 32.9) < 2.0) and np.all(np.abs(y + 8.0) < 2.0)
+    # what the ship outputs the crane gets
+    assert np.array_equal(a["crane.wave_elevation"], a["ship.wave_elevation"])
+    # At each of the ship's 10 ms steps: a cos(w t - k (x cos b + y sin b)) at the position it held
+    # over the step (the row before), 1e-12 m (the closed form). Against the reference point's
+    # elevation that is k times the distance along the travel later in phase.
+    t = a["time"]
+    steps = np.flatnonzero(np.isclose(np.round(t / 0.01) * 0.01, t, atol=1e-12, rtol=0.0))
+    along = x * math.cos(heading) + y * math.sin(heading)
+    now, held = steps[1:], steps[:-1]
+    expected = 0.5 * hs * np.cos(omega * t[now] - k * along[held])
+    np.testing.assert_allclose(a["ship.wave_elevation"][now], expected, atol=1e-12, rtol=0.0)
+    # not the reference point's elevation, which lags by k times the distance along the travel (1.8 rad)
+    assert np.max(np.abs(a["ship.wave_elevation"][now] - 0.5 * hs * np.cos(omega * t[now]))) > 0.5
+    assert float(np.mean(k * along)) == pytest.approx(-1.8, abs=0.1)

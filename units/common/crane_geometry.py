@@ -132,22 +132,28 @@ def _rot2(p: Vec2, theta: float) -> Vec2:
     return (c * p[0] - s * p[1], s * p[0] + c * p[1])
 
 
-def ship_rotation(roll: float, pitch: float) -> np.ndarray:
-    """Ship-to-world rotation ``Ry(pitch) @ Rx(roll)`` (z-y-x Euler angles, no yaw).
+def ship_rotation(roll: float, pitch: float, yaw: float = 0.0) -> np.ndarray:
+    """Ship-to-world rotation ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (z-y-x Euler angles), exact.
 
     Right-handed: positive roll lowers the starboard side (-y), positive pitch lowers the
-    bow (+x), so a point's height changes by ``+y*roll - x*pitch`` for small angles.
+    bow (+x), positive yaw turns the bow to port, so a point's height changes by
+    ``+y*roll - x*pitch`` for small angles (yaw does not move it vertically).
     """
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
     ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    return ry @ rx
+    if yaw == 0.0:
+        return ry @ rx
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx
 
 
-def ship_to_world(point_ship: np.ndarray | Vec3, heave: float, roll: float, pitch: float) -> np.ndarray:
-    """World position of a point given in the ship frame, for the ship pose (heave, roll, pitch)."""
-    return ship_rotation(roll, pitch) @ np.asarray(point_ship, dtype=float) + np.array([0.0, 0.0, heave])
+def ship_to_world(point_ship: np.ndarray | Vec3, heave: float, roll: float, pitch: float, surge: float = 0.0,
+                  sway: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+    """World position of a point given in the ship frame, for the ship pose (six degrees of freedom)."""
+    return ship_rotation(roll, pitch, yaw) @ np.asarray(point_ship, dtype=float) + np.array([surge, sway, heave])
 
 
 def _dh(theta: float, d: float, a: float, alpha: float) -> np.ndarray:

@@ -46,11 +46,12 @@ def quat_to_matrix(q: tuple[float, float, float, float] | np.ndarray) -> np.ndar
 
 def body_poses(params: MultibodyParams, heave: float, roll: float, pitch: float,
                slew: float, boom: float, jib: float,
-               load_pos: tuple[float, float, float], load_quat: tuple[float, float, float, float]) -> dict[str, Pose]:
+               load_pos: tuple[float, float, float], load_quat: tuple[float, float, float, float],
+               surge: float = 0.0, sway: float = 0.0, yaw: float = 0.0) -> dict[str, Pose]:
     """World pose of each body (ship, column, boom, jib, load) from recorded signals."""
     g = params.geometry
-    r_ship = ship_rotation(roll, pitch)
-    p_ship = np.array([0.0, 0.0, heave])
+    r_ship = ship_rotation(roll, pitch, yaw)
+    p_ship = np.array([surge, sway, heave])
     r_col = r_ship @ _rz(slew)
     p_col = p_ship + r_ship @ np.asarray(g.base_position, dtype=float)
     r_boom = r_col @ _r_minus_y(boom)

@@ -1,11 +1,12 @@
 """MJCF (MuJoCo XML) of the crane on its ship, generated from :class:`MultibodyParams`.
 
-Kinematic tree: world -> ship (slide z ``ship_heave``, hinge y ``ship_pitch``, hinge x
-``ship_roll``, so the ship's rotation is Ry(pitch) Rx(roll) as in
-:func:`units.common.crane_geometry.ship_rotation`) -> slewing column (hinge ``slew`` about
-the deck normal at the crane base) -> boom (hinge ``boom``) -> jib (hinge ``jib``). Body
-frames put x along each link and the luffing hinges on -y, so MuJoCo's joint angles *are*
-the D-H angles theta1..theta3; sites ``dh0``..``dh3`` carry the D-H frames of Fig. 3.
+Kinematic tree: world -> ship (slides x ``ship_surge``, y ``ship_sway``, z ``ship_heave``,
+hinges z ``ship_yaw``, y ``ship_pitch``, x ``ship_roll``, so the ship's rotation is
+Rz(yaw) Ry(pitch) Rx(roll), exact, as in :func:`units.common.crane_geometry.ship_rotation`)
+-> slewing column (hinge ``slew`` about the deck normal at the crane base) -> boom (hinge
+``boom``) -> jib (hinge ``jib``). Body frames put x along each link and the luffing hinges
+on -y, so MuJoCo's joint angles *are* the D-H angles theta1..theta3; sites ``dh0``..``dh3``
+carry the D-H frames of Fig. 3.
 
 The payload is a separate free body. The wire and both luffing cylinders are spatial
 tendons between sites, so their lengths and velocities are MuJoCo's and a force on them
@@ -69,7 +70,10 @@ def build_mjcf(p: MultibodyParams) -> str:
   </default>
   <worldbody>
     <body name="ship">
+      <joint name="ship_surge" type="slide" axis="1 0 0" armature="{arm}"/>
+      <joint name="ship_sway" type="slide" axis="0 1 0" armature="{arm}"/>
       <joint name="ship_heave" type="slide" axis="0 0 1" armature="{arm}"/>
+      <joint name="ship_yaw" type="hinge" axis="0 0 1" armature="{arm}"/>
       <joint name="ship_pitch" type="hinge" axis="0 1 0" armature="{arm}"/>
       <joint name="ship_roll" type="hinge" axis="1 0 0" armature="{arm}"/>
       <inertial pos="0 0 0" mass="1" diaginertia="1 1 1"/>

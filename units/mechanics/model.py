@@ -41,6 +41,7 @@ an equal upward force), and on entry the momentum term ``-dm_a/dt v`` (water sla
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from typing import Any
 
@@ -53,6 +54,7 @@ from units.mechanics.params import MultibodyParams
 
 INPUT_NAMES = (
     "heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc", "pitch", "pitch_rate", "pitch_acc",
+    "surge", "surge_rate", "surge_acc", "sway", "sway_rate", "sway_acc", "yaw", "yaw_rate", "yaw_acc",
     "slew_torque", "boom_cyl_force", "jib_cyl_force", "wire_length", "wire_length_rate", "wave_elevation",
 )
 OUTPUT_NAMES = (
@@ -63,6 +65,12 @@ OUTPUT_NAMES = (
     "load_qw", "load_qx", "load_qy", "load_qz",
     "base_z", "sway_x", "sway_y", "wire_tension", "wire_distance", "load_submerged", "load_contact",
 )
+
+
+# The ship's prescribed joints in the MJCF's order, each as value, rate, acceleration (the deck inputs).
+SHIP_JOINTS = ("surge", "sway", "heave", "yaw", "pitch", "roll")
+DECK_INPUTS = tuple(f"{dof}{suffix}" for dof in SHIP_JOINTS for suffix in ("", "_rate", "_acc"))
+_deck_of = operator.attrgetter(*DECK_INPUTS)
 
 
 class MultibodyInputs:
@@ -185,9 +193,9 @@ class CraneMultibodyModel:
         def jid(name: str) -> int:
             return int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)])
 
-        self._ship_dofs = (jid("ship_heave"), jid("ship_pitch"), jid("ship_roll"))
+        self._ship_dofs = tuple(jid(f"ship_{dof}") for dof in SHIP_JOINTS)
         self._crane_dofs = (jid("slew"), jid("boom"), jid("jib"))
-        if self._ship_dofs != (0, 1, 2) or self._crane_dofs != (3, 4, 5):
+        if self._ship_dofs != (0, 1, 2, 3, 4, 5) or self._crane_dofs != (6, 7, 8):
             raise RuntimeError("unexpected joint layout in the generated MJCF")
         self._load_qpos = int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "load")])
         self._load_dof = jid("load")
@@ -197,7 +205,7 @@ class CraneMultibodyModel:
                               for name in ("slew", "boom_cyl", "jib_cyl"))
         if m.nsensordata != N_SENSOR_VALUES:
             raise RuntimeError("unexpected sensor layout in the generated MJCF")
-        self._n_prescribed = 6 if p.locked else 3
+        self._n_prescribed = 9 if p.locked else 6
         # cached views into MuJoCo's buffers: each attribute access would build a new array
         d = self.data
         self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
@@ -286,7 +294,7 @@ class CraneMultibodyModel:
                 angles[i] = clipped
         self._angles0 = tuple(angles)
         self._set_prescribed(0.0)
-        self._qpos[3:6] = angles
+        self._qpos[6:9] = angles
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_comVel(m, d)
@@ -334,8 +342,9 @@ class CraneMultibodyModel:
                      warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """Lift a payload that would start inside the hull onto the deck, level with it."""
         p, inp = self.params, self.inputs
-        rot = ship_rotation(inp.roll, inp.pitch)
-        local = rot.T @ (com - np.array([0.0, 0.0, inp.heave]))
+        rot = ship_rotation(inp.roll, inp.pitch, inp.yaw)
+        origin = np.array([inp.surge, inp.sway, inp.heave])
+        local = rot.T @ (com - origin)
         lx, ly, lz = p.load_size
         half_diag = 0.5 * math.sqrt(lx * lx + ly * ly)
         inside = (abs(local[0]) < p.hull_length / 2 + half_diag and abs(local[1]) < p.hull_beam / 2 + half_diag
@@ -344,7 +353,7 @@ class CraneMultibodyModel:
             return com, quat
         local[2] = p.deck_height + 0.5 * lz
         warnings.append("the hanging payload would start inside the hull: it starts resting on the deck")
-        world = rot @ local + np.array([0.0, 0.0, inp.heave])
+        world = rot @ local + origin
         ship_quat = np.zeros(4)
         mujoco.mju_mat2Quat(ship_quat, rot.flatten())
         return world, ship_quat
@@ -356,31 +365,25 @@ class CraneMultibodyModel:
         return 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s)
 
     def _deck_inputs(self) -> tuple[float, ...]:
-        """The deck inputs in joint order (heave, pitch, roll), each as value, rate, acceleration."""
-        inp = self.inputs
-        return (inp.heave, inp.heave_rate, inp.heave_acc, inp.pitch, inp.pitch_rate, inp.pitch_acc,
-                inp.roll, inp.roll_rate, inp.roll_acc)
+        """The deck inputs in joint order (:data:`SHIP_JOINTS`), each as value, rate, acceleration."""
+        return _deck_of(self.inputs)
 
     def _set_prescribed(self, tau: float, deck: tuple[float, ...] | None = None) -> None:
         """Overwrite the prescribed joints with the deck inputs' Taylor extrapolation at tau."""
-        z, zd, zdd, p, pd, pdd, r, rd, rdd = self._deck_inputs() if deck is None else deck
+        deck = self._deck_inputs() if deck is None else deck
         qpos, qvel, qfrc = self._qpos_mv, self._qvel_mv, self._qfrc_mv
         arm = self._arm
         half = 0.5 * tau * tau
         res = self._residual
-        qpos[0] = z + zd * tau + zdd * half
-        qpos[1] = p + pd * tau + pdd * half
-        qpos[2] = r + rd * tau + rdd * half
-        qvel[0] = zd + zdd * tau
-        qvel[1] = pd + pdd * tau
-        qvel[2] = rd + rdd * tau
-        qfrc[0] = arm * zdd - res[0]
-        qfrc[1] = arm * pdd - res[1]
-        qfrc[2] = arm * rdd - res[2]
-        if self._n_prescribed == 6:
-            qpos[3], qpos[4], qpos[5] = self._angles0
-            qvel[3] = qvel[4] = qvel[5] = 0.0
-            qfrc[3], qfrc[4], qfrc[5] = -res[3], -res[4], -res[5]
+        for i in range(6):
+            x, xd, xdd = deck[3 * i], deck[3 * i + 1], deck[3 * i + 2]
+            qpos[i] = x + xd * tau + xdd * half
+            qvel[i] = xd + xdd * tau
+            qfrc[i] = arm * xdd - res[i]
+        if self._n_prescribed == 9:
+            qpos[6], qpos[7], qpos[8] = self._angles0
+            qvel[6] = qvel[7] = qvel[8] = 0.0
+            qfrc[6], qfrc[7], qfrc[8] = -res[6], -res[7], -res[8]
 
     def _prime_residual(self) -> None:
         """The force the prescribed joints give the rest at the current state (first step's R)."""
@@ -502,11 +505,9 @@ class CraneMultibodyModel:
         # MuJoCo keeps its timestep, so that every master takes the same path with the same h.
         if dt != self._plan_dt and not abs(dt - self._plan_dt) <= 1e-12 * dt:
             self._plan(dt)
-        inp = self.inputs
         # The deck inputs may come from a slower unit (ShipMotion at 10 ms): while they are held,
         # extrapolate from the time they were sampled, not from this step's start.
-        deck = (inp.heave, inp.heave_rate, inp.heave_acc, inp.pitch, inp.pitch_rate, inp.pitch_acc,
-                inp.roll, inp.roll_rate, inp.roll_acc)
+        deck = _deck_of(self.inputs)
         if deck == self._deck_sample:
             age = self._deck_age
         else:
@@ -527,12 +528,14 @@ class CraneMultibodyModel:
         ctrl[i0] = inp.slew_torque
         ctrl[i1] = inp.boom_cyl_force
         ctrl[i2] = inp.jib_cyl_force
-        z, zd, zdd, p, pd, pdd, r, rd, rdd = deck
         arm = self._arm
-        r0, r1, r2 = self._residual
-        qfrc[0] = arm * zdd - r0
-        qfrc[1] = arm * pdd - r1
-        qfrc[2] = arm * rdd - r2
+        r0, r1, r2, r3, r4, r5 = self._residual
+        qfrc[0] = arm * deck[2] - r0
+        qfrc[1] = arm * deck[5] - r1
+        qfrc[2] = arm * deck[8] - r2
+        qfrc[3] = arm * deck[11] - r3
+        qfrc[4] = arm * deck[14] - r4
+        qfrc[5] = arm * deck[17] - r5
         ea, min_length, mass, c2 = self._wire
         rate = inp.wire_length_rate  # _set_wire at tau = 0, written out
         length = inp.wire_length
@@ -553,19 +556,18 @@ class CraneMultibodyModel:
             if self._added_mass != mass:
                 _mj_step1(m, d)
         _mj_step2(m, d)
-        self._residual = (arm * qacc[0] - qfrc[0], arm * qacc[1] - qfrc[1], arm * qacc[2] - qfrc[2])
+        self._residual = (arm * qacc[0] - qfrc[0], arm * qacc[1] - qfrc[1], arm * qacc[2] - qfrc[2],
+                          arm * qacc[3] - qfrc[3], arm * qacc[4] - qfrc[4], arm * qacc[5] - qfrc[5])
         self._clock += dt
         if d.time < self._clock - 0.5 * dt:
             self._diverged()
         # _finish, written out: the deck joints at the step's end, kinematics, outputs
         self._deck_age = t = age + dt
         half = 0.5 * t * t
-        qpos[0] = z + zd * t + zdd * half
-        qpos[1] = p + pd * t + pdd * half
-        qpos[2] = r + rd * t + rdd * half
-        qvel[0] = zd + zdd * t
-        qvel[1] = pd + pdd * t
-        qvel[2] = rd + rdd * t
+        for i in range(6):
+            x, xd, xdd = deck[3 * i], deck[3 * i + 1], deck[3 * i + 2]
+            qpos[i] = x + xd * t + xdd * half
+            qvel[i] = xd + xdd * t
         if self._added_mass != 0.0 or eta != self._water_eta or qpos[self._load_qpos + 2] < eta + self._half_lz:
             self._set_water()
         _mj_step1(m, d)
@@ -590,7 +592,12 @@ class CraneMultibodyModel:
         else:
             tension = 0.0
         s = (eta - v[26] + self._half_lz) / self._lz
-        v += (_atan2(hx - tx, -wz), _atan2(hy - ty, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
+        ex, ey = hx - tx, hy - ty
+        yaw = qpos[3]
+        if yaw != 0.0:  # the wire's angles in the ship's vertical planes
+            cy, sy = math.cos(yaw), math.sin(yaw)
+            ex, ey = cy * ex + sy * ey, cy * ey - sy * ex
+        v += (_atan2(ex, -wz), _atan2(ey, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
               d.ncon > 0, self._crane_energy(dist, length, v[26]))
         self.values = v
         self._primed = True
@@ -643,28 +650,23 @@ class CraneMultibodyModel:
     def _take_residual(self) -> None:
         """R of the substep just taken: the force the prescribed joints gave the rest."""
         arm, qacc, qfrc = self._arm, self._qacc_mv, self._qfrc_mv
-        if self._n_prescribed == 3:
-            self._residual = [arm * qacc[0] - qfrc[0], arm * qacc[1] - qfrc[1], arm * qacc[2] - qfrc[2]]
-        else:
-            self._residual = [arm * qacc[i] - qfrc[i] for i in range(6)]
+        self._residual = [arm * qacc[i] - qfrc[i] for i in range(self._n_prescribed)]
 
     def _finish(self, tau: float, deck_tau: float | None = None, deck: tuple[float, ...] | None = None) -> None:
         """Prescribed joints to their values at deck_tau (default tau), kinematics, outputs.
 
         Only the joints' values: their force is written where the next step starts."""
-        z, zd, zdd, p, pd, pdd, r, rd, rdd = self._deck_inputs() if deck is None else deck
+        deck = self._deck_inputs() if deck is None else deck
         t = tau if deck_tau is None else deck_tau
         half = 0.5 * t * t
         qpos, qvel = self._qpos_mv, self._qvel_mv
-        qpos[0] = z + zd * t + zdd * half
-        qpos[1] = p + pd * t + pdd * half
-        qpos[2] = r + rd * t + rdd * half
-        qvel[0] = zd + zdd * t
-        qvel[1] = pd + pdd * t
-        qvel[2] = rd + rdd * t
+        for i in range(6):
+            x, xd, xdd = deck[3 * i], deck[3 * i + 1], deck[3 * i + 2]
+            qpos[i] = x + xd * t + xdd * half
+            qvel[i] = xd + xdd * t
         if self._locked:
-            qpos[3], qpos[4], qpos[5] = self._angles0
-            qvel[3] = qvel[4] = qvel[5] = 0.0
+            qpos[6], qpos[7], qpos[8] = self._angles0
+            qvel[6] = qvel[7] = qvel[8] = 0.0
         # dry and staying dry (no added mass to take off): the water forces stay zero
         eta = self.inputs.wave_elevation
         if self._added_mass != 0.0 or eta != self._water_eta or qpos[self._load_qpos + 2] < eta + self._half_lz:
@@ -694,7 +696,12 @@ class CraneMultibodyModel:
         else:
             tension = 0.0
         s = (self._water_eta - v[26] + self._half_lz) / self._lz
-        v += (_atan2(hx - tx, -wz), _atan2(hy - ty, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
+        ex, ey = hx - tx, hy - ty
+        yaw = qpos[3]
+        if yaw != 0.0:  # the wire's angles in the ship's vertical planes
+            cy, sy = math.cos(yaw), math.sin(yaw)
+            ex, ey = cy * ex + sy * ey, cy * ey - sy * ex
+        v += (_atan2(ex, -wz), _atan2(ey, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
               self.data.ncon > 0, self._crane_energy(dist, length, v[26]))
         self.values = v
         self._primed = True
@@ -713,9 +720,12 @@ class CraneMultibodyModel:
         prescribed = 0.0
         for i in range(self._n_prescribed):
             prescribed += qvel[i] * qvel[i]
-        zd, pd, rd = qvel[0], qvel[1], qvel[2]
-        # the ship body: mass 1 at the heave slide's origin, unit inertia (so |omega|^2 is frame-free)
-        ship = 0.5 * (zd * zd + pd * pd + rd * rd) + self._ship_weight * self._qpos_mv[0]
+        xd, yd, zd, wd, pd, rd = qvel[0], qvel[1], qvel[2], qvel[3], qvel[4], qvel[5]
+        # the ship body: mass 1 at the slides' origin, unit inertia (so |omega|^2 is frame-free); its
+        # angular velocity yaw' e_z + pitch' Rz e_y + roll' Rz Ry e_x has |w|^2 = sum of squares -
+        # 2 sin(pitch) yaw' roll'
+        omega2 = wd * wd + pd * pd + rd * rd - 2.0 * math.sin(self._qpos_mv[4]) * wd * rd
+        ship = 0.5 * (xd * xd + yd * yd + zd * zd + omega2) + self._ship_weight * self._qpos_mv[2]
         energy = self._energy_mv[0] + self._energy_mv[1] - 0.5 * arm * prescribed - ship
         if self._added_mass != 0.0:
             energy -= self._added_mass * self.params.gravity * load_z
