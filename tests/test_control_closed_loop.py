@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.special import j1
 
 from orchestrator.build import ensure_fmu
 from orchestrator.compliance import check_fmu
@@ -216,3 +217,35 @@ def test_antisway_settles_at_the_bound_the_crane_s_tip_speed_sets(system):
 # ---------------------------------------------------------------------- FMU compliance
 def test_crane_controller_fmu_is_compliant():
     assert check_fmu(ensure_fmu("CraneController"), stop_time=1.0, step_size=0.01) == []
+
+
+# ---------------------------------------------------------------------- the lever arm
+def _first_harmonic(t: np.ndarray, x: np.ndarray, omega: float) -> float:
+    """Amplitude of the omega component of x over whole periods (least squares with a constant)."""
+    basis = np.column_stack([np.cos(omega * t), np.sin(omega * t), np.ones_like(t)])
+    c, *_ = np.linalg.lstsq(basis, x, rcond=None)
+    return float(math.hypot(c[0], c[1]))
+
+
+@pytest.mark.parametrize("lever_arm", [False, True], ids=["MRU heave as the tip's", "lever-arm corrected"])
+def test_heave_compensation_by_crane_under_roll_leaves_the_lever_arm_term_unless_corrected(system, lever_arm):
+    # A 0.05 rad / 10 s roll and no heave: the tip, 8 m to starboard of the MRU's point (the
+    # reference point), rises and falls by y sin(roll), first harmonic 2 J1(A) |y| = 0.39996 m
+    # (r w = 0.25 m/s of it as velocity). Taking the MRU's heave (0) for the tip's holds the
+    # tip still on the deck, so the whole term stays; the correction compensates it.
+    roll, period = 0.05, 10.0
+    omega = 2.0 * math.pi / period
+    a = _run(system, 20.0, {"ship.heave.amplitude": 0.0, "ship.roll.amplitude": roll, "ship.roll.period": period,
+                            "control.mode.ahc": 1, "control.ahc.lever_arm": lever_arm},
+             ["crane.tip.z", "crane.tip.y"])
+    window = a["time"] >= 10.0
+    amplitude = _first_harmonic(a["time"][window], a["crane.tip.z"][window], omega)
+    lever = abs(float(np.mean(a["crane.tip.y"][window])))  # 8.0 m: the tip over the crane's base, slew 0
+    analytic = 2.0 * j1(roll) * lever  # the first harmonic of lever * sin(roll sin(w t))
+    if not lever_arm:
+        # 1 %: measured 0.40064 m against 0.39965 m (0.25 %: the ideal actuators' tracking)
+        assert amplitude == pytest.approx(analytic, rel=0.01)
+    else:
+        # What heave compensation by crane leaves of a heave with ideal actuators, 0.7 % (its
+        # efficiency 0.993, docs/physics.md#kpis): measured 3.0 mm, 0.74 % of the term; bound 2 %.
+        assert amplitude < 0.02 * analytic

@@ -308,7 +308,8 @@ def test_the_papers_wire_rule_alone_does_no_net_work_on_a_pendulum():
 
 # ---------------------------------------------------------------------- the FMU slave
 _CONTRACT_INPUTS = {"cmd.vx", "cmd.vy", "cmd.vz", "cmd.winch_speed", "mode.ahc", "mode.antisway",
-                    "mru.heave", "mru.heave_rate", "wire.length"}
+                    "mru.heave", "mru.heave_rate", "mru.roll", "mru.roll_rate", "mru.pitch", "mru.pitch_rate",
+                    "wire.length"}
 _CRANE_OUTPUTS = {"slew.angle", "slew.rate", "boom.angle", "boom.rate", "jib.angle", "jib.rate",
                   "boom_cyl.stroke", "jib_cyl.stroke", "tip.x", "tip.y", "tip.z", "tip.vx", "tip.vy", "tip.vz",
                   "load.x", "load.y", "load.z", "load.vx", "load.vy", "load.vz", "base.z", "sway.x", "sway.y",
@@ -412,3 +413,31 @@ def test_slave_demands_are_the_models_from_the_same_inputs():
         assert (slave.slew_rate_ref, slave.boom_cyl_velocity_ref, slave.jib_cyl_velocity_ref,
                 slave.wire_speed_ref) == (out.slew_rate_ref, out.boom_cyl_velocity_ref, out.jib_cyl_velocity_ref,
                                           out.wire_speed_ref)
+
+
+def test_the_lever_arm_is_the_tips_rise_through_roll_and_pitch_against_the_mrus_point():
+    from units.common.crane_geometry import ship_to_world
+
+    mru = (2.0, 1.0, -3.0)
+    model = CraneControllerModel(ControllerParams(mru_position=mru))
+    angles = (0.4, 0.7, -1.1)
+    tip = np.asarray(DEFAULT_GEOMETRY.base_position) + DEFAULT_GEOMETRY.tip_position(angles)
+    small = ControllerInputs(mru_roll=1e-6, mru_pitch=-2e-6, mru_roll_rate=0.03, mru_pitch_rate=-0.02)
+    rise, rate = model.lever_arm(small, *angles)
+    dy, dx = tip[1] - mru[1], tip[0] - mru[0]
+    # small angles: y roll - x pitch of the lever arm, to the second-order term (1e-10 m)
+    assert rise == pytest.approx(dy * 1e-6 - dx * -2e-6, abs=1e-10)
+    # and y roll' - x pitch' to the terms in z angle rate (25 m x 2e-6 x 0.03 = 1.5e-6 m/s)
+    assert rate == pytest.approx(dy * 0.03 - dx * -0.02, abs=5e-6)
+    # large angles: exactly the height the full rotation gives the two points (1e-12 m)
+    big = ControllerInputs(mru_roll=0.2, mru_pitch=-0.15)
+    rise, _ = model.lever_arm(big, *angles)
+    expected = (ship_to_world(tip, 0.0, 0.2, -0.15)[2] - tip[2]) - (ship_to_world(mru, 0.0, 0.2, -0.15)[2] - mru[2])
+    assert rise == pytest.approx(expected, abs=1e-12)
+    # switched off, the MRU's heave is the tip's: roll and pitch change nothing
+    joints = {"slew_angle": angles[0], "boom_angle": angles[1], "jib_angle": angles[2], "mru_heave": 0.3}
+    off = CraneControllerModel(ControllerParams(ahc_lever_arm=False))
+    level = off.tip_heave(ControllerInputs(**joints))
+    assert off.tip_heave(ControllerInputs(**joints, mru_roll=0.2, mru_pitch=-0.15)) == level
+    assert model.tip_heave(ControllerInputs(**joints, mru_roll=0.2, mru_pitch=-0.15)) == pytest.approx(
+        level + model.lever_arm(ControllerInputs(mru_roll=0.2, mru_pitch=-0.15), *angles)[0], abs=1e-12)

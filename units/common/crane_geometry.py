@@ -156,6 +156,22 @@ def ship_to_world(point_ship: np.ndarray | Vec3, heave: float, roll: float, pitc
     return ship_rotation(roll, pitch, yaw) @ np.asarray(point_ship, dtype=float) + np.array([surge, sway, heave])
 
 
+def point_rise(point: np.ndarray | Vec3, roll: float, pitch: float, roll_rate: float = 0.0,
+               pitch_rate: float = 0.0) -> tuple[float, float]:
+    """How far a ship-fixed point rises through the ship's rotation, and how fast (m, m/s).
+
+    The height of ``R r`` less the point's own ``z``, ``R = Rz(yaw) Ry(pitch) Rx(roll)``, whose
+    bottom row does not depend on yaw: ``-sin(p) x + cos(p) sin(r) y + cos(p) cos(r) z - z``,
+    ``y roll - x pitch`` for small angles; the rate by the chain rule. The lever-arm term of
+    heave compensation (docs/physics.md, CraneController).
+    """
+    x, y, z = (float(c) for c in point)
+    sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
+    rise = -sp * x + cp * sr * y + cp * cr * z - z
+    rate = (cp * cr * y - cp * sr * z) * roll_rate - (cp * x + sp * sr * y + sp * cr * z) * pitch_rate
+    return rise, rate
+
+
 def _dh(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     ct, st = math.cos(theta), math.sin(theta)
     ca, sa = math.cos(alpha), math.sin(alpha)

@@ -54,6 +54,10 @@ _INPUTS = (
     ("wire.length", "m", "Paid-out wire length"),
     ("mru.heave", "m", "Heave as the MRU reports it"),
     ("mru.heave_rate", "m/s", "Heave rate as the MRU reports it"),
+    ("mru.roll", "rad", "Roll as the MRU reports it (for the lever arm of heave compensation)"),
+    ("mru.roll_rate", "rad/s", "Roll rate as the MRU reports it"),
+    ("mru.pitch", "rad", "Pitch as the MRU reports it (for the lever arm of heave compensation)"),
+    ("mru.pitch_rate", "rad/s", "Pitch rate as the MRU reports it"),
 )
 assert tuple(name.replace(".", "_") for name, _, _ in _INPUTS) == INPUT_NAMES
 
@@ -139,6 +143,12 @@ class CraneController(CranesimSlave):
           description="Wire-length modulation: 1 tension-phased (pay out near the bottom of the swing, pay in "
                       "near its ends: takes energy out); 0 the paper's rule (shorten swinging out, lengthen "
                       "swinging in), which on its own does no net work on a pendulum")
+        d("ahc.lever_arm", "parameter", _DEFAULTS.ahc_lever_arm,
+          description="Heave compensation takes the tip's rise through the MRU's roll and pitch (the lever arm "
+                      "from the MRU's point to the tip) into account; false: the MRU's heave is taken as the tip's")
+        for axis, value in zip("xyz", _DEFAULTS.mru_position, strict=True):
+            d(f"ahc.mru_{axis}", "parameter", value, unit="m",
+              description=f"Ship-frame {axis} of the point whose heave the MRU reports (the ship's mru.{axis})")
 
         self._model: CraneControllerModel | None = None
         self._state = ControllerState()
@@ -159,7 +169,9 @@ class CraneController(CranesimSlave):
             else:
                 values[source] = value
         return ControllerParams(limits=KinematicLimits(**limits), antisway_measure=int(self.antisway_measure),
-                                antisway_wire_law=int(self.antisway_wire_law), **values)
+                                antisway_wire_law=int(self.antisway_wire_law), ahc_lever_arm=bool(self.ahc_lever_arm),
+                                mru_position=(float(self.ahc_mru_x), float(self.ahc_mru_y), float(self.ahc_mru_z)),
+                                **values)
 
     def setup_experiment(self, start_time: float, stop_time: float | None, tolerance: float | None) -> None:
         self._start_time = float(start_time or 0.0)

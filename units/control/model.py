@@ -14,9 +14,12 @@ One sample builds a tip velocity in the ship frame and turns it into actuator de
 * ``v_operator``: the joystick (``cmd.vx, cmd.vy, cmd.vz``), its changes limited to
   ``cmd_max_acc`` so a joystick step does not hit the crane (and the payload) as a jerk.
 * Heave compensation by crane (eq. 5): ``v_ahc_crane = -v_heave + k (z_ref - z_tip)``.
-  ``v_heave`` is the MRU's heave rate; ``z_tip`` the tip's heave estimated from the MRU
-  heave plus the tip height the joint angles give (so the controller sees the motion as
-  the MRU reports it, not the true one). The position term stops the drift an
+  ``v_heave`` is the tip's heave rate and ``z_tip`` its height, estimated from the MRU: its
+  heave, plus the tip height the joint angles give, plus (``ahc_lever_arm``) the lever-arm
+  term, what the MRU's roll and pitch raise the tip by against the MRU's own point,
+  ``rise(r_tip) - rise(r_mru)`` (:func:`units.common.crane_geometry.point_rise`, exact in the
+  angles; yaw does not move a point vertically) and its rate. So the controller sees the
+  motion as the MRU reports it, not the true one. The position term stops the drift an
   integrated velocity error would leave; ``z_ref`` follows the operator's ``cmd.vz``.
 * Heave compensation by winch: the winch pays out the heave speed (the crane tip rises
   with the ship, the wire pays out), ``v_wire = v_heave + k (z_load - z_ref)``, with the
@@ -67,7 +70,7 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-from units.common.crane_geometry import DEFAULT_GEOMETRY, CraneGeometry
+from units.common.crane_geometry import DEFAULT_GEOMETRY, CraneGeometry, point_rise
 from units.control.kinematics import KinematicLimits, TipKinematics
 
 AHC_OFF, AHC_CRANE, AHC_WINCH = 0, 1, 2
@@ -78,7 +81,7 @@ INPUT_NAMES = (
     "cmd_vx", "cmd_vy", "cmd_vz", "cmd_winch_speed", "mode_ahc", "mode_antisway",
     "slew_angle", "boom_angle", "jib_angle", "boom_cyl_stroke", "jib_cyl_stroke",
     "tip_x", "tip_y", "tip_vx", "tip_vy", "load_x", "load_y", "load_vx", "load_vy", "sway_x", "sway_y",
-    "wire_length", "mru_heave", "mru_heave_rate",
+    "wire_length", "mru_heave", "mru_heave_rate", "mru_roll", "mru_roll_rate", "mru_pitch", "mru_pitch_rate",
 )
 OUTPUT_NAMES = ("slew_rate_ref", "boom_cyl_velocity_ref", "jib_cyl_velocity_ref", "wire_speed_ref")
 
@@ -117,6 +120,10 @@ class ControllerParams:
     """Payload-height feedback of heave compensation by winch (1/s)."""
     ahc_transition_time: float = 2.0
     """Time a heave compensation mode takes to blend in or out (s); 0: at once."""
+    ahc_lever_arm: bool = True
+    """Add the tip's rise through the MRU's roll and pitch to the MRU's heave (the lever arm)."""
+    mru_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Ship-frame point whose heave the MRU reports (the ship's ``mru.x``, ``mru.y``, ``mru.z``), m."""
     antisway_vmax: float = 1.5
     """Largest tip speed anti-sway demands (m/s): eq. (7)'s v_max."""
     antisway_damping_ratio: float = 1.5
@@ -240,6 +247,7 @@ class CraneControllerModel:
         self.params = params or ControllerParams()
         self.kinematics = TipKinematics(self.params.geometry, self.params.limits)
         g = self.params.geometry
+        self._base = tuple(float(c) for c in g.base_position)
         self._base_z = float(g.base_position[2])
         self._pedestal, self._l2, self._l3 = g.pedestal_height, g.boom_length, g.jib_length
 
@@ -252,8 +260,32 @@ class CraneControllerModel:
         return self._pedestal + self._l2 * math.sin(t2) + self._l3 * math.sin(t2 + t3)
 
     def tip_heave(self, inp: ControllerInputs) -> float:
-        """Tip height estimate: MRU heave plus the tip's height in the ship frame (m)."""
-        return float(inp.mru_heave) + self._base_z + self._tip_height(float(inp.boom_angle), float(inp.jib_angle))
+        """Tip height estimate: MRU heave plus the tip's height in the ship frame, plus the lever
+        arm with ``ahc_lever_arm`` (m)."""
+        t1, t2, t3 = float(inp.slew_angle), float(inp.boom_angle), float(inp.jib_angle)
+        return self._tip_motion(inp, t1, t2, t3)[0] + self._base_z + self._tip_height(t2, t3)
+
+    def lever_arm(self, inp: ControllerInputs, t1: float, t2: float, t3: float) -> tuple[float, float]:
+        """What the MRU's roll and pitch raise the tip by against the MRU's point, and its rate (m, m/s)."""
+        roll, roll_rate = float(inp.mru_roll), float(inp.mru_roll_rate)
+        pitch, pitch_rate = float(inp.mru_pitch), float(inp.mru_pitch_rate)
+        reach = self._l2 * math.cos(t2) + self._l3 * math.cos(t2 + t3)
+        bx, by, bz = self._base
+        tip = (bx + math.cos(t1) * reach, by + math.sin(t1) * reach, bz + self._tip_height(t2, t3))
+        rise, rate = point_rise(tip, roll, pitch, roll_rate, pitch_rate)
+        mru = self.params.mru_position
+        if mru != (0.0, 0.0, 0.0):
+            rise0, rate0 = point_rise(mru, roll, pitch, roll_rate, pitch_rate)
+            rise, rate = rise - rise0, rate - rate0
+        return rise, rate
+
+    def _tip_motion(self, inp: ControllerInputs, t1: float, t2: float, t3: float) -> tuple[float, float]:
+        """The tip's heave and heave rate from the MRU (m, m/s; its height in the ship frame apart)."""
+        heave, rate = float(inp.mru_heave), float(inp.mru_heave_rate)
+        if self.params.ahc_lever_arm:
+            rise, rise_rate = self.lever_arm(inp, t1, t2, t3)
+            heave, rate = heave + rise, rate + rise_rate
+        return heave, rate
 
     def sway_offset(self, inp: ControllerInputs) -> tuple[float, float]:
         """Horizontal offset of the swinging payload from the tip, ``e`` (m)."""
@@ -344,8 +376,8 @@ class CraneControllerModel:
 
         # Heave as the controller can know it: the MRU plus the crane's own joint angles.
         t1, t2, t3 = float(inp.slew_angle), float(inp.boom_angle), float(inp.jib_angle)
-        v_heave = float(inp.mru_heave_rate)
-        z_tip = float(inp.mru_heave) + self._base_z + self._tip_height(t2, t3)
+        heave, v_heave = self._tip_motion(inp, t1, t2, t3)
+        z_tip = heave + self._base_z + self._tip_height(t2, t3)
         z_load = z_tip - float(inp.wire_length)
         if first or ramp_crane == 0.0:
             state.z_ref_crane = z_tip
