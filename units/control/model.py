@@ -61,7 +61,8 @@ that is on at the first sample blends in the same way: the crane starts still.
 
 Signs: ``wire.speed_ref`` and ``cmd.winch_speed`` are positive when paying out (lowering
 the payload). Positions are world frame (as CraneMultibody gives them), velocities and
-commands ship frame; with no yaw their horizontal axes coincide.
+commands ship frame; their horizontal axes differ by the ship's yaw, which this takes as
+zero (an error of the order of the yaw angle, a few hundredths of a radian at sea).
 """
 
 from __future__ import annotations

@@ -2,16 +2,18 @@
 
 Two kinds (``MruParameters.kind``):
 
-* 0, ideal: the true vertical motion of the monitoring point, optionally delayed and with
-  seeded white noise added. Delay and noise are functions of time, so the output does
-  not depend on the step size.
+* 0, ideal: the true motion of the monitoring point (heave, surge, sway) and the ship's
+  angles, each with its rate, optionally delayed and with seeded white noise added (a stream
+  per channel). Delay and noise are functions of time, so the output does not depend on
+  the step size.
 * 1, double integration: like a real MRU, heave is estimated by integrating the measured
   vertical acceleration (true value + bias + seeded noise) twice through a band-limited
   filter. A plain double integrator turns any accelerometer bias into a quadratic drift;
   the filter's high-pass part rejects it, and its zeros are placed so that the phase and
   gain errors in the wave band are of third order in ``T_wave / T_filter`` (a
   "phase-compensated" heave filter; real MRUs additionally adapt ``T_filter`` to the sea).
-  It starts from rest at the start time and has to settle, as a real one does.
+  It starts from rest at the start time and has to settle, as a real one does. The other
+  five channels are as in kind 0.
 
 Heave filter (``wc = 2 pi / filter_period``), from acceleration to heave estimate:
 ``H(s) = s (s^2 + 5 wc s + 10 wc^2) / (s + wc)^5``, so the estimate relates to the true
