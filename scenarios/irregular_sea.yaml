@@ -16,11 +16,8 @@ parameters:
   ship.rao.pitch.gain: 0.3
   ship.rao.roll.gain: 0.3
   ship.mru.kind: 1
-  # The controller compensates the MRU's heave as if it were the jib tip's: the MRU point is
-  # put where the tip is in this attitude (the controller has no lever-arm correction yet).
-  ship.mru.x: 32.9
-  ship.mru.y: -8.0
-  ship.mru.z: 18.2
+  # The MRU measures at the ship's reference point; the controller adds the lever arm from
+  # there to the jib tip through the MRU's roll and pitch (control.ahc.lever_arm, on by default).
 operator:
   control.mode.ahc: [[0, 2]]
   control.mode.antisway: [[0, 1]]
