@@ -8,12 +8,12 @@ what this module generates, so a unit's changed interface cannot leave a stale s
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from orchestrator.catalog import project_units
 from orchestrator.ssp import PowerBond, SystemStructure
 from orchestrator.wiring import InstanceSpec, compose, write_system
+from units.common.crane_geometry import DEFAULT_ATTITUDE as CRANE_DEFAULT_ATTITUDE
 
 SYSTEMS_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "systems"
 BASE_STEP = 0.001
@@ -21,7 +21,8 @@ CONTROL_STEP = 0.01  # the controller is sampled at 10 ms (issue 7)
 # The ship's motion is smooth at wave periods; the crane extrapolates the held deck motion
 # from its rates and accelerations (2nd order): 1.1e-7 m deck error against a 1 ms ship.
 SHIP_STEP = 0.01
-DEFAULT_ATTITUDE = (0.0, math.pi / 4, -math.pi / 3)  # CraneMultibody's slew/boom/jib angle0 defaults
+# CraneMultibody's slew/boom/jib angle0 defaults, defined once with the crane's geometry
+DEFAULT_ATTITUDE = CRANE_DEFAULT_ATTITUDE
 OPERATOR_INPUTS = ("control.cmd.vx", "control.cmd.vy", "control.cmd.vz", "control.cmd.winch_speed",
                    "control.mode.ahc", "control.mode.antisway")
 

@@ -156,6 +156,31 @@ def ship_to_world(point_ship: np.ndarray | Vec3, heave: float, roll: float, pitc
     return ship_rotation(roll, pitch, yaw) @ np.asarray(point_ship, dtype=float) + np.array([surge, sway, heave])
 
 
+DEFAULT_ATTITUDE: tuple[float, float, float] = (0.0, math.pi / 4, -math.pi / 3)
+"""Slew, boom and jib angles (rad) the crane starts at unless told otherwise: boom forward at
+45 degrees, jib knuckled down 60 degrees (tip 22.9 m out, 14.2 m above the crane base). The
+one definition: CraneMultibody's ``*.angle0`` defaults, its holding efforts' start values and
+the shipped systems (``orchestrator/shipped.py``) take it from here."""
+
+
+def arm_jacobian_rows(t1: float, t2: float, t3: float, a2: float,
+                      a3: float) -> tuple[tuple[float, float, float], ...]:
+    """The paper's eq. (1) for the point ``a2`` along the boom and then ``a3`` along the jib:
+    ``d(point in frame 0) / d(theta1, theta2, theta3)``, rows x, y, z, as nested tuples.
+
+    With ``(a2, a3) = (L2, L3)`` it is the tip's Jacobian (:meth:`CraneGeometry.jacobian`, the
+    controller's resolved rates); with a link's centre of mass it is what the statics' virtual
+    work needs. The one formula every unit evaluates, so all round alike.
+    """
+    s1, c1 = math.sin(t1), math.cos(t1)
+    reach = a2 * math.cos(t2) + a3 * math.cos(t2 + t3)
+    rise = a2 * math.sin(t2) + a3 * math.sin(t2 + t3)
+    s23 = math.sin(t2 + t3)
+    return ((-s1 * reach, -c1 * rise, -a3 * c1 * s23),
+            (c1 * reach, -s1 * rise, -a3 * s1 * s23),
+            (0.0, reach, a3 * math.cos(t2 + t3)))
+
+
 def point_rise(point: np.ndarray | Vec3, roll: float, pitch: float, roll_rate: float = 0.0,
                pitch_rate: float = 0.0) -> tuple[float, float]:
     """How far a ship-fixed point rises through the ship's rotation, and how fast (m, m/s).
@@ -276,18 +301,9 @@ class CraneGeometry:
         return ship_to_world(self.base_position, heave, roll, pitch)
 
     def jacobian(self, theta: np.ndarray | tuple[float, float, float]) -> np.ndarray:
-        """The paper's eq. (1): d(tip in frame 0)/d(theta1, theta2, theta3)."""
+        """The paper's eq. (1): d(tip in frame 0)/d(theta1, theta2, theta3) (:func:`arm_jacobian_rows`)."""
         t1, t2, t3 = (float(t) for t in theta)
-        L2, L3 = self.boom_length, self.jib_length
-        s1, c1 = math.sin(t1), math.cos(t1)
-        reach = L2 * math.cos(t2) + L3 * math.cos(t2 + t3)
-        rise = L2 * math.sin(t2) + L3 * math.sin(t2 + t3)
-        s23 = math.sin(t2 + t3)
-        return np.array([
-            [-s1 * reach, -c1 * rise, -L3 * c1 * s23],
-            [c1 * reach, -s1 * rise, -L3 * s1 * s23],
-            [0.0, reach, L3 * math.cos(t2 + t3)],
-        ])
+        return np.array(arm_jacobian_rows(t1, t2, t3, self.boom_length, self.jib_length))
 
     # ------------------------------------------------------------------ cylinders
     def boom_cylinder_length(self, theta2: float) -> float:

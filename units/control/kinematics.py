@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from units.common.crane_geometry import DEFAULT_GEOMETRY, CraneGeometry
+from units.common.crane_geometry import DEFAULT_GEOMETRY, CraneGeometry, arm_jacobian_rows
 
 
 @dataclass(frozen=True)
@@ -159,15 +159,8 @@ class TipKinematics:
 
     # ------------------------------------------------------------------ maps
     def _jacobian_rows(self, t1: float, t2: float, t3: float) -> tuple[tuple[float, float, float], ...]:
-        """:meth:`CraneGeometry.jacobian` as nested tuples, term for term (same rounding)."""
-        l3 = self._l3
-        s1, c1 = math.sin(t1), math.cos(t1)
-        reach = self._l2 * math.cos(t2) + l3 * math.cos(t2 + t3)
-        rise = self._l2 * math.sin(t2) + l3 * math.sin(t2 + t3)
-        s23 = math.sin(t2 + t3)
-        return ((-s1 * reach, -c1 * rise, -l3 * c1 * s23),
-                (c1 * reach, -s1 * rise, -l3 * s1 * s23),
-                (0.0, reach, l3 * math.cos(t2 + t3)))
+        """:meth:`CraneGeometry.jacobian` as nested tuples: the same function (same rounding)."""
+        return arm_jacobian_rows(t1, t2, t3, self._l2, self._l3)
 
     def jacobian(self, theta: np.ndarray | tuple[float, float, float]) -> np.ndarray:
         """The paper's eq. (1) at joint angles theta (the geometry's own definition)."""

@@ -17,13 +17,14 @@ from typing import Any
 
 from pythonfmu.enums import Fmi2Status
 
+from units.common.crane_geometry import DEFAULT_ATTITUDE
 from units.common.fmu_base import CranesimSlave
 from units.mechanics.model import SLOT, CraneMultibodyModel, initial_values
 from units.mechanics.params import INTEGRATORS, MultibodyParams
 from units.mechanics.statics import static_cylinder_forces
 
 _DEFAULTS = MultibodyParams()
-_DEFAULT_ANGLES = (0.0, math.pi / 4, -math.pi / 3)
+_DEFAULT_ANGLES = DEFAULT_ATTITUDE
 
 # (FMU output name, unit, what): the efforts that hold the crane and its hanging payload still at
 # the start attitude. Actuator units take their start efforts from these during initialization,
@@ -108,9 +109,10 @@ class CraneMultibody(CranesimSlave):
         par("wire.EA", "parameter", d.wire_EA, unit="N", description="Wire axial stiffness E*A", minimum=1.0)
         par("wire.damping_ratio", "parameter", d.wire_damping_ratio, unit="1",
             description="Wire damping as a fraction of critical: c = xi*2*sqrt(k*m)", minimum=0.0)
-        par("slew.angle0", "parameter", 0.0, unit="rad", description="Initial slew angle")
-        par("boom.angle0", "parameter", math.pi / 4, unit="rad", description="Initial boom angle (end stops apply)")
-        par("jib.angle0", "parameter", -math.pi / 3, unit="rad",
+        par("slew.angle0", "parameter", _DEFAULT_ANGLES[0], unit="rad", description="Initial slew angle")
+        par("boom.angle0", "parameter", _DEFAULT_ANGLES[1], unit="rad",
+            description="Initial boom angle (end stops apply)")
+        par("jib.angle0", "parameter", _DEFAULT_ANGLES[2], unit="rad",
             description="Initial jib angle relative to the boom (end stops apply)")
         par("sway.x0", "parameter", 0.0, unit="rad", description="Initial wire angle in the x-z plane")
         par("sway.y0", "parameter", 0.0, unit="rad", description="Initial wire angle in the y-z plane")

@@ -48,7 +48,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from units.common.crane_geometry import ship_rotation
+from units.common.crane_geometry import DEFAULT_ATTITUDE, ship_rotation
 from units.mechanics.mjcf import build_mjcf
 from units.mechanics.params import MultibodyParams
 
@@ -266,8 +266,8 @@ class CraneMultibodyModel:
         self.inputs = inputs
 
     # ------------------------------------------------------------------ set-up
-    def reset(self, slew: float = 0.0, boom: float = math.pi / 4, jib: float = -math.pi / 3,
-              sway_x: float = 0.0, sway_y: float = 0.0) -> list[str]:
+    def reset(self, slew: float = DEFAULT_ATTITUDE[0], boom: float = DEFAULT_ATTITUDE[1],
+              jib: float = DEFAULT_ATTITUDE[2], sway_x: float = 0.0, sway_y: float = 0.0) -> list[str]:
         """Initial state from the current inputs (ship pose, wire length) and initial angles.
 
         The payload hangs still at its static stretch below the tip, or at the sway angles

@@ -8,25 +8,15 @@ who needs the forces a crane attitude takes (hydraulic sizing, controller feed-f
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from units.common.crane_geometry import ship_rotation
+from units.common.crane_geometry import arm_jacobian_rows, ship_rotation
 from units.mechanics.params import MultibodyParams
 
 
-def _point_jacobian(theta: tuple[float, float, float], h: float, a2: float, a3: float) -> np.ndarray:
-    """d/dtheta of the point at a2 along the boom then a3 along the jib (frame 0); eq. (1) shape."""
-    t1, t2, t3 = theta
-    s1, c1 = math.sin(t1), math.cos(t1)
-    reach = a2 * math.cos(t2) + a3 * math.cos(t2 + t3)
-    rise = a2 * math.sin(t2) + a3 * math.sin(t2 + t3)
-    return np.array([
-        [-s1 * reach, -c1 * rise, -a3 * c1 * math.sin(t2 + t3)],
-        [c1 * reach, -s1 * rise, -a3 * s1 * math.sin(t2 + t3)],
-        [0.0, reach, a3 * math.cos(t2 + t3)],
-    ])
+def _point_jacobian(theta: tuple[float, float, float], a2: float, a3: float) -> np.ndarray:
+    """d/dtheta of the point at a2 along the boom then a3 along the jib (frame 0): eq. (1)."""
+    return np.array(arm_jacobian_rows(*theta, a2, a3))
 
 
 def static_joint_torques(params: MultibodyParams, theta: tuple[float, float, float], hook_load: float,
@@ -39,10 +29,10 @@ def static_joint_torques(params: MultibodyParams, theta: tuple[float, float, flo
     g = params.geometry
     theta = tuple(float(t) for t in theta)
     down = ship_rotation(roll, pitch).T @ np.array([0.0, 0.0, -1.0])  # world down in frame 0
-    L2, L3, h = g.boom_length, g.jib_length, g.pedestal_height
-    weight = (params.gravity * params.boom_mass * _point_jacobian(theta, h, 0.5 * L2, 0.0)
-              + params.gravity * params.jib_mass * _point_jacobian(theta, h, L2, 0.5 * L3)
-              + hook_load * _point_jacobian(theta, h, L2, L3))
+    L2, L3 = g.boom_length, g.jib_length
+    weight = (params.gravity * params.boom_mass * _point_jacobian(theta, 0.5 * L2, 0.0)
+              + params.gravity * params.jib_mass * _point_jacobian(theta, L2, 0.5 * L3)
+              + hook_load * _point_jacobian(theta, L2, L3))
     return -(weight.T @ down)
 
 

@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from units.common.crane_geometry import DEFAULT_ATTITUDE
 from units.mechanics.holding import HoldingActuators
 from units.mechanics.model import CraneMultibodyModel, MultibodyInputs
 from units.mechanics.params import MultibodyParams
@@ -21,7 +22,7 @@ from units.mechanics.statics import static_cylinder_forces
 
 OVER_SIDE = (-math.pi / 2, math.pi / 3, -math.pi / 6)
 """Slew, boom, jib: boom to starboard, tip 18.4 m outboard of the crane and 29.9 m above the sea."""
-OVER_DECK = (0.0, math.pi / 4, -math.pi / 3)
+OVER_DECK = DEFAULT_ATTITUDE
 """Slew, boom, jib: boom forward along the deck, tip 14.2 m above the deck at x = 32.9 m."""
 
 Drive = Callable[[float, MultibodyInputs], None]
