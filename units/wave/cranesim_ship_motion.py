@@ -211,7 +211,7 @@ class ShipMotion(CranesimSlave):
 
     def _publish(self) -> None:
         assert self._data is not None
-        # Plain instance attributes (no descriptors): one dict update is cheaper than 12 setattr.
+        # Plain instance attributes (no descriptors): one dict update is cheaper than 31 setattr.
         self.__dict__.update(zip(self._output_attrs, self._data.outputs.tolist(), strict=True))
 
     # ------------------------------------------------------------------ stepping
