@@ -40,7 +40,8 @@ def _run(model: CraneMultibodyModel, seconds: float, drive=None) -> np.ndarray:
     return np.asarray(energy)
 
 
-def test_the_energy_output_counts_the_crane_and_payload_bodies_and_the_wire_not_the_moving_ship():
+@pytest.mark.parametrize("locked", [True, False], ids=["locked crane", "free crane (the lean step)"])
+def test_the_energy_output_counts_the_crane_and_payload_bodies_and_the_wire_not_the_moving_ship(locked):
     omega = 2.0 * math.pi / 8.0
 
     def drive(t, inp):
@@ -49,12 +50,20 @@ def test_the_energy_output_counts_the_crane_and_payload_bodies_and_the_wire_not_
         a = 0.05
         inp.roll, inp.roll_rate, inp.roll_acc = (a * math.sin(omega * t), a * omega * math.cos(omega * t),
                                                  -a * omega * omega * math.sin(omega * t))
+        inp.pitch, inp.pitch_rate, inp.pitch_acc = 0.4 * inp.roll, 0.4 * inp.roll_rate, 0.4 * inp.roll_acc
+        a = 0.3  # and the horizontal motions, yaw included
+        inp.surge, inp.surge_rate, inp.surge_acc = a * inp.heave, a * inp.heave_rate, a * inp.heave_acc
+        inp.sway, inp.sway_rate, inp.sway_acc = -a * inp.heave, -a * inp.heave_rate, -a * inp.heave_acc
+        inp.yaw, inp.yaw_rate, inp.yaw_acc = 0.02 * inp.heave, 0.02 * inp.heave_rate, 0.02 * inp.heave_acc
 
-    model = CraneMultibodyModel(replace(P, locked=True))
+    model = CraneMultibodyModel(replace(P, locked=locked))
     model.inputs.wire_length = 20.0
     model.reset(*v.OVER_SIDE, 0.1, 0.05)
+    hold = None if locked else v.hold_at(model, stiffness=1e8, damping=1e7)
     for i in range(3000):
         drive((i + 1) * H, model.inputs)
+        if hold is not None:
+            hold.apply(model)
         model.step(H)
         if i % 500 == 499:
             # the ship's armature (1e12 kg m2 against its 1 m/s) would be 5e11 J: it is not in the output;

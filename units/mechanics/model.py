@@ -529,13 +529,14 @@ class CraneMultibodyModel:
         ctrl[i1] = inp.boom_cyl_force
         ctrl[i2] = inp.jib_cyl_force
         arm = self._arm
+        (x0, x0d, x0dd, x1, x1d, x1dd, x2, x2d, x2dd, x3, x3d, x3dd, x4, x4d, x4dd, x5, x5d, x5dd) = deck
         r0, r1, r2, r3, r4, r5 = self._residual
-        qfrc[0] = arm * deck[2] - r0
-        qfrc[1] = arm * deck[5] - r1
-        qfrc[2] = arm * deck[8] - r2
-        qfrc[3] = arm * deck[11] - r3
-        qfrc[4] = arm * deck[14] - r4
-        qfrc[5] = arm * deck[17] - r5
+        qfrc[0] = arm * x0dd - r0
+        qfrc[1] = arm * x1dd - r1
+        qfrc[2] = arm * x2dd - r2
+        qfrc[3] = arm * x3dd - r3
+        qfrc[4] = arm * x4dd - r4
+        qfrc[5] = arm * x5dd - r5
         ea, min_length, mass, c2 = self._wire
         rate = inp.wire_length_rate  # _set_wire at tau = 0, written out
         length = inp.wire_length
@@ -564,13 +565,27 @@ class CraneMultibodyModel:
         # _finish, written out: the deck joints at the step's end, kinematics, outputs
         self._deck_age = t = age + dt
         half = 0.5 * t * t
-        for i in range(6):
-            x, xd, xdd = deck[3 * i], deck[3 * i + 1], deck[3 * i + 2]
-            qpos[i] = x + xd * t + xdd * half
-            qvel[i] = xd + xdd * t
+        qpos[0] = x0 + x0d * t + x0dd * half
+        qpos[1] = x1 + x1d * t + x1dd * half
+        qpos[2] = z = x2 + x2d * t + x2dd * half
+        qpos[3] = yaw = x3 + x3d * t + x3dd * half
+        qpos[4] = pitch = x4 + x4d * t + x4dd * half
+        qpos[5] = x5 + x5d * t + x5dd * half
+        qvel[0] = v0 = x0d + x0dd * t
+        qvel[1] = v1 = x1d + x1dd * t
+        qvel[2] = v2 = x2d + x2dd * t
+        qvel[3] = v3 = x3d + x3dd * t
+        qvel[4] = v4 = x4d + x4dd * t
+        qvel[5] = v5 = x5d + x5dd * t
         if self._added_mass != 0.0 or eta != self._water_eta or qpos[self._load_qpos + 2] < eta + self._half_lz:
             self._set_water()
         _mj_step1(m, d)
+        # _crane_energy, written out: MuJoCo's energy less the deck joints' armature and the ship
+        # body (mass 1, unit inertia), less the added mass's weight, plus the wire strain below
+        en = self._energy_mv
+        squares = v0 * v0 + v1 * v1 + v2 * v2 + v3 * v3 + v4 * v4 + v5 * v5
+        energy = (en[0] + en[1] - 0.5 * arm * squares
+                  - (0.5 * (squares - 2.0 * math.sin(pitch) * v3 * v5) + self._ship_weight * z))
         v = self._sensordata.tolist()
         min_boom, min_jib = self._min_cyl
         v[6] -= min_boom
@@ -586,19 +601,22 @@ class CraneMultibodyModel:
                 k = ea / length
                 self._law_length, self._law_kc = length, (k, c2 * _sqrt(k * mass))
             k, c = self._law_kc
-            tension = k * (dist - length) + c * (v[11] - rate)
+            stretch = dist - length
+            tension = k * stretch + c * (v[11] - rate)
             if tension < 0.0:
                 tension = 0.0
+            energy += 0.5 * k * stretch * stretch
         else:
             tension = 0.0
+        if self._added_mass != 0.0:
+            energy -= self._added_mass * self.params.gravity * v[26]
         s = (eta - v[26] + self._half_lz) / self._lz
         ex, ey = hx - tx, hy - ty
-        yaw = qpos[3]
         if yaw != 0.0:  # the wire's angles in the ship's vertical planes
             cy, sy = math.cos(yaw), math.sin(yaw)
             ex, ey = cy * ex + sy * ey, cy * ey - sy * ex
         v += (_atan2(ex, -wz), _atan2(ey, -wz), tension, 0.0 if s <= 0.0 else (1.0 if s >= 1.0 else s),
-              d.ncon > 0, self._crane_energy(dist, length, v[26]))
+              d.ncon > 0, energy)
         self.values = v
         self._primed = True
 
