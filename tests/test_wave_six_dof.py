@@ -187,3 +187,43 @@ def test_the_shipped_system_feeds_the_crane_the_elevation_at_the_payload(tmp_pat
     # not the reference point's elevation, which lags by k times the distance along the travel (1.8 rad)
     assert np.max(np.abs(a["ship.wave_elevation"][now] - 0.5 * hs * np.cos(omega * t[now]))) > 0.5
     assert float(np.mean(k * along)) == pytest.approx(-1.8, abs=0.1)
+
+
+# ---------------------------------------------------------------------- the MRU's six channels
+def test_the_mru_reports_all_six_at_its_monitoring_point_with_noise_on_every_channel():
+    from units.wave.model import MRU_NAMES
+    from units.wave.mru import MruParameters, NoiseSource
+
+    sea = SeaParameters(kind=SEA_REGULAR, hs=2.0, tp=9.0, heading=2.0)
+    point = (30.0, -8.0, 18.0)
+    times = np.arange(0.0, 40.0, 0.01)
+    clean = ShipMotionModel(ShipMotionParameters(sea=sea, mru=MruParameters(x=point[0], y=point[1], z=point[2])))
+    s = clean.simulate(times)
+    for i in (500, 2500):
+        m = clean.motion(float(times[i]))
+        sx, sy, vx, vy = point_horizontal_motion(m, *point)
+        dz, vz, _ = point_vertical_motion(m, *point)
+        # the channels are the exact motion of the point (1e-12: the same closed forms) and the angles
+        got = [s[name][i] for name in MRU_NAMES]
+        expected = [dz, vz, sx, vx, sy, vy, m[ROW["roll"]], m[ROW["roll_rate"]], m[ROW["pitch"]],
+                    m[ROW["pitch_rate"]], m[ROW["yaw"]], m[ROW["yaw_rate"]]]
+        np.testing.assert_allclose(got, expected, atol=1e-12, rtol=0.0)
+    # the point is 30 m forward and 18 m up: its surge differs from the reference point's
+    assert np.max(np.abs(s["mru.surge"] - s["surge"])) > 0.01
+
+    stds = {"noise_std": 0.02, "rate_noise_std": 0.05, "angle_noise_std": 1e-3, "angle_rate_noise_std": 2e-3}
+    noisy = ShipMotionModel(ShipMotionParameters(sea=sea, mru=MruParameters(x=point[0], y=point[1], z=point[2],
+                                                                            **stds))).simulate(times)
+    errors = {name: noisy[name] - s[name] for name in MRU_NAMES}
+    expected_std = dict(zip(MRU_NAMES, (0.02, 0.05) * 3 + (1e-3, 2e-3) * 3, strict=True))
+    # 5 %: the standard error of a sample std of 4000 values is 1.1 %
+    for name in MRU_NAMES:
+        assert np.std(errors[name]) == pytest.approx(expected_std[name], rel=0.05), name
+    # every channel its own stream: no two correlate beyond sampling (|r| below 0.1, 6 standard errors)
+    matrix = np.corrcoef(np.vstack([errors[n] for n in MRU_NAMES]))
+    assert np.max(np.abs(matrix - np.eye(len(MRU_NAMES)))) < 0.1
+    # the heave channels keep the noise a seed gave them before the other channels existed (streams 0, 1)
+    k = np.floor(times / 0.01 + 1e-9).astype(int)
+    source = NoiseSource(1, streams=3)
+    np.testing.assert_allclose(errors["mru.heave"][:50], [0.02 * source.sample(0, int(j)) for j in k[:50]],
+                               atol=1e-15)
