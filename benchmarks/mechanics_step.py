@@ -20,10 +20,10 @@ on this thread's CPU clock (best is the least disturbed by other work on a share
 the CPU clock leaves out the time other processes took the core, not their cache damage):
 
 * ``model.step``: the plain-Python model (MuJoCo step, prescribed deck, wire, water, outputs);
-* ``slave.do_step``: the FMU slave's Python side (inputs in, model step, 33 outputs out);
+* ``slave.do_step``: the FMU slave's Python side (inputs in, model step, 34 outputs out);
 * ``FMU``: the built FMU in this process through the master's raw FMI path
-  (``orchestrator.fmi``): one batched fmi2SetReal of the 15 inputs, fmi2DoStep, one batched
-  fmi2GetReal of the 32 real outputs; the figure the 50 us target is about.
+  (``orchestrator.fmi``): one batched fmi2SetReal of the 24 inputs, fmi2DoStep, one batched
+  fmi2GetReal of the 36 real outputs; the figure the 50 us target is about.
 """
 
 from __future__ import annotations
@@ -51,9 +51,12 @@ SCENARIOS = {  # name: (slew/boom/jib, wire length, heave amplitude, deck sample
     "submerged": (v.OVER_SIDE, 35.0, 1.0, 1),
     "hanging, 10 ms deck": (v.OVER_SIDE, 20.0, 1.0, 10),
 }
+# The FMU's names of the model's INPUT_NAMES, in that order (the timed loop copies by position)
 FMU_INPUTS = ("heave", "heave_rate", "heave_acc", "roll", "roll_rate", "roll_acc", "pitch", "pitch_rate",
-              "pitch_acc", "slew.torque", "boom_cyl.force", "jib_cyl.force", "wire.length", "wire.length_rate",
+              "pitch_acc", "surge", "surge_rate", "surge_acc", "sway", "sway_rate", "sway_acc", "yaw", "yaw_rate",
+              "yaw_acc", "slew.torque", "boom_cyl.force", "jib_cyl.force", "wire.length", "wire.length_rate",
               "wave_elevation")
+assert tuple(n.replace(".", "_") for n in FMU_INPUTS) == INPUT_NAMES
 
 
 class Clock:

@@ -224,7 +224,7 @@ class LiveServer:
             pose_vars = ["slew.angle", "boom.angle", "jib.angle", "tip.x", "tip.y", "tip.z", "load.x", "load.y",
                          "load.z", "load.qw", "load.qx", "load.qy", "load.qz"]
             pose_names = [want(crane, v) for v in pose_vars]
-            ship_names = [want(ship, v) for v in ("heave", "roll", "pitch", "wave_elevation")]
+            ship_names = [want(ship, v) for v in ("heave", "roll", "pitch", "wave_elevation", "surge", "sway", "yaw")]
             if all(pose_names):
                 self._drawing = {"pose": pose_names, "ship": ship_names, "params": _multibody_params(execution, crane)}
                 scene["shapes"] = _shapes(self._drawing["params"])
@@ -428,9 +428,9 @@ def _pose_frame(drawing: dict[str, Any], values: dict[str, float]) -> dict[str, 
 
     params = drawing["params"]
     (slew, boom, jib, tx, ty, tz, lx, ly, lz, qw, qx, qy, qz) = (values[n] for n in drawing["pose"])
-    heave, roll, pitch, sea = (values[n] if n else 0.0 for n in drawing["ship"])
+    heave, roll, pitch, sea, surge, sway, yaw = (values[n] if n else 0.0 for n in drawing["ship"])
     quat = (qw, qx, qy, qz)
-    poses = body_poses(params, heave, roll, pitch, slew, boom, jib, (lx, ly, lz), quat)
+    poses = body_poses(params, heave, roll, pitch, slew, boom, jib, (lx, ly, lz), quat, surge, sway, yaw)
     hook = hook_position(params, (lx, ly, lz), quat)
     g = params.geometry
     p_boom, r_boom = poses["boom"]

@@ -91,8 +91,9 @@ def test_unit_calls_benchmark_reports_each_units_fmi_cost_beside_the_pythonfmu_f
         assert entry["fmu_us"] > 0.0 and entry["direct_us"] > 0.0
         assert entry["floor_us"] > 0.0 and entry["pythonfmu_floor_us"] > 0.0
         assert len(entry["floor_split_us"]) == 3 and len(entry["pythonfmu_floor_split_us"]) == 3
-    # the counts the floor is built with are the system's connections (the crane moves 15 inputs)
-    assert units["crane"]["inputs"] == 15
+    # the counts the floor is built with are the system's connections (the crane moves 24 inputs: the
+    # six deck motions with their rates and accelerations, three efforts, the wire and the wave)
+    assert units["crane"]["inputs"] == 24
 
 
 def test_master_overhead_benchmark_reports_cost_per_unit_step_beside_libcosim():

@@ -260,7 +260,7 @@ class CraneMultibodyModel:
         """Read inputs from another object with the same attribute names.
 
         The FMU slave binds itself: its input variables' attributes carry exactly these names,
-        so no value is copied between the FMI layer and the model (15 of them a step). Its
+        so no value is copied between the FMI layer and the model (24 of them a step). Its
         outputs read :attr:`values`, the list each step leaves (no copy either).
         """
         self.inputs = inputs
