@@ -9,7 +9,7 @@ compare: it is the least disturbed by other work on a shared machine):
   product, ramp), the figure the 20 us target is about;
 * ``advance``: one model step with the ideal MRU (motion + MRU outputs), and with the
   double-integration MRU;
-* ``slave.do_step``: the FMU slave's Python side (step + publishing 12 outputs);
+* ``slave.do_step``: the FMU slave's Python side (step + publishing 31 outputs);
 * ``FMU doStep``: the built FMU through fmpy's ctypes wrapper, in this process.
 """
 
@@ -25,7 +25,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from units.wave.model import SEA_JONSWAP, SeaParameters, ShipMotionModel, ShipMotionParameters  # noqa: E402
+from units.wave.model import (  # noqa: E402
+    MOTION_ROWS,
+    SEA_JONSWAP,
+    SeaParameters,
+    ShipMotionModel,
+    ShipMotionParameters,
+)
 from units.wave.mru import MruParameters  # noqa: E402
 
 
@@ -50,7 +56,7 @@ def bench_motion(n: int, evals: int) -> tuple[float, float]:
     model = ShipMotionModel(_params(n))
     import numpy as np
 
-    out = np.empty(10)
+    out = np.empty(len(MOTION_ROWS))
 
     def make(count: int) -> Callable[[], None]:
         def loop() -> None:
