@@ -106,8 +106,8 @@ def test_without_damping_or_input_the_energy_stays_within_symplectic_euler_s_bou
 def test_summary_reports_the_crane_energy_at_the_start_and_end_and_its_drift(tmp_path):
     from conftest import REPO
 
-    from orchestrator.recording import read_csv
-    from orchestrator.simulation import Simulation
+    from orchestrator.observers.recording import read_csv
+    from orchestrator.scenario.simulation import Simulation
 
     ssd = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
     # calm sea, a locked crane and an undamped wire: the only motion is the release's bounce

@@ -158,7 +158,7 @@ def test_the_outputs_carry_the_elevation_at_the_probe_and_the_motion_stays_the_r
 def test_the_shipped_system_feeds_the_crane_the_elevation_at_the_payload(tmp_path):
     from conftest import REPO
 
-    from orchestrator.simulation import Simulation
+    from orchestrator.scenario.simulation import Simulation
 
     ssd = REPO / "scenarios" / "systems" / "ideal" / "SystemStructure.ssd"
     hs, tp, heading = 2.0, 8.0, 0.75 * math.pi
