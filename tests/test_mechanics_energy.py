@@ -97,7 +97,7 @@ def test_without_damping_or_input_the_energy_stays_within_symplectic_euler_s_bou
     # A planted negative damping on the payload's translations (-100 N s/m) feeds c v^2 in:
     # about 100 W over the swing, well beyond the bound within the same run.
     pumped = start()
-    j = pumped._load_dof  # noqa: SLF001 - the injection's point
+    j = pumped._load_dof
     pumped.model.dof_damping[j:j + 3] = -100.0
     e_pumped = _run(pumped, seconds)
     assert e_pumped[-1] - e_pumped[0] > 5.0 * bound
