@@ -10,10 +10,13 @@ recorded so far stay on disk and ``summary.json`` says why it ended.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
+import os
 import platform
+import threading
 import time as _time
 import traceback
 from collections.abc import Iterable, Iterator
@@ -25,6 +28,7 @@ import numpy as np
 from orchestrator import __version__
 from orchestrator.engine.interrupts import EXIT_INTERRUPTED, StopHandlers
 from orchestrator.engine.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm, Manipulator, Observer
+from orchestrator.engine.watchdog import Watchdog
 from orchestrator.errors import InputError, SimulationError
 from orchestrator.model.system import LoadedSystem, load_system
 from orchestrator.observers.recording import CsvRecorder, MemoryRecorder
@@ -116,6 +120,20 @@ class RunResult:
 
 
 def _sha256(path: Path) -> str:
+    """The file's SHA-256, read once per file and version (10,000 instances of one FMU in a summary)."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return _sha256_uncached(path)
+    return _sha256_of(str(path), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _sha256_of(path: str, mtime_ns: int, size: int) -> str:
+    return _sha256_uncached(Path(path))
+
+
+def _sha256_uncached(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -261,7 +279,7 @@ class Simulation:
             # summary, no unit process left, and out
             import sys
 
-            if out_path is None:
+            if out_path is None and threading.current_thread() is threading.main_thread():
                 # nothing on disk to keep (the Python API without a folder): the caller's interpreter
                 # stays, and the interrupt goes where Ctrl-C would have gone
                 raise KeyboardInterrupt(message)
@@ -277,18 +295,22 @@ class Simulation:
                 summary = self._summary(execution, "interrupted", err, stop, _time.perf_counter() - started, csv)
             except Exception:  # noqa: BLE001 - a unit in an unknown state: the reason still gets out
                 summary = {"status": "interrupted", "error": err}
-            write_summary_or_report(out_path, summary)
+            if out_path is not None:
+                write_summary_or_report(out_path, summary)
             from orchestrator.formats.archive import remove_temporary
 
             remove_temporary()
-            print(f"cranesim: run interrupted: {message}; results so far in {out_path}", file=sys.stderr)
+            where = f"; results so far in {out_path}" if out_path is not None else ""
+            print(f"cranesim: run interrupted: {message}{where}", file=sys.stderr)
             from orchestrator.slaves.process import end_process
 
             end_process(EXIT_INTERRUPTED)
 
         # The first request only sets a flag: raising from a handler could land inside a unit's
         # Python code (PythonFMU runs in this interpreter) and turn an interrupt into a unit failure.
-        handlers = StopHandlers(execution.request_stop, emergency, lambda: execution.time).install()
+        handlers = StopHandlers(execution.request_stop, emergency, lambda: execution.time,
+                                lambda: execution.runtimes).install()
+        watchdog = Watchdog(csv.flush_older_than if csv is not None else None, handlers, lambda: execution.time).start()
         try:
             execution.initialize()
             execution.simulate_until(stop)
@@ -309,6 +331,7 @@ class Simulation:
                      "time": execution.time, "detail": traceback.format_exc()}
         finally:
             wall = _time.perf_counter() - started
+            watchdog.stop()
             execution.terminate()
             handlers.restore()
         if csv is not None and csv.write_error is not None and status != "failed":
