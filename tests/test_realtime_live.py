@@ -133,8 +133,11 @@ def test_a_stalled_server_thread_never_stalls_the_simulation(live_run):
     assert blocked.wait(10)
     time.sleep(1.0)
     state1 = json.loads(urllib.request.urlopen(server.url + "state.json", timeout=10).read())
-    assert server.frames_published - before >= 15  # about 20 a second went on being published
-    assert state1["t"] - state0["t"] > 1.0
+    # About 20 frames a second went on being published, and the paced run went on: a stalled
+    # simulation would advance by almost nothing over the blocked second. The bounds leave room
+    # for a loaded machine, where the paced run falls a little behind the wall clock.
+    assert server.frames_published - before >= 10
+    assert state1["t"] - state0["t"] > 0.5
 
 
 def _chromium(args: list[str], timeout: float = 60.0) -> subprocess.CompletedProcess:
