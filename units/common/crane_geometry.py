@@ -132,22 +132,69 @@ def _rot2(p: Vec2, theta: float) -> Vec2:
     return (c * p[0] - s * p[1], s * p[0] + c * p[1])
 
 
-def ship_rotation(roll: float, pitch: float) -> np.ndarray:
-    """Ship-to-world rotation ``Ry(pitch) @ Rx(roll)`` (z-y-x Euler angles, no yaw).
+def ship_rotation(roll: float, pitch: float, yaw: float = 0.0) -> np.ndarray:
+    """Ship-to-world rotation ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (z-y-x Euler angles), exact.
 
     Right-handed: positive roll lowers the starboard side (-y), positive pitch lowers the
-    bow (+x), so a point's height changes by ``+y*roll - x*pitch`` for small angles.
+    bow (+x), positive yaw turns the bow to port, so a point's height changes by
+    ``+y*roll - x*pitch`` for small angles (yaw does not move it vertically).
     """
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
     ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    return ry @ rx
+    if yaw == 0.0:
+        return ry @ rx
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx
 
 
-def ship_to_world(point_ship: np.ndarray | Vec3, heave: float, roll: float, pitch: float) -> np.ndarray:
-    """World position of a point given in the ship frame, for the ship pose (heave, roll, pitch)."""
-    return ship_rotation(roll, pitch) @ np.asarray(point_ship, dtype=float) + np.array([0.0, 0.0, heave])
+def ship_to_world(point_ship: np.ndarray | Vec3, heave: float, roll: float, pitch: float, surge: float = 0.0,
+                  sway: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+    """World position of a point given in the ship frame, for the ship pose (six degrees of freedom)."""
+    return ship_rotation(roll, pitch, yaw) @ np.asarray(point_ship, dtype=float) + np.array([surge, sway, heave])
+
+
+DEFAULT_ATTITUDE: tuple[float, float, float] = (0.0, math.pi / 4, -math.pi / 3)
+"""Slew, boom and jib angles (rad) the crane starts at unless told otherwise: boom forward at
+45 degrees, jib knuckled down 60 degrees (tip 22.9 m out, 14.2 m above the crane base). The
+one definition: CraneMultibody's ``*.angle0`` defaults, its holding efforts' start values and
+the shipped systems (``orchestrator/shipped.py``) take it from here."""
+
+
+def arm_jacobian_rows(t1: float, t2: float, t3: float, a2: float,
+                      a3: float) -> tuple[tuple[float, float, float], ...]:
+    """The paper's eq. (1) for the point ``a2`` along the boom and then ``a3`` along the jib:
+    ``d(point in frame 0) / d(theta1, theta2, theta3)``, rows x, y, z, as nested tuples.
+
+    With ``(a2, a3) = (L2, L3)`` it is the tip's Jacobian (:meth:`CraneGeometry.jacobian`, the
+    controller's resolved rates); with a link's centre of mass it is what the statics' virtual
+    work needs. The one formula every unit evaluates, so all round alike.
+    """
+    s1, c1 = math.sin(t1), math.cos(t1)
+    reach = a2 * math.cos(t2) + a3 * math.cos(t2 + t3)
+    rise = a2 * math.sin(t2) + a3 * math.sin(t2 + t3)
+    s23 = math.sin(t2 + t3)
+    return ((-s1 * reach, -c1 * rise, -a3 * c1 * s23),
+            (c1 * reach, -s1 * rise, -a3 * s1 * s23),
+            (0.0, reach, a3 * math.cos(t2 + t3)))
+
+
+def point_rise(point: np.ndarray | Vec3, roll: float, pitch: float, roll_rate: float = 0.0,
+               pitch_rate: float = 0.0) -> tuple[float, float]:
+    """How far a ship-fixed point rises through the ship's rotation, and how fast (m, m/s).
+
+    The height of ``R r`` less the point's own ``z``, ``R = Rz(yaw) Ry(pitch) Rx(roll)``, whose
+    bottom row does not depend on yaw: ``-sin(p) x + cos(p) sin(r) y + cos(p) cos(r) z - z``,
+    ``y roll - x pitch`` for small angles; the rate by the chain rule. The lever-arm term of
+    heave compensation (docs/physics.md, CraneController).
+    """
+    x, y, z = (float(c) for c in point)
+    sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
+    rise = -sp * x + cp * sr * y + cp * cr * z - z
+    rate = (cp * cr * y - cp * sr * z) * roll_rate - (cp * x + sp * sr * y + sp * cr * z) * pitch_rate
+    return rise, rate
 
 
 def _dh(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
@@ -254,18 +301,9 @@ class CraneGeometry:
         return ship_to_world(self.base_position, heave, roll, pitch)
 
     def jacobian(self, theta: np.ndarray | tuple[float, float, float]) -> np.ndarray:
-        """The paper's eq. (1): d(tip in frame 0)/d(theta1, theta2, theta3)."""
+        """The paper's eq. (1): d(tip in frame 0)/d(theta1, theta2, theta3) (:func:`arm_jacobian_rows`)."""
         t1, t2, t3 = (float(t) for t in theta)
-        L2, L3 = self.boom_length, self.jib_length
-        s1, c1 = math.sin(t1), math.cos(t1)
-        reach = L2 * math.cos(t2) + L3 * math.cos(t2 + t3)
-        rise = L2 * math.sin(t2) + L3 * math.sin(t2 + t3)
-        s23 = math.sin(t2 + t3)
-        return np.array([
-            [-s1 * reach, -c1 * rise, -L3 * c1 * s23],
-            [c1 * reach, -s1 * rise, -L3 * s1 * s23],
-            [0.0, reach, L3 * math.cos(t2 + t3)],
-        ])
+        return np.array(arm_jacobian_rows(t1, t2, t3, self.boom_length, self.jib_length))
 
     # ------------------------------------------------------------------ cylinders
     def boom_cylinder_length(self, theta2: float) -> float:
