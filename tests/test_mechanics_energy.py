@@ -71,6 +71,7 @@ def test_the_energy_output_counts_the_crane_and_payload_bodies_and_the_wire_not_
             assert model.values[SLOT["mechanical_energy"]] == pytest.approx(_bodies_energy(model), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_without_damping_or_input_the_energy_stays_within_symplectic_euler_s_bound_and_an_injection_breaks_it():
     params = replace(P, wire_damping_ratio=0.0, locked=True)  # a locked crane: no joint moves, no effort works
 
@@ -103,6 +104,7 @@ def test_without_damping_or_input_the_energy_stays_within_symplectic_euler_s_bou
     assert e_pumped[-1] - e_pumped[0] > 5.0 * bound
 
 
+@pytest.mark.slow
 def test_summary_reports_the_crane_energy_at_the_start_and_end_and_its_drift(tmp_path):
     from conftest import REPO
 

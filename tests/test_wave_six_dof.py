@@ -155,6 +155,7 @@ def test_the_outputs_carry_the_elevation_at_the_probe_and_the_motion_stays_the_r
         assert data.output("heave") == reference.output("heave")
 
 
+@pytest.mark.slow
 def test_the_shipped_system_feeds_the_crane_the_elevation_at_the_payload(tmp_path):
     from conftest import REPO
 
