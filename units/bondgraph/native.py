@@ -71,7 +71,7 @@ def native_cache_dir() -> Path:
     return base / "cranesim" / "native"
 
 
-def library_name(model: CompiledModel) -> str:
+def library_name(model: Any) -> str:
     from units.bondgraph.ccode import source_digest
 
     return f"{_ident(model.name)}-{source_digest(model_c_source(model))}.so"
@@ -84,8 +84,15 @@ def _ident(name: str) -> str:
 _SOURCES: dict[int, tuple[CompiledModel, str]] = {}
 
 
-def model_c_source(model: CompiledModel) -> str:
-    """The C text of ``model`` (generated once per compiled model)."""
+def model_c_source(model: Any) -> str:
+    """The C text of ``model`` (generated once per compiled model).
+
+    Anything with a ``name`` and a ``c_text()`` (a unit's whole program,
+    :class:`units.hydraulics.native_unit.UnitProgram`) is built and named the same way.
+    """
+    c_text = getattr(model, "c_text", None)
+    if c_text is not None:
+        return c_text()
     hit = _SOURCES.get(id(model))
     if hit is None or hit[0] is not model:
         from units.bondgraph.ccode import c_source
@@ -183,15 +190,31 @@ def load_kernel(model: CompiledModel) -> NativeKernel:
     an older system) is passed over: the next place is tried, and at last it is compiled
     into the cache here.
     """
+    for path in _library_candidates(model):
+        try:
+            return _loaded(model, path)
+        except OSError:
+            continue
+    return _loaded(model, compile_library(model_c_source(model), native_cache_dir() / library_name(model)))
+
+
+def _library_candidates(model: Any) -> list[Path]:
     name = library_name(model)
-    for folder in (PREBUILT_DIR, native_cache_dir()):
-        path = folder / name
-        if path.is_file():
-            try:
-                return _loaded(model, path)
-            except OSError:
-                continue
-    return _loaded(model, compile_library(model_c_source(model), native_cache_dir() / name))
+    return [folder / name for folder in (PREBUILT_DIR, native_cache_dir()) if (folder / name).is_file()]
+
+
+def load_library(program: Any) -> Path:
+    """Path of a loadable library of ``program`` (prebuilt, cached, or compiled now into the cache).
+
+    The same search as :func:`load_kernel`: a library that does not load here is passed over.
+    """
+    for path in _library_candidates(program):
+        try:
+            ctypes.CDLL(str(path))
+            return path
+        except OSError:
+            continue
+    return compile_library(model_c_source(program), native_cache_dir() / library_name(program))
 
 
 def _loaded(model: CompiledModel, path: Path) -> NativeKernel:
@@ -217,15 +240,22 @@ class NativeStepper:
 
     def __init__(self, model: CompiledModel, *, x0: Sequence[float] | None = None, t0: float = 0.0,
                  rtol: float = 1e-6, atol: float | Sequence[float] | dict[str, float] = 1e-9,
-                 nsteps: int = 5000, kernel: NativeKernel | None = None) -> None:
+                 nsteps: int = 5000, kernel: NativeKernel | None = None, block: Any = None) -> None:
         self.model = model
         self.kernel = kernel or load_kernel(model)
         n, nu, ny = model.n_states, len(model.input_names), len(model.output_names)
-        self._xa = (ctypes.c_double * max(n, 1))()
-        self._ua = (ctypes.c_double * max(nu, 1))()
+        if block is None:
+            self._xa = (ctypes.c_double * max(n, 1))()
+            self._ua = (ctypes.c_double * max(nu, 1))()
+            self._ha = (ctypes.c_double * 1)(0.0)
+        else:
+            # a unit's whole state (units.hydraulics.native_unit): x, u and h are its first slots
+            self._xa = (ctypes.c_double * max(n, 1)).from_buffer(block, 0)
+            self._ua = (ctypes.c_double * max(nu, 1)).from_buffer(block, 8 * n)
+            self._ha = (ctypes.c_double * 1).from_buffer(block, 8 * (n + nu))
+        self._in_block = block is not None
         self._ya = (ctypes.c_double * max(ny, 1))()
         self._atola = (ctypes.c_double * max(n, 1))(*atol_vector(model, atol).tolist())
-        self._ha = (ctypes.c_double * 1)(0.0)
         self._stats = (ctypes.c_long * 4)()
         self._rtol = float(rtol)
         self._nsteps = int(nsteps)
@@ -249,7 +279,7 @@ class NativeStepper:
 
     @property
     def u(self) -> list[float]:
-        return list(self._u)
+        return self._ua[:self._nu] if self._in_block else list(self._u)
 
     def advance(self, h: float, u: Sequence[float] | np.ndarray | dict[str, float] | None = None) -> np.ndarray:
         """Integrate from ``t`` to ``t + h`` with inputs ``u`` held; returns the outputs at ``t + h``."""
@@ -269,16 +299,20 @@ class NativeStepper:
         px, pu, ph, patol, pstats, py = self._addr
         rc = self._step(px, pu, h, ph, self._rtol, patol, self._nsteps, pstats, py)
         if rc:
-            raise IntegrationError(f"{self.model.name}: rodas3 (C) failed between t={self.t:g} and "
-                                   f"{self.t + h:g}: {_ERRORS.get(rc, f'code {rc}')}; state "
-                                   + ", ".join(f"{nm}={v:.6g}" for nm, v in zip(self.model.state_names,
-                                                                                 self._xa[:self._n], strict=True)))
+            self.fail(rc, h)
         self._u = u
         self.t += h
         return self._ya[:self._ny]
 
+    def fail(self, rc: int, h: float) -> None:
+        """Raise the integration error of return code ``rc`` for the step from :attr:`t` by ``h``."""
+        raise IntegrationError(f"{self.model.name}: rodas3 (C) failed between t={self.t:g} and "
+                               f"{self.t + h:g}: {_ERRORS.get(rc, f'code {rc}')}; state "
+                               + ", ".join(f"{nm}={v:.6g}" for nm, v in zip(self.model.state_names,
+                                                                             self._xa[:self._n], strict=True)))
+
     def outputs(self, u: Sequence[float] | None = None) -> np.ndarray:
-        uu = list(u) if u is not None else self._u
+        uu = list(u) if u is not None else self.u
         return np.array(self.kernel.outputs(self._xa[:self._n], uu))
 
     def reset(self, x: Sequence[float] | None = None, t: float | None = None) -> None:
@@ -294,7 +328,7 @@ class NativeStepper:
 
     def get_state(self) -> tuple[float, np.ndarray, list[float]]:
         """(t, x, u), as :class:`Stepper` gives them; with :attr:`h_next` all the next step depends on."""
-        return self.t, self.x, list(self._u)
+        return self.t, self.x, list(self.u)
 
     @property
     def h_next(self) -> float:
@@ -309,6 +343,8 @@ class NativeStepper:
         """Restore (t, x, u); a fourth entry restores :attr:`h_next` (else it starts afresh)."""
         t, x, u = state[0], state[1], state[2]
         self._u = [float(v) for v in u]
+        if self._in_block:
+            self._ua[:self._nu] = self._u
         self.reset(x, t)
         if len(state) > 3:
             self._ha[0] = float(state[3])

@@ -48,8 +48,8 @@ class CircuitSlave(CranesimSlave):
 
     @classmethod
     def native_models(cls) -> list[Any]:
-        """The compiled circuits whose C kernels ``cranesim build`` puts into the FMU (default parameters)."""
-        return [cls.model_class().compiled]
+        """The C programs (kernel and unit logic) ``cranesim build`` puts into the FMU (default parameters)."""
+        return [cls.model_class().c_program()]
 
     # hooks a unit provides
     def _parameters(self) -> Any:

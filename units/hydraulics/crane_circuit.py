@@ -38,7 +38,7 @@ import numpy as np
 from units.bondgraph import BondGraph, CompiledModel, Stepper
 from units.bondgraph.elements import FlowPort, R
 from units.bondgraph.laws import coulomb_viscous_friction
-from units.bondgraph.native import KERNELS, NativeStepper, make_stepper
+from units.bondgraph.native import KERNELS, CompilerMissing, NativeStepper, make_stepper
 from units.common.crane_geometry import DEFAULT_GEOMETRY
 from units.hydraulics.components import (
     CylinderParams,
@@ -58,6 +58,7 @@ from units.hydraulics.components import (
     chamber_stiffness,
     spool_reference,
 )
+from units.hydraulics.native_unit import NativeUnit, UnitLayout, UnitProgram, unit_program
 
 # Static cylinder forces of the default crane (units.mechanics.statics.static_cylinder_forces
 # with MultibodyParams() defaults, theta = (0, 45 deg, -60 deg), 10 t hook load); a test
@@ -301,15 +302,42 @@ class CraneOutputs:
 OUTPUT_NAMES = tuple(f.name for f in fields(CraneOutputs))
 
 
+def _c_constants(p: CraneHydraulicsParams, _model: CompiledModel) -> dict[str, float | tuple[float, ...]]:
+    """The constants of the C logic (csrc/crane_unit.c's P_*), from the parameters as the Python model reads them."""
+    def driver(section: str) -> tuple[float, ...]:
+        v = p.valve(section)
+        return (v.spool_time_constant, v.rated_drop, v.overrun_margin, v.pressure_feedback, v.pressure_filter_time)
+
+    return {"TANK": p.fluid.tank_pressure, "LS_MARGIN": p.pump.ls_margin, "PRESSURE_MAX": p.pump.pressure_max,
+            "CAVITATION": p.cavitation_pressure, "BOOM_RATED": p.boom_velocity_rated,
+            "JIB_RATED": p.jib_velocity_rated, "SLEW_RATED": p.slew_rate_rated, "BOOM_STROKE": p.boom.stroke,
+            "JIB_STROKE": p.jib.stroke, "DRV_BOOM": driver("boom_cyl"), "DRV_JIB": driver("jib_cyl"),
+            "DRV_SLEW": driver("slew"), "BOOM_AREA_A": p.boom.area_a, "BOOM_AREA_B": p.boom.area_b,
+            "JIB_AREA_A": p.jib.area_a, "JIB_AREA_B": p.jib.area_b, "SLEW_RING": p.slew.ring_displacement,
+            "ROD_P0": p.rod_pressure0, "BOOM_F0": p.boom_force0, "JIB_F0": p.jib_force0, "SLEW_T0": p.slew_torque0}
+
+
+C_LAYOUT = UnitLayout("CraneHydraulics", "crane_unit.c", tuple(f.name for f in fields(CraneInputs)), OUTPUT_NAMES,
+                      _c_constants, (("DRV", 3 * 6),))
+"""The C logic's tables (units.hydraulics.native_unit): inputs in CraneInputs' order, outputs in CraneOutputs'."""
+
+
 @dataclass
 class CraneHydraulicsState:
-    """What changes during a run (MuJoCo's MjData side): integrator, spools, accumulated energy."""
+    """What changes during a run (MuJoCo's MjData side): integrator, spools, accumulated energy.
+
+    On the C kernel all of it lives in ``native``'s one array (drivers stay empty) and
+    ``stepper`` views its circuit part.
+    """
 
     stepper: Stepper | NativeStepper
     drivers: dict[str, ValveDriver]
     outputs: CraneOutputs = field(default_factory=CraneOutputs)
+    native: NativeUnit | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        if self.native is not None:
+            return {"t": self.stepper.t, "block": self.native.block()}
         t, x, u = self.stepper.get_state()
         h = [self.stepper.h_next] if isinstance(self.stepper, NativeStepper) else []
         return {"t": t, "x": [float(v) for v in x], "u": [float(v) for v in u],
@@ -320,9 +348,14 @@ class CraneHydraulicsState:
 class CraneHydraulicsModel:
     """Compiled crane circuit plus the valve driver; :meth:`step` advances one co-simulation step."""
 
-    def __init__(self, params: CraneHydraulicsParams | None = None, energy_states: bool = False) -> None:
+    def __init__(self, params: CraneHydraulicsParams | None = None, energy_states: bool = False,
+                 logic: str = "c") -> None:
         self.params = params or CraneHydraulicsParams()
         self.compiled = compile_crane_hydraulics(self.params, energy_states)
+        self.logic = logic
+        """``"c"``: on the C kernel the whole step runs in C (csrc/crane_unit.c); ``"python"``: the
+        Python logic around the C kernel, the reference the C logic is tested against."""
+        self._native_failed = self.params.kernel != "c" or logic != "c"
         self.kernel_notes: list[str] = []
         """One line per fallback from the C kernel to Python (a unit logs them)."""
         m = self.compiled
@@ -344,7 +377,36 @@ class CraneHydraulicsModel:
         self._strokes = (p.boom.stroke, p.jib.stroke)
         self._set_point = (p.pump.ls_margin, p.pump.pressure_max)
 
+    def c_program(self) -> UnitProgram:
+        """The unit's whole C program (kernel and logic), as ``cranesim build`` and the native export build it."""
+        return unit_program(self.compiled, C_LAYOUT, self.params)
+
+    def _native_unit(self) -> NativeUnit | None:
+        if self._native_failed:
+            return None
+        try:
+            unit = NativeUnit(self.compiled, C_LAYOUT, self.params)
+        except CompilerMissing as exc:
+            self.kernel_notes.append(f"{self.compiled.name}: {exc}: using the Python kernel")
+            self._native_failed = True
+            return None
+        return unit
+
+    def _native_state(self, unit: NativeUnit) -> CraneHydraulicsState:
+        st = CraneHydraulicsState(unit.stepper, {}, native=unit)
+        return st
+
     def make_state(self, inputs: CraneInputs | None = None) -> CraneHydraulicsState:
+        unit = self._native_unit()
+        if unit is not None:
+            if unit.start_state() != list(self.compiled.x0):
+                raise RuntimeError(f"{self.compiled.name}: the C start state {unit.start_state()} differs from the "
+                                   f"graph's {list(self.compiled.x0)} (csrc/crane_unit.c start_state)")
+            st = self._native_state(unit)
+            i = inputs or CraneInputs()
+            out = unit.start([getattr(i, n) for n in C_LAYOUT.inputs])
+            _publish_c(st.outputs, out)
+            return st
         st = CraneHydraulicsState(self._stepper(), self._drivers())
         p0 = self.params.start_pressures()
         for s, d in st.drivers.items():
@@ -391,6 +453,14 @@ class CraneHydraulicsModel:
                     jib_cyl_velocity_ref: float, slew_rate: float, boom_cyl_stroke: float, boom_cyl_velocity: float,
                     jib_cyl_stroke: float, jib_cyl_velocity: float, dt: float) -> CraneOutputs:
         """:meth:`step` with the inputs as arguments (CraneInputs' order), for the FMU's step loop."""
+        native = st.native
+        if native is not None:  # the whole step in one C call
+            o = st.outputs
+            out = native.step((slew_rate_ref, boom_cyl_velocity_ref, jib_cyl_velocity_ref, slew_rate, boom_cyl_stroke,
+                               boom_cyl_velocity, jib_cyl_stroke, jib_cyl_velocity), dt)
+            o.__dict__.update(zip(OUTPUT_NAMES, out))
+            o.cavitation = out[-1] != 0.0
+            return o
         rated = self._rated
         drivers = st.drivers
         boom, jib, slew = drivers["boom_cyl"], drivers["jib_cyl"], drivers["slew"]
@@ -448,6 +518,15 @@ class CraneHydraulicsModel:
         return st.to_dict()
 
     def restore(self, data: dict[str, Any]) -> CraneHydraulicsState:
+        if "block" in data:
+            unit = self._native_unit()
+            if unit is None:
+                raise RuntimeError(f"{self.compiled.name}: a state saved on the C kernel cannot be restored without it")
+            unit.load(data["block"])
+            unit.stepper.t = float(data["t"])
+            st = self._native_state(unit)
+            _publish_c(st.outputs, unit.out[:])
+            return st
         st = CraneHydraulicsState(self._stepper(), self._drivers())
         for s, d in st.drivers.items():
             d.load(data["drivers"][s])
@@ -456,3 +535,8 @@ class CraneHydraulicsModel:
         for k in OUTPUT_NAMES:
             setattr(st.outputs, k, data["outputs"][k])
         return st
+
+
+def _publish_c(o: CraneOutputs, out: list[float]) -> None:
+    o.__dict__.update(zip(OUTPUT_NAMES, out))
+    o.cavitation = out[-1] != 0.0

@@ -46,7 +46,7 @@ import numpy as np
 
 from units.bondgraph import TF, BondGraph, CompiledModel, EffortPort, FlowSensor, I, Junction1, R, Stepper
 from units.bondgraph.laws import Law, coulomb_viscous_friction
-from units.bondgraph.native import KERNELS, NativeStepper, make_stepper
+from units.bondgraph.native import KERNELS, CompilerMissing, NativeStepper, make_stepper
 from units.hydraulics.components import (
     Fluid,
     PortValveParams,
@@ -63,6 +63,7 @@ from units.hydraulics.components import (
     chamber_stiffness,
     spool_reference,
 )
+from units.hydraulics.native_unit import NativeUnit, UnitLayout, UnitProgram, unit_program
 
 G = 9.81
 
@@ -285,16 +286,39 @@ class BrakeState:
         return target + (b0 - target) * tau / h * (1.0 - e)
 
 
+def _c_constants(p: WinchHydraulicsParams, _model: CompiledModel) -> dict[str, float | tuple[float, ...]]:
+    """The constants of the C logic (csrc/winch_unit.c's P_*), from the parameters as the Python model reads them."""
+    v = p.valve()
+    return {"TANK": p.fluid.tank_pressure, "LS_MARGIN": p.pump.ls_margin, "PRESSURE_MAX": p.pump.pressure_max,
+            "CAVITATION": p.cavitation_pressure, "LINE_P0": p.line_pressure0, "WIRE_LENGTH0": p.wire_length0,
+            "WIRE_LENGTH_MIN": p.wire_length_min, "WIRE_LENGTH_MAX": p.wire_length_max,
+            "SPEED_DEADBAND": p.speed_deadband, "SPEED_RATED": p.speed_rated, "DRUM_DIAMETER": p.drum_diameter,
+            "DRUM_DISPLACEMENT": p.drum_displacement, "MOTOR_DISPLACEMENT": p.motor_displacement,
+            "BRAKE_APPLY": p.brake_apply_time, "BRAKE_RELEASE": p.brake_release_time,
+            "DRV": (v.spool_time_constant, v.rated_drop, v.overrun_margin, v.pressure_feedback,
+                    v.pressure_filter_time)}
+
+
+C_LAYOUT = UnitLayout("WinchHydraulics", "winch_unit.c", tuple(f.name for f in fields(WinchInputs)), OUTPUT_NAMES,
+                      _c_constants, (("DRV", 6), ("BRAKE", 1), ("CHARGED", 1)))
+"""The C logic's tables (units.hydraulics.native_unit): inputs in WinchInputs' order, outputs in WinchOutputs'."""
+
+
 @dataclass
 class WinchHydraulicsState:
+    """What changes during a run; on the C kernel all of it lives in ``native``'s one array."""
+
     stepper: Stepper | NativeStepper
     driver: ValveDriver
     brake: BrakeState = field(default_factory=BrakeState)
     outputs: WinchOutputs = field(default_factory=WinchOutputs)
     charged: bool = False
     """Line A has been charged to hold the first step's tension (see WinchHydraulicsModel.step)."""
+    native: NativeUnit | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        if self.native is not None:
+            return {"t": self.stepper.t, "block": self.native.block()}
         t, x, u = self.stepper.get_state()
         h = [self.stepper.h_next] if isinstance(self.stepper, NativeStepper) else []
         return {"t": t, "x": [float(v) for v in x], "u": [float(v) for v in u], "driver": self.driver.to_dict(),
@@ -305,9 +329,14 @@ class WinchHydraulicsState:
 class WinchHydraulicsModel:
     """Compiled winch circuit, valve driver and brake logic; :meth:`step` advances one step."""
 
-    def __init__(self, params: WinchHydraulicsParams | None = None, energy_states: bool = False) -> None:
+    def __init__(self, params: WinchHydraulicsParams | None = None, energy_states: bool = False,
+                 logic: str = "c") -> None:
         self.params = params or WinchHydraulicsParams()
         self.compiled = compile_winch_hydraulics(self.params, energy_states)
+        self.logic = logic
+        """``"c"``: on the C kernel the whole step runs in C (csrc/winch_unit.c); ``"python"``: the
+        Python logic around the C kernel, the reference the C logic is tested against."""
+        self._native_failed = self.params.kernel != "c" or logic != "c"
         self.kernel_notes: list[str] = []
         """One line per fallback from the C kernel to Python (a unit logs them)."""
         m = self.compiled
@@ -340,8 +369,35 @@ class WinchHydraulicsModel:
             st.driver.p_a = st.driver.now_a = need
         st.charged = True
 
+    def c_program(self) -> UnitProgram:
+        """The unit's whole C program (kernel and logic), as ``cranesim build`` and the native export build it."""
+        return unit_program(self.compiled, C_LAYOUT, self.params)
+
+    def _native_unit(self) -> NativeUnit | None:
+        if self._native_failed:
+            return None
+        try:
+            return NativeUnit(self.compiled, C_LAYOUT, self.params)
+        except CompilerMissing as exc:
+            self.kernel_notes.append(f"{self.compiled.name}: {exc}: using the Python kernel")
+            self._native_failed = True
+            return None
+
+    def _native_state(self, unit: NativeUnit) -> WinchHydraulicsState:
+        p = self.params
+        return WinchHydraulicsState(unit.stepper, ValveDriver(p.valve(), p.fluid.tank_pressure), native=unit)
+
     def make_state(self, inputs: WinchInputs | None = None) -> WinchHydraulicsState:
         p = self.params
+        unit = self._native_unit()
+        if unit is not None:
+            if unit.start_state() != list(self.compiled.x0):
+                raise RuntimeError(f"{self.compiled.name}: the C start state {unit.start_state()} differs from the "
+                                   f"graph's {list(self.compiled.x0)} (csrc/winch_unit.c start_state)")
+            st = self._native_state(unit)
+            i = inputs or WinchInputs()
+            _publish_c(st.outputs, unit.start([getattr(i, n) for n in C_LAYOUT.inputs]))
+            return st
         st = WinchHydraulicsState(self._stepper(), ValveDriver(p.valve(), p.fluid.tank_pressure))
         st.driver.p_a = st.driver.p_b = p.line_pressure0
         u = self._graph_inputs((inputs or WinchInputs()).wire_tension, (0.0, 0.0), 1.0)
@@ -368,6 +424,13 @@ class WinchHydraulicsModel:
     def step_values(self, st: WinchHydraulicsState, wire_speed_ref: float, wire_tension: float,
                     dt: float) -> WinchOutputs:
         """:meth:`step` with the inputs as arguments, for the FMU's step loop."""
+        native = st.native
+        if native is not None:  # the whole step in one C call
+            o = st.outputs
+            out = native.step((wire_speed_ref, wire_tension), dt)
+            o.__dict__.update(zip(OUTPUT_NAMES, out))
+            o.cavitation = out[-1] != 0.0
+            return o
         p = self.params
         if not st.charged:
             self._charge_line_a(st, wire_tension)
@@ -422,6 +485,15 @@ class WinchHydraulicsModel:
 
     def restore(self, data: dict[str, Any]) -> WinchHydraulicsState:
         p = self.params
+        if "block" in data:
+            unit = self._native_unit()
+            if unit is None:
+                raise RuntimeError(f"{self.compiled.name}: a state saved on the C kernel cannot be restored without it")
+            unit.load(data["block"])
+            unit.stepper.t = float(data["t"])
+            st = self._native_state(unit)
+            _publish_c(st.outputs, unit.out[:])
+            return st
         st = WinchHydraulicsState(self._stepper(), ValveDriver(p.valve(), p.fluid.tank_pressure),
                                   BrakeState(float(data["brake"])), charged=bool(data["charged"]))
         st.driver.load(data["driver"])
@@ -430,3 +502,8 @@ class WinchHydraulicsModel:
         for k in OUTPUT_NAMES:
             setattr(st.outputs, k, data["outputs"][k])
         return st
+
+
+def _publish_c(o: WinchOutputs, out: list[float]) -> None:
+    o.__dict__.update(zip(OUTPUT_NAMES, out))
+    o.cavitation = out[-1] != 0.0
