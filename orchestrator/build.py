@@ -23,7 +23,7 @@ from orchestrator.catalog import UNITS_ROOT, project_units
 from orchestrator.errors import BuildError, InputError
 
 BUILD_FORMAT = "2"  # bump when the way FMUs are assembled changes
-_BUNDLED_SUFFIXES = {".py", ".csv", ".json", ".xml", ".yaml"}
+_BUNDLED_SUFFIXES = {".py", ".csv", ".json", ".xml", ".yaml", ".c"}  # .c: the units' C logic (csrc/)
 
 
 def cache_dir() -> Path:

@@ -259,7 +259,7 @@ def test_the_fmu_carries_its_c_kernel_and_a_fresh_process_without_a_compiler_run
     fmu = ensure_fmu("CraneHydraulics")
     model = CraneHydraulicsModel()
     with zipfile.ZipFile(fmu) as z:
-        assert f"resources/units/bondgraph/_native/{library_name(model.compiled)}" in z.namelist()
+        assert f"resources/units/bondgraph/_native/{library_name(model.c_program())}" in z.namelist()
     # no compiler and an empty cache: the only C kernel the child can run is the FMU's own
     env = {"PATH": "/usr/bin:/bin", "CC": str(tmp_path / "no-cc"), "CRANESIM_CACHE": str(tmp_path / "cache"),
            "PYTHONPATH": str(REPO), "HOME": str(tmp_path)}
@@ -352,3 +352,80 @@ def test_c_kernel_integrates_through_relief_make_up_valves_and_the_brake_like_th
     span = np.maximum(np.ptp(ref, axis=0), 1e-9)
     error = np.abs(ours - ref).max(axis=0) / span
     assert error.max() <= 1e-3, error
+
+
+# ----------------------------------------------------------------------------- the unit logic in C
+def _crane_logic_inputs(k: int) -> tuple[float, ...]:
+    """Demands that reverse, saturate and stop (every branch of the drivers and the set point), and a
+    stroke driven past both end stops (the clamp)."""
+    t = k * 1e-3
+    v = 0.35 * math.sin(3.0 * t) if t < 2.0 else 0.0
+    return (0.25 * math.sin(2.0 * t) if t < 2.5 else 0.0, v, -0.8 * v, 0.05 * math.sin(t),
+            1.5 + 1.8 * math.sin(1.5 * t), 0.9 * v, 1.2, -0.7 * v)
+
+
+def _winch_logic_inputs(k: int) -> tuple[float, float]:
+    """Hoist, stop on the brake, pay out into the length limit (wire.length_max lowered to reach it),
+    a non-finite demand, a varying tension."""
+    t = k * 1e-3
+    ref = -1.5 if 0.05 < t < 0.8 else (2.5 if 1.4 < t < 2.6 else (math.nan if 2.6 <= t < 2.65 else 0.0))
+    return ref, 98.1e3 * (1.0 + 0.05 * math.sin(9.0 * t))
+
+
+@needs_cc
+@pytest.mark.parametrize("unit", ["crane", "winch"])
+def test_the_c_unit_logic_gives_the_python_logic_s_outputs_bit_for_bit_on_the_same_kernel(unit):
+    """csrc/*.c is the second hand of the valve drivers, spool lags, pump set point, brake, limit
+    switches, line-A charging and cavitation flag, and the Python model the reference: on the same
+    C kernel every output of every step is the same double (the C keeps Python's operation order
+    and its min/max tie rule), so nothing is left to a tolerance."""
+    from units.hydraulics import crane_circuit, winch_circuit
+
+    if unit == "crane":
+        module, make, inputs = crane_circuit, (lambda logic: CraneHydraulicsModel(logic=logic)), _crane_logic_inputs
+        start = crane_circuit.CraneInputs(*inputs(0))
+    else:
+        module, inputs = winch_circuit, _winch_logic_inputs
+        params = WinchHydraulicsParams(wire_length_max=10.6, cavitation_pressure=25.0e5)
+
+        def make(logic):
+            return WinchHydraulicsModel(params, logic=logic)
+        start = winch_circuit.WinchInputs(*inputs(0))
+    rows = {}
+    for logic in ("c", "python"):
+        model = make(logic)
+        st = model.make_state(start)
+        assert (st.native is not None) == (logic == "c")
+        out = [tuple(getattr(st.outputs, n) for n in module.OUTPUT_NAMES)]
+        for k in range(3000):
+            o = model.step_values(st, *inputs(k), 1e-3)
+            out.append(tuple(getattr(o, n) for n in module.OUTPUT_NAMES))
+        rows[logic] = out
+    assert rows["c"] == rows["python"]
+    seen = np.array(rows["python"], dtype=float)
+    # the cases were reached: spools saturated both ways, the cavitation flag raised and cleared
+    if unit == "crane":
+        assert seen[:, module.OUTPUT_NAMES.index("boom_cyl_spool")].max() > 0.99
+        assert seen[:, module.OUTPUT_NAMES.index("boom_cyl_spool")].min() < -0.99
+    else:
+        length = seen[:, module.OUTPUT_NAMES.index("wire_length")]
+        assert length.max() >= 10.6 - 1e-3  # the limit switch stopped it there
+        assert length.max() < 10.7  # and it stopped within 0.1 m (2 m/s through the 0.03 s spool lag)
+    cav = seen[:, module.OUTPUT_NAMES.index("cavitation")]
+    assert unit == "crane" or (cav.any() and not cav.all())
+
+
+@needs_cc
+def test_the_c_start_state_is_the_graph_s_for_any_start_efforts():
+    """csrc/crane_unit.c computes the start pressures from the start efforts (what
+    CraneHydraulicsParams.start_pressures does): the same doubles for efforts either side of zero."""
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        f = rng.uniform(-3e6, 3e6, size=3)
+        params = CraneHydraulicsParams(boom_force0=f[0], jib_force0=f[1], slew_torque0=f[2] / 3.0,
+                                       rod_pressure0=rng.uniform(5e5, 40e5))
+        model = CraneHydraulicsModel(params)
+        assert model._native_unit().start_state() == list(model.compiled.x0)
+        assert model.c_program().c_text() == CraneHydraulicsModel().c_program().c_text()  # one library for all
+    winch = WinchHydraulicsModel(WinchHydraulicsParams(wire_length0=33.0, line_pressure0=7e5))
+    assert winch._native_unit().start_state() == list(winch.compiled.x0)
