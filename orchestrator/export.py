@@ -152,27 +152,38 @@ def libcosim_scenario(scenario_path: Path) -> dict:
                            "have no libcosim equivalent and are left out)", "events": events, "end": sc.stop_time}
 
 
-def export_all(out: Path, systems_dir: Path = SYSTEMS_DIR, scenarios_dir: Path | None = None) -> dict[str, object]:
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    fmu_dir = out / "fmus"
-    fmu_dir.mkdir(exist_ok=True)
+def unit_fmu_files(fmu_dir: Path, overrides: dict[str, Path] | None = None) -> dict[str, Path]:
+    """Every project unit's FMU copied into ``fmu_dir`` with its OSP model description (and, for a
+    PythonFMU one, the Python packages it needs); ``overrides`` gives an FMU to use instead of the
+    unit's PythonFMU build (a native FMU of orchestrator.native_export)."""
+    from orchestrator.system import describe_fmu, variables_of
+
     fmus: dict[str, Path] = {}
     for name, unit in project_units().items():
         target = fmu_dir / f"{name}.fmu"
-        shutil.copy2(ensure_fmu(name), target)
+        given = (overrides or {}).get(name)
+        shutil.copy2(given or ensure_fmu(name), target)
         fmus[name] = target
-        from orchestrator.system import describe_fmu, variables_of
-
         md, _ = describe_fmu(target)
         variables = variables_of(md)
         ports = [PortSpec(p.name, p.kind, p.effort, p.flow) for p in unit.ports
                  if p.effort in variables and p.flow in variables]
         units = {v: variables[v].unit for p in ports for v in (p.effort, p.flow)}
         (fmu_dir / f"{name}_OspModelDescription.xml").write_bytes(model_description_xml(ports, units))
-        reqs = third_party_requirements(unit.script)
-        (fmu_dir / f"{name}.requirements.txt").write_text(
-            f"# Python packages {name}.fmu imports; the host interpreter must have them.\n" + "\n".join(reqs) + "\n")
+        if given is None:
+            reqs = third_party_requirements(unit.script)
+            (fmu_dir / f"{name}.requirements.txt").write_text(
+                f"# Python packages {name}.fmu imports; the host interpreter must have them.\n" + "\n".join(reqs)
+                + "\n")
+    return fmus
+
+
+def export_all(out: Path, systems_dir: Path = SYSTEMS_DIR, scenarios_dir: Path | None = None) -> dict[str, object]:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu_dir = out / "fmus"
+    fmu_dir.mkdir(exist_ok=True)
+    fmus = unit_fmu_files(fmu_dir)
     result: dict[str, object] = {"fmus": fmus, "systems": {}}
     for ssd in sorted(Path(systems_dir).glob("*/SystemStructure.ssd")):
         result["systems"][ssd.parent.name] = export_system(ssd, out, fmus)
