@@ -365,6 +365,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.expose:
         raise InputError("--expose applies to a system FMU only", place="command line",
                          expected="--system-fmu SYSTEM with --expose instance.variable")
+    if args.native:
+        from orchestrator.native_export import export_native
+
+        native = export_native(out)
+        for name, fmu in native["fmus"].items():
+            print(f"native  {name}: {fmu}")
+        print(f"system  hydraulic (native hydraulics): {native['ssp']}")
+        return 0
     result = export_all(out)
     for name, fmu in result["fmus"].items():
         print(f"fmu     {name}: {fmu}")
@@ -470,6 +478,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "(default: the unit FMUs and systems)")
     export.add_argument("--expose", action="append", default=[], metavar="INSTANCE.VARIABLE",
                         help="with --system-fmu: show this inner variable too (repeatable; default: none)")
+    export.add_argument("--native", action="store_true",
+                        help="instead: CraneHydraulics.fmu and WinchHydraulics.fmu as FMI 2.0 FMUs in plain C (no "
+                             "Python; binaries and sources/), and hydraulic_native.ssp with them")
     export.set_defaults(func=cmd_export)
 
     plot = sub.add_parser("plot", help="redraw the plots of a results folder")

@@ -510,7 +510,8 @@ static fmi2Status check_set(Instance *inst, fmi2ValueReference vr, double value,
                 VNAME[vr]);
             return fmi2Error;
         }
-        if (!RUNTIME[vr] && value != VSTART[vr]) {
+        /* the description writes starts to 16 digits: its own value is this one */
+        if (!RUNTIME[vr] && !(fabs(value - VSTART[vr]) <= 1e-15 * fabs(VSTART[vr]))) {
             say(inst, fmi2Error, "logStatusError",
                 "%s: parameter %s is compiled into this native FMU at %.17g (its export value); another value "
                 "needs the PythonFMU @UNIT@.fmu", what, VNAME[vr], VSTART[vr]);
