@@ -127,7 +127,7 @@ def main() -> None:
     systems = tmp / "systems" / "hydraulic"
     systems.mkdir(parents=True)
     shutil.copy2(REPO / "scenarios" / "systems" / "hydraulic" / "SystemStructure.ssd", systems)
-    for unit, path in native.items():
+    for path in native.values():
         shutil.copy2(path, systems)
     native_scenario = tmp / "recovery.yaml"
     shutil.copy2(REPO / "scenarios" / "recovery.yaml", native_scenario)
@@ -144,10 +144,11 @@ def main() -> None:
         for unit in UNITS:
             for variant in VARIANTS:
                 steps = args.steps // 5 if variant == "pythonfmu-python" else args.steps
-                us = _child(["--child-fmpy", str(fmus[variant][unit]), unit, kernel[variant], str(steps)])["us_per_step"]
+                row = _child(["--child-fmpy", str(fmus[variant][unit]), unit, kernel[variant], str(steps)])
+                us = row["us_per_step"]
                 fmpy_us[unit][variant] = min(fmpy_us[unit].get(variant, us), us)
-        runs = {"native": _scenario(REPO, native_scenario, stop), "pythonfmu-c": _scenario(REPO, today / "recovery.yaml",
-                                                                                        stop)}
+        runs = {"native": _scenario(REPO, native_scenario, stop),
+                "pythonfmu-c": _scenario(REPO, today / "recovery.yaml", stop)}
         runs["pythonfmu-python"] = _scenario(REPO, today / "recovery.yaml", min(stop, 5.0),
                                              {"hydraulics.solver.kernel": "python", "winch.solver.kernel": "python"})
         for variant, row in runs.items():

@@ -480,7 +480,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="with --system-fmu: show this inner variable too (repeatable; default: none)")
     export.add_argument("--native", action="store_true",
                         help="instead: CraneHydraulics.fmu and WinchHydraulics.fmu as FMI 2.0 FMUs in plain C (no "
-                             "Python; binaries and sources/), and hydraulic_native.ssp with them")
+                             "Python; binaries and sources/), and hydraulic_native.ssp with them (default: off, the "
+                             "PythonFMU FMUs)")
     export.set_defaults(func=cmd_export)
 
     plot = sub.add_parser("plot", help="redraw the plots of a results folder")

@@ -458,7 +458,7 @@ class CraneHydraulicsModel:
             o = st.outputs
             out = native.step((slew_rate_ref, boom_cyl_velocity_ref, jib_cyl_velocity_ref, slew_rate, boom_cyl_stroke,
                                boom_cyl_velocity, jib_cyl_stroke, jib_cyl_velocity), dt)
-            o.__dict__.update(zip(OUTPUT_NAMES, out))
+            o.__dict__.update(zip(OUTPUT_NAMES, out, strict=True))
             o.cavitation = out[-1] != 0.0
             return o
         rated = self._rated
@@ -538,5 +538,5 @@ class CraneHydraulicsModel:
 
 
 def _publish_c(o: CraneOutputs, out: list[float]) -> None:
-    o.__dict__.update(zip(OUTPUT_NAMES, out))
+    o.__dict__.update(zip(OUTPUT_NAMES, out, strict=True))
     o.cavitation = out[-1] != 0.0

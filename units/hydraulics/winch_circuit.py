@@ -428,7 +428,7 @@ class WinchHydraulicsModel:
         if native is not None:  # the whole step in one C call
             o = st.outputs
             out = native.step((wire_speed_ref, wire_tension), dt)
-            o.__dict__.update(zip(OUTPUT_NAMES, out))
+            o.__dict__.update(zip(OUTPUT_NAMES, out, strict=True))
             o.cavitation = out[-1] != 0.0
             return o
         p = self.params
@@ -505,5 +505,5 @@ class WinchHydraulicsModel:
 
 
 def _publish_c(o: WinchOutputs, out: list[float]) -> None:
-    o.__dict__.update(zip(OUTPUT_NAMES, out))
+    o.__dict__.update(zip(OUTPUT_NAMES, out, strict=True))
     o.cavitation = out[-1] != 0.0
