@@ -104,3 +104,18 @@ def test_master_overhead_benchmark_reports_cost_per_unit_step_beside_libcosim():
     # a difference of two measured times (may come out at or below zero on a short noisy run)
     assert all(v > 0.0 for key in ("master_per_unit_step_us", "libcosim_per_unit_step_us")
                for v in report[key].values())
+
+
+def test_native_fmu_benchmark_reports_each_hydraulic_unit_beside_the_pythonfmu_kernels():
+    from units.bondgraph.native import find_compiler
+
+    if find_compiler() is None:
+        pytest.skip("no C compiler: a native FMU is compiled at export")
+    report = _last_json_line(["benchmarks/native_fmu.py", "--steps", "50", "--repeat", "1", "--scenario-time", "0.05",
+                              "--baseline", ""])
+    for table in ("fmpy_us", "master_us"):
+        for unit in ("CraneHydraulics", "WinchHydraulics"):
+            row = report[table][unit]
+            assert set(row) == {"native", "pythonfmu-c", "pythonfmu-python"}
+            assert all(math.isfinite(v) and v > 0 for v in row.values())
+    assert report["rtf_recovery"]["native"] > 0 and report["speedup_native_vs_baseline"] is None
