@@ -429,3 +429,32 @@ def test_the_c_start_state_is_the_graph_s_for_any_start_efforts():
         assert model.c_program().c_text() == CraneHydraulicsModel().c_program().c_text()  # one library for all
     winch = WinchHydraulicsModel(WinchHydraulicsParams(wire_length0=33.0, line_pressure0=7e5))
     assert winch._native_unit().start_state() == list(winch.compiled.x0)
+
+
+def test_compiled_circuits_are_kept_in_a_bounded_least_recently_used_cache(monkeypatch):
+    """A sweep over many start lengths compiles a circuit per case; the process keeps the last few."""
+    from units.bondgraph.cache import BoundedCache
+    from units.hydraulics import winch_circuit
+
+    monkeypatch.setattr(winch_circuit, "_COMPILED", BoundedCache(3))
+    params = [WinchHydraulicsParams(wire_length0=10.0 + i) for i in range(5)]
+    first = winch_circuit.compile_winch_hydraulics(params[0])
+    for p in params[1:3]:
+        winch_circuit.compile_winch_hydraulics(p)
+    assert winch_circuit.compile_winch_hydraulics(params[0]) is first  # a hit, and now the most recent
+    for p in params[3:]:
+        winch_circuit.compile_winch_hydraulics(p)
+    assert len(winch_circuit._COMPILED) == 3
+    assert winch_circuit.compile_winch_hydraulics(params[0]) is first  # kept: it was used last but two
+    assert (params[1], False) not in winch_circuit._COMPILED  # the least recently used went first
+    with pytest.raises(ValueError, match="at least 1"):
+        BoundedCache(0)
+
+
+@needs_cc
+def test_the_c_unit_counts_its_integrator_steps_where_the_stepper_reports_them():
+    model = CraneHydraulicsModel()
+    st = model.make_state()
+    _crane_run(model, st, 0, 50)
+    stats = st.stepper.stats()
+    assert stats["steps"] >= 50 and stats["jacobians"] >= stats["steps"] and stats["rhs_evals"] >= 3 * stats["steps"]

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from units.bondgraph.cache import BoundedCache
 from units.bondgraph.codegen import CompiledModel, PowerBalance
 from units.bondgraph.errors import BondGraphError, IntegrationError
 from units.bondgraph.integrate import Stepper, atol_vector
@@ -45,6 +46,8 @@ a pressure) the trapped low-pressure lines of the slew drift by 1.0 % of their r
 1/100 of them by 1e-4, for about the same cost per step (the 1 ms macro step, not the error
 test, limits the internal steps of the one-step method most of the time)."""
 PREBUILT_DIR = Path(__file__).resolve().parent / "_native"
+COMPILE_CACHE_SIZE = 16
+"""Compiled models, C texts and loaded kernels kept per process (least recently used go first)."""
 
 
 class NativeBuildError(BondGraphError):
@@ -81,7 +84,7 @@ def _ident(name: str) -> str:
     return "".join(ch if ch.isalnum() else "_" for ch in name)
 
 
-_SOURCES: dict[int, tuple[CompiledModel, str]] = {}
+_SOURCES: dict[int, tuple[CompiledModel, str]] = BoundedCache(COMPILE_CACHE_SIZE)
 
 
 def model_c_source(model: Any) -> str:
@@ -180,7 +183,7 @@ class NativeKernel:
         return PowerBalance(out[0], out[1], out[2])
 
 
-_KERNELS: dict[str, NativeKernel] = {}
+_KERNELS: dict[str, NativeKernel] = BoundedCache(COMPILE_CACHE_SIZE)
 
 
 def load_kernel(model: CompiledModel) -> NativeKernel:

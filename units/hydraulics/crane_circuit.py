@@ -36,9 +36,10 @@ from typing import Any
 import numpy as np
 
 from units.bondgraph import BondGraph, CompiledModel, Stepper
+from units.bondgraph.cache import BoundedCache
 from units.bondgraph.elements import FlowPort, R
 from units.bondgraph.laws import coulomb_viscous_friction
-from units.bondgraph.native import KERNELS, CompilerMissing, NativeStepper, make_stepper
+from units.bondgraph.native import COMPILE_CACHE_SIZE, KERNELS, CompilerMissing, NativeStepper, make_stepper
 from units.common.crane_geometry import DEFAULT_GEOMETRY
 from units.hydraulics.components import (
     CylinderParams,
@@ -249,15 +250,16 @@ def crane_hydraulics_graph(params: CraneHydraulicsParams | None = None) -> BondG
 
 
 # ----------------------------------------------------------------------------- model and state
-_COMPILED: dict[tuple[CraneHydraulicsParams, bool], CompiledModel] = {}
+_COMPILED: dict[tuple[CraneHydraulicsParams, bool], CompiledModel] = BoundedCache(COMPILE_CACHE_SIZE)
 
 
 def compile_crane_hydraulics(params: CraneHydraulicsParams, energy_states: bool = False) -> CompiledModel:
     """Compiled graph, cached per parameter set (generated functions are pure: instances share them)."""
     key = (params, energy_states)
-    if key not in _COMPILED:
-        _COMPILED[key] = crane_hydraulics_graph(params).compile(energy_states=energy_states)
-    return _COMPILED[key]
+    hit = _COMPILED.get(key)
+    if hit is None:
+        hit = _COMPILED[key] = crane_hydraulics_graph(params).compile(energy_states=energy_states)
+    return hit
 
 
 @dataclass
@@ -386,8 +388,7 @@ class CraneHydraulicsModel:
             return None
         try:
             unit = NativeUnit(self.compiled, C_LAYOUT, self.params)
-        except CompilerMissing as exc:
-            self.kernel_notes.append(f"{self.compiled.name}: {exc}: using the Python kernel")
+        except CompilerMissing:  # the Python kernel's stepper (make_stepper) says so in one line
             self._native_failed = True
             return None
         return unit

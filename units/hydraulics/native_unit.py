@@ -26,9 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from units.bondgraph.cache import BoundedCache
 from units.bondgraph.codegen import CompiledModel
 from units.bondgraph.errors import IntegrationError
-from units.bondgraph.native import NativeKernel, NativeStepper, load_library, model_c_source
+from units.bondgraph.native import COMPILE_CACHE_SIZE, NativeKernel, NativeStepper, load_library, model_c_source
 
 CSRC = Path(__file__).resolve().parent / "csrc"
 UNIT_ABI = 1
@@ -126,7 +127,7 @@ class UnitProgram:
         return self._text
 
 
-_PROGRAMS: dict[tuple[int, str], UnitProgram] = {}
+_PROGRAMS: dict[tuple[int, str], UnitProgram] = BoundedCache(COMPILE_CACHE_SIZE)
 
 
 def unit_program(model: CompiledModel, layout: UnitLayout, params: Any) -> UnitProgram:
@@ -164,13 +165,13 @@ class NativeUnit:
         self.S = (ctypes.c_double * ns)()
         self.P = (ctypes.c_double * len(pvalues))(*pvalues)
         self.inputs = (ctypes.c_double * max(len(layout.inputs), 1))()
-        self.stats = (ctypes.c_long * 4)()
         n_out = len(layout.outputs)
         self.out = (ctypes.c_double * n_out).from_buffer(self.S, 8 * sslots["OUT"])
         self._n_out = n_out
         self.slots = sslots
         self.stepper = NativeStepper(model, kernel=kernel, rtol=float(params.rtol),
                                      atol=_atol(params, model), block=self.S)
+        self.stats = self.stepper._stats  # the integrator's counters: stepper.stats() reads the unit's steps
         for fn in ("cu_start", "cu_start_state"):
             getattr(lib, fn).restype = ctypes.c_int
         lib.cu_start.argtypes = [_V, _V, _V]

@@ -45,8 +45,9 @@ from typing import Any
 import numpy as np
 
 from units.bondgraph import TF, BondGraph, CompiledModel, EffortPort, FlowSensor, I, Junction1, R, Stepper
+from units.bondgraph.cache import BoundedCache
 from units.bondgraph.laws import Law, coulomb_viscous_friction
-from units.bondgraph.native import KERNELS, CompilerMissing, NativeStepper, make_stepper
+from units.bondgraph.native import COMPILE_CACHE_SIZE, KERNELS, CompilerMissing, NativeStepper, make_stepper
 from units.hydraulics.components import (
     Fluid,
     PortValveParams,
@@ -226,15 +227,16 @@ def winch_hydraulics_graph(params: WinchHydraulicsParams | None = None) -> BondG
     return g
 
 
-_COMPILED: dict[tuple[WinchHydraulicsParams, bool], CompiledModel] = {}
+_COMPILED: dict[tuple[WinchHydraulicsParams, bool], CompiledModel] = BoundedCache(COMPILE_CACHE_SIZE)
 
 
 def compile_winch_hydraulics(params: WinchHydraulicsParams, energy_states: bool = False) -> CompiledModel:
     """Compiled graph, cached per parameter set."""
     key = (params, energy_states)
-    if key not in _COMPILED:
-        _COMPILED[key] = winch_hydraulics_graph(params).compile(energy_states=energy_states)
-    return _COMPILED[key]
+    hit = _COMPILED.get(key)
+    if hit is None:
+        hit = _COMPILED[key] = winch_hydraulics_graph(params).compile(energy_states=energy_states)
+    return hit
 
 
 @dataclass
@@ -378,8 +380,7 @@ class WinchHydraulicsModel:
             return None
         try:
             return NativeUnit(self.compiled, C_LAYOUT, self.params)
-        except CompilerMissing as exc:
-            self.kernel_notes.append(f"{self.compiled.name}: {exc}: using the Python kernel")
+        except CompilerMissing:  # the Python kernel's stepper (make_stepper) says so in one line
             self._native_failed = True
             return None
 
