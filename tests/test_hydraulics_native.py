@@ -458,3 +458,13 @@ def test_the_c_unit_counts_its_integrator_steps_where_the_stepper_reports_them()
     _crane_run(model, st, 0, 50)
     stats = st.stepper.stats()
     assert stats["steps"] >= 50 and stats["jacobians"] >= stats["steps"] and stats["rhs_evals"] >= 3 * stats["steps"]
+
+
+def test_both_circuits_take_their_solver_settings_from_one_base_and_check_them_alike():
+    from units.hydraulics.circuit_solver import CircuitSolver
+
+    for cls in (CraneHydraulicsParams, WinchHydraulicsParams):
+        assert issubclass(cls, CircuitSolver)
+        for bad in ({"kernel": "fortran"}, {"rtol": 0.0}, {"atol_scale": math.nan}):
+            with pytest.raises(ValueError, match="kernel must be one of|must be positive and finite"):
+                cls(**bad)

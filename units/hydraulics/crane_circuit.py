@@ -39,8 +39,9 @@ from units.bondgraph import BondGraph, CompiledModel, Stepper
 from units.bondgraph.cache import BoundedCache
 from units.bondgraph.elements import FlowPort, R
 from units.bondgraph.laws import coulomb_viscous_friction
-from units.bondgraph.native import COMPILE_CACHE_SIZE, KERNELS, CompilerMissing, NativeStepper, make_stepper
+from units.bondgraph.native import COMPILE_CACHE_SIZE, CompilerMissing, NativeStepper
 from units.common.crane_geometry import DEFAULT_GEOMETRY
+from units.hydraulics.circuit_solver import CircuitSolver
 from units.hydraulics.components import (
     CylinderParams,
     Fluid,
@@ -114,7 +115,7 @@ class SlewDriveParams:
 
 
 @dataclass(frozen=True)
-class CraneHydraulicsParams:
+class CraneHydraulicsParams(CircuitSolver):
     """Everything fixed for a run (SI units, pressures absolute)."""
 
     fluid: Fluid = field(default_factory=Fluid)
@@ -148,26 +149,12 @@ class CraneHydraulicsParams:
     command per 100 bar of a line's pressure above its 0.5 s mean; 0 switches it off. With
     the default crane's boom (1.5e6 kg at the cylinder) it halves the speed error left
     0.8 s after a ramped 0.1 m/s start (0.65 to 0.37 of the demand, raising)."""
-    rtol: float = 1.0e-6
-    """Integrator relative tolerance (pressures also have a 10 Pa absolute tolerance)."""
-    kernel: str = "c"
-    """The circuit's kernel: ``"c"`` (generated C with its Rodas3 integrator, one call per step)
-    or ``"python"`` (the generated Python under VODE, the reference; units.bondgraph.native)."""
-    restart: bool = False
-    """Python kernel only: restart VODE whenever the inputs change. Slower; what makes the
-    Python kernel a reference, since a multistep history carried across the input jumps of
-    every step costs accuracy in a closed loop (units.bondgraph.integrate)."""
-    atol_scale: float = 1.0
-    """Factor on every absolute tolerance the circuit's elements declare (10 Pa for a pressure),
-    for a reference run at tight tolerances; both kernels."""
-
     def __post_init__(self) -> None:
-        if self.kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
+        self.check_solver()
         if not (math.isfinite(self.damping_gain) and self.damping_gain >= 0.0):
             raise ValueError(f"damping_gain must be non-negative, got {self.damping_gain!r}")
         for name in ("boom_velocity_rated", "jib_velocity_rated", "slew_rate_rated", "spool_time_constant",
-                     "relief_pressure", "rod_pressure0", "rtol", "atol_scale"):
+                     "relief_pressure", "rod_pressure0"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
@@ -420,8 +407,7 @@ class CraneHydraulicsModel:
         return st
 
     def _stepper(self) -> Stepper | NativeStepper:
-        return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, restart=self.params.restart,
-                            atol_scale=self.params.atol_scale, notes=self.kernel_notes)
+        return self.params.stepper(self.compiled, self.kernel_notes)  # type: ignore[return-value]
 
     def _drivers(self) -> dict[str, ValveDriver]:
         pt = self.params.fluid.tank_pressure

@@ -47,7 +47,8 @@ import numpy as np
 from units.bondgraph import TF, BondGraph, CompiledModel, EffortPort, FlowSensor, I, Junction1, R, Stepper
 from units.bondgraph.cache import BoundedCache
 from units.bondgraph.laws import Law, coulomb_viscous_friction
-from units.bondgraph.native import COMPILE_CACHE_SIZE, KERNELS, CompilerMissing, NativeStepper, make_stepper
+from units.bondgraph.native import COMPILE_CACHE_SIZE, CompilerMissing, NativeStepper
+from units.hydraulics.circuit_solver import CircuitSolver
 from units.hydraulics.components import (
     Fluid,
     PortValveParams,
@@ -74,7 +75,7 @@ def _winch_pump() -> PumpParams:
 
 
 @dataclass(frozen=True)
-class WinchHydraulicsParams:
+class WinchHydraulicsParams(CircuitSolver):
     """Everything fixed for a run (SI units, pressures absolute)."""
 
     fluid: Fluid = field(default_factory=Fluid)
@@ -128,26 +129,11 @@ class WinchHydraulicsParams:
     """Longest length: the winch stops paying out there (drum capacity)."""
     cavitation_pressure: float = 0.1e5
     """A pressure below this (absolute, Pa) raises the cavitation warning."""
-    rtol: float = 1.0e-6
-    """Integrator relative tolerance."""
-    kernel: str = "c"
-    """The circuit's kernel: ``"c"`` (generated C with its Rodas3 integrator, one call per step)
-    or ``"python"`` (the generated Python under VODE, the reference; units.bondgraph.native)."""
-    restart: bool = False
-    """Python kernel only: restart VODE whenever the inputs change. Slower; what makes the
-    Python kernel a reference, since a multistep history carried across the input jumps of
-    every step costs accuracy in a closed loop (units.bondgraph.integrate)."""
-    atol_scale: float = 1.0
-    """Factor on every absolute tolerance the circuit's elements declare (10 Pa for a pressure),
-    for a reference run at tight tolerances; both kernels."""
-
     def __post_init__(self) -> None:
-        if self.kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
+        self.check_solver()
         for name in ("drum_diameter", "gear_ratio", "motor_displacement", "drum_inertia", "line_volume",
                      "brake_torque", "brake_slip_speed", "brake_apply_time", "brake_release_time", "speed_rated",
-                     "spool_time_constant", "relief_pressure", "line_pressure0", "wire_length_min", "rtol",
-                     "atol_scale"):
+                     "spool_time_constant", "relief_pressure", "line_pressure0", "wire_length_min"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
@@ -407,8 +393,7 @@ class WinchHydraulicsModel:
         return st
 
     def _stepper(self) -> Stepper | NativeStepper:
-        return make_stepper(self.compiled, self.params.kernel, rtol=self.params.rtol, restart=self.params.restart,
-                            atol_scale=self.params.atol_scale, notes=self.kernel_notes)
+        return self.params.stepper(self.compiled, self.kernel_notes)  # type: ignore[return-value]
 
     def _graph_inputs(self, tension: float, spool: tuple[float, float], brake: float) -> list[float]:
         i_t, i_s, i_so, i_b = self._u_slots
