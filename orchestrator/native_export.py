@@ -108,7 +108,7 @@ def _c_string(text: str) -> str:
 
 
 def _c_double(v: float) -> str:
-    from units.bondgraph.ccode import _c_literal
+    from units.bondgraph.symbolic import _c_literal
 
     return _c_literal(float(v))
 

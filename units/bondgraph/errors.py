@@ -48,3 +48,7 @@ class AlgebraicLoopError(CausalityError):
 
 class IntegrationError(BondGraphError):
     """The integrator failed to advance (too stiff for the method, non-finite state, ...)."""
+
+
+class NoCFormError(BondGraphError):
+    """An equation of the graph cannot be written in C (a law without a template, a loop, ...)."""

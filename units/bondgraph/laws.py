@@ -48,7 +48,7 @@ class Law:
             raise ValueError(f"law {self.description or self.fn!r} has no template, so no derivative or C form")
         import re
 
-        from units.bondgraph.ccode import derivative
+        from units.bondgraph.symbolic import derivative
 
         used = [int(k) for k in re.findall(r"\{(\d+)\}", self.template)]
         return derivative(self.template, index, max([index, *used]) + 1)

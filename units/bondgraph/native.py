@@ -17,6 +17,7 @@ allocated once: the inputs are copied in, the outputs read out, nothing else is 
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
 import shutil
 import subprocess
@@ -28,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from units.bondgraph.cache import BoundedCache
+from units.bondgraph.ccode import ABI_VERSION, c_source
 from units.bondgraph.codegen import CompiledModel, PowerBalance
 from units.bondgraph.errors import BondGraphError, IntegrationError
 from units.bondgraph.integrate import Stepper, atol_vector
@@ -74,9 +76,12 @@ def native_cache_dir() -> Path:
     return base / "cranesim" / "native"
 
 
-def library_name(model: Any) -> str:
-    from units.bondgraph.ccode import source_digest
+def source_digest(source: str) -> str:
+    """Content hash naming a kernel's library (the C text and the compiler flags decide it)."""
+    return hashlib.sha256((" ".join(CFLAGS) + "\0" + source).encode()).hexdigest()[:20]
 
+
+def library_name(model: Any) -> str:
     return f"{_ident(model.name)}-{source_digest(model_c_source(model))}.so"
 
 
@@ -98,8 +103,6 @@ def model_c_source(model: Any) -> str:
         return c_text()
     hit = _SOURCES.get(id(model))
     if hit is None or hit[0] is not model:
-        from units.bondgraph.ccode import c_source
-
         hit = _SOURCES[id(model)] = (model, c_source(model))
     return hit[1]
 
@@ -133,8 +136,6 @@ class NativeKernel:
         lib = ctypes.CDLL(str(path))
         dims = (ctypes.c_int * 4)()
         lib.cs_dims(dims)
-        from units.bondgraph.ccode import ABI_VERSION
-
         expected = (model.n_states, len(model.input_names), len(model.output_names), ABI_VERSION)
         if tuple(dims) != expected:
             raise NativeBuildError(f"{path}: library has (states, inputs, outputs, abi) {tuple(dims)}, "
