@@ -5,6 +5,7 @@ law without a C form is a build error naming it."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -178,3 +179,35 @@ def test_cranesim_bondgraph_c_prints_the_translation_unit(capsys):
     for fn in ("static void eval_rhs", "static void eval_jac", "static void eval_outputs", "static void eval_power",
                "int cs_step"):
         assert fn in out
+
+
+def test_the_bond_graph_package_has_no_import_circle():
+    """Not even through lazy or typing-only imports (issue 24): the graph imports its passes
+    (causality, codegen, dot), which type their argument with structure.GraphView; the laws
+    differentiate through symbolic, which the C back end shares."""
+    import ast
+
+    folder = Path(__file__).resolve().parent.parent / "units" / "bondgraph"
+    modules = {p.stem: p for p in folder.glob("*.py")}
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for name, path in modules.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("units.bondgraph"):
+                parts = node.module.split(".")
+                target = parts[2] if len(parts) > 2 else "__init__"
+                if target in modules and target != name:
+                    graph[name].add(target)
+
+    def reaches(start: str, goal: str) -> bool:
+        seen, todo = set(), list(graph[start])
+        while todo:
+            m = todo.pop()
+            if m == goal:
+                return True
+            if m not in seen:
+                seen.add(m)
+                todo.extend(graph[m])
+        return False
+
+    assert [m for m in modules if reaches(m, m)] == []
+    assert "graph" not in graph["codegen"] | graph["dot"] | graph["causality"]

@@ -27,13 +27,10 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from units.bondgraph.elements import C, Element, I, R
 from units.bondgraph.errors import CausalConflictError, DerivativeCausalityError
-
-if TYPE_CHECKING:
-    from units.bondgraph.graph import Bond, BondGraph
+from units.bondgraph.structure import Bond, GraphView
 
 
 @dataclass(frozen=True)
@@ -67,7 +64,7 @@ _RULES = {
 
 
 class _Assigner:
-    def __init__(self, graph: BondGraph) -> None:
+    def __init__(self, graph: GraphView) -> None:
         self.g = graph
         self.elements = graph.elements
         self.bonds = {b.name: b for b in graph.bonds}
@@ -252,7 +249,7 @@ class _Assigner:
         return None
 
 
-def assign_causality(graph: BondGraph, strict: bool = True) -> Causality:
+def assign_causality(graph: GraphView, strict: bool = True) -> Causality:
     """Assign causality to every bond of ``graph`` (validated first).
 
     Raises :class:`CausalConflictError` or, with ``strict``, :class:`DerivativeCausalityError`.

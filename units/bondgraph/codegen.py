@@ -22,7 +22,6 @@ import math
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -49,9 +48,7 @@ from units.bondgraph.elements import (
 )
 from units.bondgraph.errors import AlgebraicLoopError, StructureError
 from units.bondgraph.laws import Law, as_law
-
-if TYPE_CHECKING:
-    from units.bondgraph.graph import Bond, BondGraph
+from units.bondgraph.structure import Bond, GraphView
 
 _LITERAL = re.compile(r"^\(?-?(\d+\.?\d*(e[+-]?\d+)?|inf|nan)\)?$")
 _GLOBALS_MATH = ("sqrt", "exp", "log", "tanh", "sin", "cos", "fabs", "copysign", "pi")
@@ -217,7 +214,7 @@ class CompiledModel:
 
 
 class _Generator:
-    def __init__(self, graph: BondGraph, causality: Causality, solve_loops: bool, energy_states: bool) -> None:
+    def __init__(self, graph: GraphView, causality: Causality, solve_loops: bool, energy_states: bool) -> None:
         self.g = graph
         self.cz = causality
         self.solve_loops = solve_loops
@@ -620,7 +617,7 @@ def _newton_loop(fn: Callable[..., tuple[list[float], tuple[float, ...]]], key: 
     raise AlgebraicLoopError(f"algebraic loop {label}: Newton did not converge in 60 iterations")
 
 
-def generate(graph: BondGraph, *, solve_algebraic_loops: bool = False, energy_states: bool = False) -> CompiledModel:
+def generate(graph: GraphView, *, solve_algebraic_loops: bool = False, energy_states: bool = False) -> CompiledModel:
     """Causality, equations, source, compiled functions: see the module docstring."""
     causality = assign_causality(graph, strict=True)
     gen = _Generator(graph, causality, solve_algebraic_loops, energy_states)
@@ -799,7 +796,7 @@ def _scalar(v: object) -> float:
     return float(np.asarray(v, dtype=float).reshape(-1)[0])
 
 
-def _loop_members(graph: BondGraph, gen: _Generator, comp: list[str], by_target: dict[str, _Eq]
+def _loop_members(graph: GraphView, gen: _Generator, comp: list[str], by_target: dict[str, _Eq]
                   ) -> tuple[list[str], list[str]]:
     bonds: dict[str, None] = {}
     elements: dict[str, None] = {}
@@ -816,7 +813,7 @@ def _loop_members(graph: BondGraph, gen: _Generator, comp: list[str], by_target:
     return list(bonds), list(elements)
 
 
-def _loop_error(graph: BondGraph, gen: _Generator, loops: list[list[str]], by_target: dict[str, _Eq]
+def _loop_error(graph: GraphView, gen: _Generator, loops: list[list[str]], by_target: dict[str, _Eq]
                 ) -> AlgebraicLoopError:
     parts = []
     all_el: list[str] = []

@@ -12,17 +12,17 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from units.bondgraph.errors import CausalityError
+from units.bondgraph.structure import GraphView
 
 if TYPE_CHECKING:
     from units.bondgraph.causality import Causality
-    from units.bondgraph.graph import BondGraph
 
 
 def _q(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def to_dot(graph: BondGraph, causal: bool = True) -> str:
+def to_dot(graph: GraphView, causal: bool = True) -> str:
     """DOT text of ``graph``; with ``causal``, strokes from the SCAP assignment when it succeeds."""
     causality: Causality | None = None
     problem: CausalityError | None = None

@@ -15,29 +15,18 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from units.bondgraph.elements import EffortPort, Element, FlowPort
 from units.bondgraph.errors import StructureError
+from units.bondgraph.structure import Bond
 
 if TYPE_CHECKING:
     from units.bondgraph.causality import Causality
     from units.bondgraph.codegen import CompiledModel
 
+__all__ = ["Bond", "BondGraph"]
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-\[\]]*$")
-
-
-@dataclass(frozen=True)
-class Bond:
-    """A power bond: power ``e * f`` is positive from ``tail`` to ``head`` (element names)."""
-
-    name: str
-    tail: str
-    head: str
-
-    def other(self, element: str) -> str:
-        return self.head if element == self.tail else self.tail
 
 
 class BondGraph:
