@@ -115,8 +115,8 @@ def main() -> None:
         fmpy_child(fmu, unit, kernel, int(steps))
         return
 
-    from orchestrator.build import ensure_fmu
-    from orchestrator.native_export import export_native
+    from orchestrator.crane.build import ensure_fmu
+    from orchestrator.crane.native_export import export_native
 
     tmp = Path(tempfile.mkdtemp(prefix="cranesim_native_bench_"))
     native = export_native(tmp / "native")["fmus"]

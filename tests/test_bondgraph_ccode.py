@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from units.bondgraph import BondGraph
-from units.bondgraph.catalog import GRAPHS
 from units.bondgraph.ccode import NoCFormError, c_source
 from units.bondgraph.elements import MSf, R
 from units.bondgraph.laws import Law, coulomb_viscous_friction, orifice, relief_valve, wire_damper, wire_spring
 from units.bondgraph.native import CFLAGS, NativeKernel, compile_library, find_compiler, load_kernel
+from units.catalog import GRAPHS
 from units.hydraulics.components import Fluid, PortValveParams, port_valve_law
 from units.hydraulics.crane_circuit import CraneHydraulicsParams, compile_crane_hydraulics
 from units.hydraulics.winch_circuit import WinchHydraulicsParams, compile_winch_hydraulics
@@ -171,7 +171,7 @@ def test_a_template_with_no_c_form_is_a_build_error_naming_its_element():
 
 
 def test_cranesim_bondgraph_c_prints_the_translation_unit(capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     assert main(["bondgraph", "WinchHydraulics", "--c"]) == 0
     out = capsys.readouterr().out

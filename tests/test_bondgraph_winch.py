@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from units.bondgraph import Stepper
-from units.bondgraph.catalog import GRAPHS
 from units.bondgraph.examples import WINCH_DEFAULTS, winch_chain, winch_static
+from units.catalog import GRAPHS
 
 G = 9.81
 

@@ -1,4 +1,4 @@
-"""The standalone native FMUs of ``cranesim export --native`` (orchestrator.native_export), tested as
+"""The standalone native FMUs of ``cranesim export --native`` (orchestrator.crane.native_export), tested as
 a user gets them: built by the export, validated, loaded in fresh processes (fmpy, libcosim, a C
 host with no Python at all), compiled again from their ``sources/`` by fmpy, and swapped into the
 hydraulic system in place of the PythonFMU units."""
@@ -26,7 +26,7 @@ UNITS = ("CraneHydraulics", "WinchHydraulics")
 
 @pytest.fixture(scope="module")
 def native(tmp_path_factory):
-    from orchestrator.native_export import export_native
+    from orchestrator.crane.native_export import export_native
 
     return export_native(tmp_path_factory.mktemp("native"))
 
@@ -106,7 +106,7 @@ def _run_fmpy_child(python: str, fmu: Path, unit: str, steps: int, env: dict[str
 def test_a_native_fmu_declares_every_variable_exactly_as_the_pythonfmu_fmu_does(native, unit):
     from fmpy import read_model_description
 
-    from orchestrator.build import ensure_fmu
+    from orchestrator.crane.build import ensure_fmu
 
     ours = read_model_description(str(native["fmus"][unit]))
     theirs = read_model_description(str(ensure_fmu(unit)))
@@ -131,7 +131,7 @@ def test_a_native_fmu_declares_every_variable_exactly_as_the_pythonfmu_fmu_does(
 def test_a_native_fmu_passes_validation_and_the_whole_compliance_suite(native, unit):
     """fmpy validation, the FMI 2.0 schema, fmpy and libcosim runs, the call sequence, wrong calls,
     two independent instances and the FMU-state round trip, each in a fresh process."""
-    from orchestrator.compliance import check_fmu
+    from orchestrator.verify.compliance import check_fmu
 
     assert check_fmu(native["fmus"][unit], stop_time=0.05, step_size=0.001) == []
 
@@ -259,7 +259,7 @@ int main(int argc, char **argv)
 def test_a_c_host_with_no_python_in_its_process_runs_a_native_fmu(native, tmp_path):
     from fmpy import read_model_description
 
-    from orchestrator.native_export import fmi_headers
+    from orchestrator.crane.native_export import fmi_headers
     from units.hydraulics.winch_circuit import WinchHydraulicsModel, WinchInputs
 
     fmu = native["fmus"]["WinchHydraulics"]

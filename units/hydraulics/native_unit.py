@@ -13,7 +13,7 @@ inputs held over the last step, the integrator's proposed step size, the drivers
 the outputs), so an FMU state get/set or serialization is a copy of it and restores the run
 exactly. Its constants are a second array (``P``), filled from the unit's parameters by
 :meth:`UnitLayout.constants`; the same arrays drive the native FMUs of
-:mod:`orchestrator.native_export`.
+:mod:`orchestrator.crane.native_export`.
 """
 
 from __future__ import annotations
