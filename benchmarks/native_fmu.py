@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -78,7 +79,10 @@ def fmpy_child(fmu: str, unit: str, kernel: str, steps: int) -> None:
         slave.getReal(outputs)
     wall = time.perf_counter() - started
     slave.terminate()
-    print(json.dumps({"us_per_step": 1e6 * wall / steps}))
+    print(json.dumps({"us_per_step": 1e6 * wall / steps}), flush=True)
+    # a PythonFMU FMU can corrupt the heap at interpreter exit (numpy loaded in the FMU's
+    # interpreter state): leave without running the finalizers, the figure is printed
+    os._exit(0)
 
 
 def _child(args: list[str]) -> dict:

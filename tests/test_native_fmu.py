@@ -83,7 +83,9 @@ for k in range(steps):
     rows.append(slave.getReal([vr[n] for n in outputs]))
 slave.terminate()
 slave.freeInstance()
-print(json.dumps({"outputs": outputs, "rows": rows}))
+print(json.dumps({"outputs": outputs, "rows": rows}), flush=True)
+import os
+os._exit(0)
 '''
 
 
@@ -359,7 +361,7 @@ def test_the_exported_hydraulic_ssp_with_native_fmus_runs_in_libcosimpy_without_
 # ----------------------------------------------------------------------------- bad input
 def test_a_unit_whose_law_has_no_c_form_is_refused_at_export_with_exit_2_naming_the_law(monkeypatch, tmp_path,
                                                                                         capsys):
-    from orchestrator import cli
+    from orchestrator.cli import main as cli
     from units.bondgraph.laws import Law
     from units.hydraulics import crane_circuit
 
