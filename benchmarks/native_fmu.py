@@ -15,13 +15,16 @@ Per hydraulic unit, microseconds per 1 ms unit-step:
 Then the whole scenario: the real-time factor of ``recovery.yaml`` with the native FMUs swapped
 in, against the baseline commit's FMU mode on **today's** ``recovery.yaml`` (the baseline's
 own file has other controller settings; the file is copied into its checkout), the figure of
-issue 26's 6x target. Measurements alternate and the fastest of ``--repeat`` counts. The last
+issue 26's 6x target, in wall time and in CPU time (the steadier one on a shared machine).
+Every measurement runs once per round, so a change of load hits all of them; the fastest of
+``--repeat`` rounds counts. The last
 line is one JSON object with every figure.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -143,34 +146,41 @@ def main() -> None:
     fmpy_us: dict[str, dict[str, float]] = {u: {} for u in UNITS}
     master_us: dict[str, dict[str, float]] = {u: {} for u in UNITS}
     rtf: dict[str, float] = {}
+    cpu: dict[str, float] = {}
     stop = args.scenario_time
-    for _ in range(args.repeat):
-        for unit in UNITS:
-            for variant in VARIANTS:
-                steps = args.steps // 5 if variant == "pythonfmu-python" else args.steps
-                row = _child(["--child-fmpy", str(fmus[variant][unit]), unit, kernel[variant], str(steps)])
-                us = row["us_per_step"]
-                fmpy_us[unit][variant] = min(fmpy_us[unit].get(variant, us), us)
-        runs = {"native": _scenario(REPO, native_scenario, stop),
-                "pythonfmu-c": _scenario(REPO, today / "recovery.yaml", stop)}
-        runs["pythonfmu-python"] = _scenario(REPO, today / "recovery.yaml", min(stop, 5.0),
-                                             {"hydraulics.solver.kernel": "python", "winch.solver.kernel": "python"})
-        for variant, row in runs.items():
-            for unit, instance in UNITS.items():
-                u = row["units"][instance]
-                us = 1e6 * u["seconds"] / u["steps"]
-                master_us[unit][variant] = min(master_us[unit].get(variant, us), us)
-            if variant != "pythonfmu-python":
-                rtf[variant] = max(rtf.get(variant, 0.0), stop / row["loop_wall_time_s"])
-    baseline = None
-    if args.baseline:
-        from system import BaselineCheckout
+    with contextlib.ExitStack() as stack:
+        checkout = None
+        if args.baseline:
+            from system import BaselineCheckout
 
-        with BaselineCheckout(args.baseline) as checkout:
+            checkout = stack.enter_context(BaselineCheckout(args.baseline))
             # today's scenario file on the baseline's code (its own recovery.yaml tunes the controller otherwise)
             shutil.copy2(REPO / "scenarios" / "recovery.yaml", checkout.path / "scenarios" / "recovery.yaml")
-            walls = [scenario_row(checkout.path, stop) for _ in range(args.repeat)]
-            baseline = {"commit": checkout.commit, "rtf": stop / min(walls)}
+        for _ in range(args.repeat):  # every measurement once per round: the load of the moment hits all alike
+            for unit in UNITS:
+                for variant in VARIANTS:
+                    steps = args.steps // 5 if variant == "pythonfmu-python" else args.steps
+                    row = _child(["--child-fmpy", str(fmus[variant][unit]), unit, kernel[variant], str(steps)])
+                    us = row["us_per_step"]
+                    fmpy_us[unit][variant] = min(fmpy_us[unit].get(variant, us), us)
+            runs = {"native": _scenario(REPO, native_scenario, stop),
+                    "pythonfmu-c": _scenario(REPO, today / "recovery.yaml", stop)}
+            if checkout is not None:
+                runs["baseline"] = scenario_row(checkout.path, stop)
+            runs["pythonfmu-python"] = _scenario(REPO, today / "recovery.yaml", min(stop, 5.0),
+                                                 {"hydraulics.solver.kernel": "python",
+                                                  "winch.solver.kernel": "python"})
+            for variant, row in runs.items():
+                if variant != "baseline":
+                    for unit, instance in UNITS.items():
+                        u = row["units"][instance]
+                        us = 1e6 * u["seconds"] / u["steps"]
+                        master_us[unit][variant] = min(master_us[unit].get(variant, us), us)
+                if variant != "pythonfmu-python":
+                    rtf[variant] = max(rtf.get(variant, 0.0), stop / row["loop_wall_time_s"])
+                    cpu[variant] = min(cpu.get(variant, math.inf), row["cpu_s"])
+        baseline = None if checkout is None else {"commit": checkout.commit, "rtf": rtf.pop("baseline"),
+                                                  "cpu_s": cpu.pop("baseline")}
     print(f"per 1 ms unit-step (us), fastest of {args.repeat}")
     print(f"{'unit':<16} {'path':<8} " + " ".join(f"{v:>17}" for v in VARIANTS))
     for unit in UNITS:
@@ -178,18 +188,21 @@ def main() -> None:
             print(f"{unit:<16} {path:<8} " + " ".join(f"{table[unit][v]:>17.2f}" for v in VARIANTS))
     print(f"recovery.yaml, first {stop:g} s, FMU mode: RTF native {rtf['native']:.2f}, PythonFMU C kernel "
           f"{rtf['pythonfmu-c']:.2f}" + (f", baseline {baseline['commit'][:10]} {baseline['rtf']:.2f}: native "
-                                         f"{rtf['native'] / baseline['rtf']:.2f}x faster (target 6x)" if baseline
-                                         else ""))
-    print(json.dumps({"fmpy_us": fmpy_us, "master_us": master_us, "rtf_recovery": rtf, "baseline": baseline,
+                                         f"{rtf['native'] / baseline['rtf']:.2f}x faster in wall time, "
+                                         f"{baseline['cpu_s'] / cpu['native']:.2f}x in CPU time (target 6x)"
+                                         if baseline else ""))
+    print(json.dumps({"fmpy_us": fmpy_us, "master_us": master_us, "rtf_recovery": rtf, "cpu_s_recovery": cpu,
+                      "baseline": baseline,
                       "speedup_native_vs_baseline": rtf["native"] / baseline["rtf"] if baseline else None,
+                      "cpu_speedup_native_vs_baseline": baseline["cpu_s"] / cpu["native"] if baseline else None,
                       "scenario_time_s": stop}))
     shutil.rmtree(tmp, ignore_errors=True)
 
 
-def scenario_row(checkout: Path, stop: float) -> float:
+def scenario_row(checkout: Path, stop: float) -> dict:
     from system import scenario_child
 
-    return scenario_child(checkout, "recovery.yaml", stop, direct=False)["loop_wall_time_s"]
+    return scenario_child(checkout, "recovery.yaml", stop, direct=False)
 
 
 if __name__ == "__main__":
