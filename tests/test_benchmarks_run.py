@@ -111,3 +111,18 @@ def test_native_fmu_benchmark_reports_each_hydraulic_unit_beside_the_pythonfmu_k
             assert set(row) == {"native", "pythonfmu-c", "pythonfmu-python"}
             assert all(math.isfinite(v) and v > 0 for v in row.values())
     assert report["rtf_recovery"]["native"] > 0 and report["speedup_native_vs_baseline"] is None
+
+
+def test_system_load_benchmark_reports_each_phase_for_each_size():
+    report = _last_json_line(["benchmarks/system_load.py", "--sizes", "5", "20", "--json"])
+    assert set(report) == {"5", "20"}
+    for row in report.values():
+        assert set(row) == {"load_s", "instantiate_s", "initialize_s", "first_step_s"}
+        assert all(v > 0 for v in row.values())
+
+
+def test_sweep_start_benchmark_reports_time_and_memory_to_the_first_case():
+    report = _last_json_line(["benchmarks/sweep_start.py", "--sizes", "4", "16", "--json"])
+    assert [row["cases"] for row in report] == [4, 16]
+    for row in report:
+        assert row["first_case_s"] > 0 and row["peak_rss_mb"] > 10 and row["exit_code"] in (0, 130)

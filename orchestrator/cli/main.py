@@ -424,6 +424,9 @@ def build_parser() -> argparse.ArgumentParser:
     from orchestrator.cli.replay_args import add_replay_parsers
 
     add_replay_parsers(sub)
+    from orchestrator.cli.archive_caps import add_archive_arguments
+
+    add_archive_arguments(sub)
     return parser
 
 
@@ -431,6 +434,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     _stop_on_sigterm()
+    from orchestrator.cli.archive_caps import apply_archive_arguments
+
+    apply_archive_arguments(args)
     try:
         profile_path = getattr(args, "profile", None)
         if profile_path:
