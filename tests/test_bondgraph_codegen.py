@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from units.bondgraph import BondGraph
-from units.bondgraph.catalog import GRAPHS
 from units.bondgraph.elements import GY, MGY, MTF, C, EffortSensor, FlowPort, FlowSensor, I, Junction0, Junction1, R
 from units.bondgraph.examples import hydraulic_bench, mass_spring_damper
 from units.bondgraph.laws import Law
+from units.catalog import GRAPHS
 
 
 @pytest.mark.parametrize("name", sorted(GRAPHS))
