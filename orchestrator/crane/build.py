@@ -24,7 +24,7 @@ from orchestrator.errors import BuildError, InputError
 from orchestrator.formats.archive import cache_dir
 
 BUILD_FORMAT = "2"  # bump when the way FMUs are assembled changes
-_BUNDLED_SUFFIXES = {".py", ".csv", ".json", ".xml", ".yaml"}
+_BUNDLED_SUFFIXES = {".py", ".csv", ".json", ".xml", ".yaml", ".c"}  # .c: the units' C logic (csrc/)
 
 
 _UNIT_IMPORT = re.compile(r"^\s*(?:from\s+units\.(\w+)|import\s+units\.(\w+))", re.MULTILINE)

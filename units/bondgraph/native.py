@@ -17,6 +17,7 @@ allocated once: the inputs are copied in, the outputs read out, nothing else is 
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
 import shutil
 import subprocess
@@ -27,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from units.bondgraph.cache import BoundedCache
+from units.bondgraph.ccode import ABI_VERSION, c_source
 from units.bondgraph.codegen import CompiledModel, PowerBalance
 from units.bondgraph.errors import BondGraphError, IntegrationError
 from units.bondgraph.integrate import Stepper, atol_vector
@@ -45,6 +48,8 @@ a pressure) the trapped low-pressure lines of the slew drift by 1.0 % of their r
 1/100 of them by 1e-4, for about the same cost per step (the 1 ms macro step, not the error
 test, limits the internal steps of the one-step method most of the time)."""
 PREBUILT_DIR = Path(__file__).resolve().parent / "_native"
+COMPILE_CACHE_SIZE = 16
+"""Compiled models, C texts and loaded kernels kept per process (least recently used go first)."""
 
 
 class NativeBuildError(BondGraphError):
@@ -71,9 +76,12 @@ def native_cache_dir() -> Path:
     return base / "cranesim" / "native"
 
 
-def library_name(model: CompiledModel) -> str:
-    from units.bondgraph.ccode import source_digest
+def source_digest(source: str) -> str:
+    """Content hash naming a kernel's library (the C text and the compiler flags decide it)."""
+    return hashlib.sha256((" ".join(CFLAGS) + "\0" + source).encode()).hexdigest()[:20]
 
+
+def library_name(model: Any) -> str:
     return f"{_ident(model.name)}-{source_digest(model_c_source(model))}.so"
 
 
@@ -81,15 +89,20 @@ def _ident(name: str) -> str:
     return "".join(ch if ch.isalnum() else "_" for ch in name)
 
 
-_SOURCES: dict[int, tuple[CompiledModel, str]] = {}
+_SOURCES: dict[int, tuple[CompiledModel, str]] = BoundedCache(COMPILE_CACHE_SIZE)
 
 
-def model_c_source(model: CompiledModel) -> str:
-    """The C text of ``model`` (generated once per compiled model)."""
+def model_c_source(model: Any) -> str:
+    """The C text of ``model`` (generated once per compiled model).
+
+    Anything with a ``name`` and a ``c_text()`` (a unit's whole program,
+    :class:`units.hydraulics.native_unit.UnitProgram`) is built and named the same way.
+    """
+    c_text = getattr(model, "c_text", None)
+    if c_text is not None:
+        return c_text()
     hit = _SOURCES.get(id(model))
     if hit is None or hit[0] is not model:
-        from units.bondgraph.ccode import c_source
-
         hit = _SOURCES[id(model)] = (model, c_source(model))
     return hit[1]
 
@@ -123,8 +136,6 @@ class NativeKernel:
         lib = ctypes.CDLL(str(path))
         dims = (ctypes.c_int * 4)()
         lib.cs_dims(dims)
-        from units.bondgraph.ccode import ABI_VERSION
-
         expected = (model.n_states, len(model.input_names), len(model.output_names), ABI_VERSION)
         if tuple(dims) != expected:
             raise NativeBuildError(f"{path}: library has (states, inputs, outputs, abi) {tuple(dims)}, "
@@ -173,7 +184,7 @@ class NativeKernel:
         return PowerBalance(out[0], out[1], out[2])
 
 
-_KERNELS: dict[str, NativeKernel] = {}
+_KERNELS: dict[str, NativeKernel] = BoundedCache(COMPILE_CACHE_SIZE)
 
 
 def load_kernel(model: CompiledModel) -> NativeKernel:
@@ -183,15 +194,31 @@ def load_kernel(model: CompiledModel) -> NativeKernel:
     an older system) is passed over: the next place is tried, and at last it is compiled
     into the cache here.
     """
+    for path in _library_candidates(model):
+        try:
+            return _loaded(model, path)
+        except OSError:
+            continue
+    return _loaded(model, compile_library(model_c_source(model), native_cache_dir() / library_name(model)))
+
+
+def _library_candidates(model: Any) -> list[Path]:
     name = library_name(model)
-    for folder in (PREBUILT_DIR, native_cache_dir()):
-        path = folder / name
-        if path.is_file():
-            try:
-                return _loaded(model, path)
-            except OSError:
-                continue
-    return _loaded(model, compile_library(model_c_source(model), native_cache_dir() / name))
+    return [folder / name for folder in (PREBUILT_DIR, native_cache_dir()) if (folder / name).is_file()]
+
+
+def load_library(program: Any) -> Path:
+    """Path of a loadable library of ``program`` (prebuilt, cached, or compiled now into the cache).
+
+    The same search as :func:`load_kernel`: a library that does not load here is passed over.
+    """
+    for path in _library_candidates(program):
+        try:
+            ctypes.CDLL(str(path))
+            return path
+        except OSError:
+            continue
+    return compile_library(model_c_source(program), native_cache_dir() / library_name(program))
 
 
 def _loaded(model: CompiledModel, path: Path) -> NativeKernel:
@@ -217,15 +244,22 @@ class NativeStepper:
 
     def __init__(self, model: CompiledModel, *, x0: Sequence[float] | None = None, t0: float = 0.0,
                  rtol: float = 1e-6, atol: float | Sequence[float] | dict[str, float] = 1e-9,
-                 nsteps: int = 5000, kernel: NativeKernel | None = None) -> None:
+                 nsteps: int = 5000, kernel: NativeKernel | None = None, block: Any = None) -> None:
         self.model = model
         self.kernel = kernel or load_kernel(model)
         n, nu, ny = model.n_states, len(model.input_names), len(model.output_names)
-        self._xa = (ctypes.c_double * max(n, 1))()
-        self._ua = (ctypes.c_double * max(nu, 1))()
+        if block is None:
+            self._xa = (ctypes.c_double * max(n, 1))()
+            self._ua = (ctypes.c_double * max(nu, 1))()
+            self._ha = (ctypes.c_double * 1)(0.0)
+        else:
+            # a unit's whole state (units.hydraulics.native_unit): x, u and h are its first slots
+            self._xa = (ctypes.c_double * max(n, 1)).from_buffer(block, 0)
+            self._ua = (ctypes.c_double * max(nu, 1)).from_buffer(block, 8 * n)
+            self._ha = (ctypes.c_double * 1).from_buffer(block, 8 * (n + nu))
+        self._in_block = block is not None
         self._ya = (ctypes.c_double * max(ny, 1))()
         self._atola = (ctypes.c_double * max(n, 1))(*atol_vector(model, atol).tolist())
-        self._ha = (ctypes.c_double * 1)(0.0)
         self._stats = (ctypes.c_long * 4)()
         self._rtol = float(rtol)
         self._nsteps = int(nsteps)
@@ -249,7 +283,7 @@ class NativeStepper:
 
     @property
     def u(self) -> list[float]:
-        return list(self._u)
+        return self._ua[:self._nu] if self._in_block else list(self._u)
 
     def advance(self, h: float, u: Sequence[float] | np.ndarray | dict[str, float] | None = None) -> np.ndarray:
         """Integrate from ``t`` to ``t + h`` with inputs ``u`` held; returns the outputs at ``t + h``."""
@@ -269,16 +303,20 @@ class NativeStepper:
         px, pu, ph, patol, pstats, py = self._addr
         rc = self._step(px, pu, h, ph, self._rtol, patol, self._nsteps, pstats, py)
         if rc:
-            raise IntegrationError(f"{self.model.name}: rodas3 (C) failed between t={self.t:g} and "
-                                   f"{self.t + h:g}: {_ERRORS.get(rc, f'code {rc}')}; state "
-                                   + ", ".join(f"{nm}={v:.6g}" for nm, v in zip(self.model.state_names,
-                                                                                 self._xa[:self._n], strict=True)))
+            self.fail(rc, h)
         self._u = u
         self.t += h
         return self._ya[:self._ny]
 
+    def fail(self, rc: int, h: float) -> None:
+        """Raise the integration error of return code ``rc`` for the step from :attr:`t` by ``h``."""
+        raise IntegrationError(f"{self.model.name}: rodas3 (C) failed between t={self.t:g} and "
+                               f"{self.t + h:g}: {_ERRORS.get(rc, f'code {rc}')}; state "
+                               + ", ".join(f"{nm}={v:.6g}" for nm, v in zip(self.model.state_names,
+                                                                             self._xa[:self._n], strict=True)))
+
     def outputs(self, u: Sequence[float] | None = None) -> np.ndarray:
-        uu = list(u) if u is not None else self._u
+        uu = list(u) if u is not None else self.u
         return np.array(self.kernel.outputs(self._xa[:self._n], uu))
 
     def reset(self, x: Sequence[float] | None = None, t: float | None = None) -> None:
@@ -294,7 +332,7 @@ class NativeStepper:
 
     def get_state(self) -> tuple[float, np.ndarray, list[float]]:
         """(t, x, u), as :class:`Stepper` gives them; with :attr:`h_next` all the next step depends on."""
-        return self.t, self.x, list(self._u)
+        return self.t, self.x, list(self.u)
 
     @property
     def h_next(self) -> float:
@@ -309,6 +347,8 @@ class NativeStepper:
         """Restore (t, x, u); a fourth entry restores :attr:`h_next` (else it starts afresh)."""
         t, x, u = state[0], state[1], state[2]
         self._u = [float(v) for v in u]
+        if self._in_block:
+            self._ua[:self._nu] = self._u
         self.reset(x, t)
         if len(state) > 3:
             self._ha[0] = float(state[3])
