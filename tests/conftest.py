@@ -88,9 +88,9 @@ SLOW_MODULES = frozenset({
     "test_benchmarks_run", "test_cli_help", "test_control_closed_loop", "test_control_end_stops",
     "test_docstring_examples", "test_export", "test_fault_matrix", "test_fmu_compliance", "test_hydraulics_native",
     "test_kpi_windows", "test_libcosim_corpus", "test_libcosim_crosscheck", "test_load_checks",
-    "test_loader_properties", "test_long_run", "test_mechanics_fmu", "test_parity", "test_plots_units",
-    "test_python_api", "test_readme", "test_render", "test_scenarios_shipped", "test_start_equilibrium",
-    "test_sweep_newcomer", "test_system_fmu", "test_unit_messages",
+    "test_loader_properties", "test_long_run", "test_mechanics_fmu", "test_native_fmu", "test_parity",
+    "test_plots_units", "test_python_api", "test_readme", "test_render", "test_scenarios_shipped",
+    "test_start_equilibrium", "test_sweep_newcomer", "test_system_fmu", "test_unit_messages",
 })
 
 
