@@ -1,9 +1,12 @@
-"""Shared fixtures: test-only FMUs (PythonFMU and native C) and SSD systems built from them."""
+"""Shared fixtures: test-only FMUs (PythonFMU and native C) and SSD systems built from them;
+the session's FMU cache; the markers the fixtures imply (docs/architecture.md#testing)."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
+import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +46,63 @@ def pytest_unconfigure(config):
 
     if _EXIT_STATUS:
         end_process(_EXIT_STATUS[-1])
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_configure(config):
+    """Builds and unpacked FMUs go to this session's temporary folder, not the user's cache
+    (``~/.cache/cranesim``), unless the caller chose a cache in ``CRANESIM_CACHE`` (CI and a
+    developer's loop keep theirs, so each FMU is built once). Set here, before collection, so
+    that nothing collected at import time sees another cache; the subprocesses the tests
+    start inherit it."""
+    if not os.environ.get("CRANESIM_CACHE"):
+        # the FMU cache's parent also holds the unpacked FMUs (orchestrator.model.system._unpack_dir)
+        factory = getattr(config, "_tmp_path_factory", None)  # pytest's tmp_path plugin (on by default)
+        base = factory.getbasetemp() if factory is not None else Path(tempfile.mkdtemp(prefix="cranesim-tests-"))
+        cache = base / "cranesim-cache" / "fmu"
+        cache.mkdir(parents=True, exist_ok=True)
+        os.environ["CRANESIM_CACHE"] = str(cache)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def cranesim_cache() -> Path:
+    """The FMU cache of this session: a folder of the session's temporary directory, or the
+    one the caller gave in ``CRANESIM_CACHE``."""
+    return Path(os.environ["CRANESIM_CACHE"])
+
+
+# What marks a test (docs/architecture.md#testing; the fast loop is `pytest -m "not slow"`).
+# By a fixture it uses: the fixture builds an FMU or runs a shipped crane system (slow),
+# drives Chromium (browser) or runs a unit paced against the wall clock (realtime).
+FIXTURE_MARKS: dict[str, tuple[str, ...]] = {
+    "test_fmus": ("slow",),  # builds the test-only FMUs (and every system_builder with them)
+    "fmu_path": ("slow",),  # test_wave_fmu: builds ShipMotion
+    "run_dir": ("slow",),  # test_replay: a 12 s run of the ideal crane
+    "joystick_run": ("slow",),  # test_realtime_operator: 30 s of the ideal crane
+    "live_run": ("slow", "realtime"),  # test_realtime_live: the ideal crane paced at RTF 1
+    "browser": ("slow", "browser"),  # test_replay: selenium with headless Chromium
+}
+# By module: every test of these builds the project's FMUs, runs its crane systems or
+# scenarios, or starts cranesim processes that do. Single tests elsewhere carry decorators.
+SLOW_MODULES = frozenset({
+    "test_benchmarks_run", "test_cli_help", "test_control_closed_loop", "test_control_end_stops",
+    "test_docstring_examples", "test_export", "test_fault_matrix", "test_fmu_compliance", "test_hydraulics_native",
+    "test_kpi_windows", "test_libcosim_corpus", "test_libcosim_crosscheck", "test_load_checks",
+    "test_loader_properties", "test_long_run", "test_mechanics_fmu", "test_native_fmu", "test_parity",
+    "test_plots_units", "test_python_api", "test_readme", "test_render", "test_scenarios_shipped",
+    "test_start_equilibrium", "test_sweep_newcomer", "test_system_fmu", "test_unit_messages",
+})
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        marks = set()
+        for name in set(getattr(item, "fixturenames", ())) & FIXTURE_MARKS.keys():
+            marks.update(FIXTURE_MARKS[name])
+        if item.module is not None and item.module.__name__.rpartition(".")[2] in SLOW_MODULES:
+            marks.add("slow")
+        for mark in sorted(marks - {m.name for m in item.iter_markers()}):
+            item.add_marker(getattr(pytest.mark, mark))
 
 
 def build_native_oscillator(dest: Path, defines: tuple[str, ...] = ()) -> Path:

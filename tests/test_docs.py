@@ -141,6 +141,7 @@ def text_files() -> list[Path]:
 
 
 # ---------------------------------------------------------------------- references
+@pytest.mark.slow
 def test_every_document_and_section_a_docstring_or_comment_names_exists():
     files = python_files()
     referring = [p for p in files if any(DOC_REFERENCE.search(t) for _, t in comments_and_strings(p))]
@@ -199,6 +200,7 @@ def test_the_readme_layout_links_both_documents():
 
 
 # ---------------------------------------------------------------------- what the documents say
+@pytest.mark.slow
 def test_every_test_function_the_documents_name_exists():
     physics = (DOCS / "physics.md").read_text()
     # physics.md names the checks of every unit: far more than a handful

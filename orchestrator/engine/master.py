@@ -19,8 +19,11 @@ from orchestrator.errors import SimulationError
 from orchestrator.model.load_progress import LoadProgress
 from orchestrator.model.system import LoadedSystem, ResolvedConnection, UnitInstance
 from orchestrator.slaves.fmi import C_TYPES, FMI_WARNING, STATUS_NAMES, Buffer, FmiCallError, SlaveInstance
+from orchestrator.slaves.protocol import Slave
 
 _FMI_TYPES = ("Real", "Integer", "Boolean")
+# (unit, log sink) -> the unit's slave, or None for the unit's own FMU opened as usual
+SlaveFactory = Callable[[UnitInstance, Callable[[Any], None]], Slave | None]
 
 
 class Observer(Protocol):
@@ -841,7 +844,11 @@ class Execution:
                  observers: Iterable[Observer] = (), manipulators: Iterable[Manipulator] = (),
                  start_time: float | None = None, stop_time: float | None = None,
                  init_max_iterations: int = 50, init_tolerance: float = 1e-12, isolate: bool = False,
-                 direct: bool = False, step_timeout: float | None = None) -> None:
+                 direct: bool = False, step_timeout: float | None = None,
+                 slave_factory: SlaveFactory | None = None) -> None:
+        """``slave_factory(unit, log_sink)``: a slave made by the caller for a unit (None: the
+        unit's FMU is opened as usual), e.g. :class:`orchestrator.slaves.mock.MockSlave` in tests
+        that build no FMU (docs/architecture.md#testing)."""
         if isolate and direct:
             from orchestrator.errors import InputError
 
@@ -851,6 +858,7 @@ class Execution:
         self.isolate = isolate
         self.direct = direct
         self.step_timeout = step_timeout  # isolated units: see orchestrator.slaves.isolation
+        self.slave_factory = slave_factory
         self.algorithm = algorithm or JacobiAlgorithm()
         self.observers = list(observers)
         self.manipulators = list(manipulators)
@@ -918,7 +926,9 @@ class Execution:
 
                 if is_python_fmu(unit.unzip_dir):
                     kind = DirectSlave
-            slave = kind(unit.model_description, unit.unzip_dir, unit.name, log_sink=self.unit_log)
+            slave = self.slave_factory(unit, self.unit_log) if self.slave_factory is not None else None
+            if slave is None:
+                slave = kind(unit.model_description, unit.unzip_dir, unit.name, log_sink=self.unit_log)
             runtime = UnitRuntime(unit, slave, periods.get(unit.name), read_periods.get(unit.name))
             self.runtimes.append(runtime)
             self.by_name[unit.name] = runtime
