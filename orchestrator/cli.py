@@ -132,6 +132,10 @@ class _Progress:
 def cmd_run(args: argparse.Namespace) -> int:
     target = Path(args.target)
     overrides = dict(_parse_assignment(s) for s in args.set or [])
+    if args.dump_generated is not None:
+        from orchestrator.codegen import prepare_dump_folder
+
+        prepare_dump_folder(args.dump_generated)
     if target.suffix.lower() in (".yaml", ".yml"):
         if getattr(args, "scenario", None):
             raise InputError("--scenario adds a libcosim scenario to a system file; a scenario YAML has its own "
@@ -152,7 +156,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         outdir.check_out_dir(args.out, make=False)
     sim = Simulation.from_ssd(target, overrides, base_step=args.base_step, algorithm=args.algorithm,
                               extrapolate=args.extrapolate, isolate=args.isolate, direct=args.direct,
-                              step_timeout=args.step_timeout, parameter_set=args.parameter_set)
+                              step_timeout=args.step_timeout, parameter_set=args.parameter_set,
+                              codegen=not args.no_codegen, dump_generated=args.dump_generated)
     if not args.quiet:
         for warning in sim.system.warnings:
             print(f"cranesim: warning: {warning}", file=sys.stderr)
@@ -435,6 +440,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--direct", action="store_true",
                      help="fast path: step PythonFMU units as Python objects, without FMI marshalling "
                           "(default: through FMI)")
+    run.add_argument("--no-codegen", action="store_true",
+                     help="run the engine's plain interpreted path instead of its generated code (the same "
+                          "results, slower; default: generated)")
+    run.add_argument("--dump-generated", metavar="DIR",
+                     help="write every function the engine generates to DIR as a .py file (default: none)")
     run.add_argument("--profile", metavar="FILE",
                      help="write a cProfile profile of the run (pstats format; default: none)")
     run.add_argument("--step-timeout", type=_positive_seconds, metavar="S",

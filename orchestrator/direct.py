@@ -210,7 +210,7 @@ class DirectSlave:
         attrs = self._attrs(buffer)
         if attrs is None or not all(map(_plain_name, attrs)) or type(self.slave).set_real is not _base_set_real():
             return None
-        slave, values = bind(self.slave, "o"), bind(buffer.view, "v")
+        slave, values = bind(self.slave, f"{self.name}_slave"), bind(buffer.view, f"{buffer.label}_view")
         convert = _CONVERT[buffer.type_name]
         return [f"    {slave}.{attr} = {convert}({values}[{i}])" for i, attr in enumerate(attrs)]
 
@@ -222,14 +222,15 @@ class DirectSlave:
         if attrs is None or type(self.slave).get_real is not _base_get_real():
             return None
         attrs = attrs[start:stop]
-        values, slave = bind(buffer.values, "a"), bind(self.slave, "o")
+        values, slave = bind(buffer.values, buffer.label), bind(self.slave, f"{self.name}_slave")
         if len(attrs) == 1:
             # one name: the value itself (attrgetter of one name gives the value, not a tuple)
             target = f"{values}[{start}]"
             fetch = f"{slave}.{attrs[0]}" if _plain_name(attrs[0]) else \
-                f"{bind(operator.attrgetter(attrs[0]), 'f')}({slave})"
+                f"{bind(operator.attrgetter(attrs[0]), f'{self.name}_read_{attrs[0]}')}({slave})"
         else:
-            fetch, target = f"{bind(operator.attrgetter(*attrs), 'f')}({slave})", f"{values}[{start}:{stop}]"
+            reader = bind(operator.attrgetter(*attrs), f"{self.name}_read_{buffer.type_name.lower()}_{start}_to_{stop}")
+            fetch, target = f"{reader}({slave})", f"{values}[{start}:{stop}]"
         if keep is None:
             return [f"    {target} = {fetch}"]
         return [f"    {keep} = {fetch}", f"    {target} = {keep}"]
@@ -238,10 +239,11 @@ class DirectSlave:
                     fail: Callable[[int, str], str] | None = None) -> list[str]:
         """``h``: the expression of the step size; ``fail(index, status)``: the statement ending the
         generated step (default: return the pair)."""
-        slave = bind(self.slave, "o")
-        failure = fail(index, str(FMI_DISCARD)) if fail is not None else f"return ({index}, {FMI_DISCARD})"
-        return [f"    ok = {bind(self.slave.do_step, 'd')}(t, {h})",
-                f"    if {slave}.log_queue: {bind(self._drain_log, 'l')}()",
+        slave = bind(self.slave, f"{self.name}_slave")
+        # a False from do_step is what PythonFMU reports as fmi2Discard
+        failure = fail(index, "FMI_DISCARD") if fail is not None else f"return ({index}, FMI_DISCARD)"
+        return [f"    ok = {bind(self.slave.do_step, f'{self.name}_do_step')}(t, {h})",
+                f"    if {slave}.log_queue: {bind(self._drain_log, f'{self.name}_drain_log')}()",
                 f"    if not ok: {failure}"]
 
 

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from orchestrator.codegen import forget_with, register
 from orchestrator.system import ResolvedBond
 
 if TYPE_CHECKING:
@@ -71,7 +72,10 @@ class EnergyMonitor:
         self._t = execution.time
         # the master's clock (Execution.time_at), so that batched and per-step times agree bit for bit
         self._clock = (execution.clock_origin, execution.clock_step, execution.clock_scale)
-        self._update, self._estimate, self._read = self._compile()
+        if getattr(execution, "codegen", True):
+            self._update, self._estimate, self._read = self._compile(getattr(execution, "dump_generated", None))
+        else:
+            self._update, self._estimate, self._read = self._interpreted()
 
     def observe(self, execution: Execution, step_index: int, time: float) -> None:
         dt = time - self._t
@@ -90,7 +94,8 @@ class EnergyMonitor:
         for st, (residual, worst, transferred) in zip(self.states, self._read(), strict=True):
             st.residual, st.max_abs_residual, st.transferred = residual, worst, transferred
 
-    def _compile(self) -> tuple[Callable[[float], None], Callable[[float], list[float]], Callable[[], list]]:
+    def _compile(self, dump: Callable[[str, str, dict[str, Any]], None] | None = None,
+                 ) -> tuple[Callable[[float], None], Callable[[float], list[float]], Callable[[], list]]:
         """The per-step update of every bond as generated code, with the running sums in closure
         variables: it runs every base step of a run that goes step by step, and a closure
         variable costs a fraction of an attribute or a list slot (0.18 against 0.37 us a bond).
@@ -140,8 +145,48 @@ class EnergyMonitor:
             "    return update, estimate, read, load, store",
         ]) + "\n"
         namespace: dict[str, Any] = dict(args)
-        exec(compile(source, "<cranesim energy>", "exec"), namespace)  # noqa: S102 - our own generated code
+        filename = register("energy", source)
+        exec(compile(source, filename, "exec"), namespace)  # noqa: S102 - our own generated code
         update, estimate, read, self._load, self._store = namespace["make"]()
+        forget_with(update, filename)
+        if dump is not None:
+            dump(filename, source, args)
+        return update, estimate, read
+
+    def _interpreted(self) -> tuple[Callable[[float], None], Callable[[float], list[float]], Callable[[], list]]:
+        """What :meth:`_compile` generates, as plain Python with the same arithmetic in the same
+        order (an execution made with ``codegen=False``): the same sums bit for bit."""
+        slots = [(st.e_out, st.f_out, st.f_held, st.e_held) for st in self.states]
+        # per bond: previous e_out, f_out, held f, held e, residual, worst |residual|, transferred
+        sums = [[e[0][e[1]], f[0][f[1]], hf[0][hf[1]], he[0][he[1]], 0.0, 0.0, 0.0] for e, f, hf, he in slots]
+
+        def update(dt: float) -> None:
+            half = 0.5 * dt
+            for (e_slot, f_slot, hf_slot, he_slot), bond in zip(slots, sums, strict=True):
+                pe, pf, hf, he, res, worst, tr = bond
+                e, f = e_slot[0][e_slot[1]], f_slot[0][f_slot[1]]
+                p_out = half * (pe + e) * hf
+                res += p_out - he * half * (pf + f)
+                if res > worst or -res > worst:
+                    worst = abs(res)
+                tr += p_out
+                bond[:] = e, f, hf_slot[0][hf_slot[1]], he_slot[0][he_slot[1]], res, worst, tr
+
+        def estimate(h: float) -> list[float]:
+            return [abs(0.5 * (pe + e[0][e[1]]) * hf - he * 0.5 * (pf + f[0][f[1]])) * h
+                    for (e, f, _hf, _he), (pe, pf, hf, he, *_rest) in zip(slots, sums, strict=True)]
+
+        def read() -> list[tuple[float, float, float]]:
+            return [(res, worst, tr) for *_held, res, worst, tr in sums]
+
+        def load() -> tuple[float, ...]:
+            return tuple(value for bond in sums for value in bond)
+
+        def store(values: tuple[float, ...]) -> None:
+            for n, bond in enumerate(sums):
+                bond[:] = values[7 * n:7 * n + 7]
+
+        self._load, self._store = load, store
         return update, estimate, read
 
     # base steps sampled before a block is evaluated: numpy costs about 0.2 us a step at this
@@ -185,11 +230,13 @@ class EnergyMonitor:
         self._sums = np.empty((bonds, rows + 1))
         self._times = np.empty(rows + 1)
         self._steps = np.arange(rows)
-        ring, monitor, evaluate = bind(memoryview(self._ring), "en"), bind(self, "en"), bind(self._evaluate, "en")
+        ring, monitor = bind(memoryview(self._ring), "energy_ring"), bind(self, "energy_monitor")
+        evaluate = bind(self._evaluate, f"{monitor}_evaluate")
         # the source runs sliced once: a copy from a ready view costs half of slicing it each time
         fill = f"{monitor}_fill"  # a local of the batch, one per monitor
-        step = [f"    {ring}[{fill} + {at}:{fill} + {at + n}] = {bind(view[low:low + n], 'en')}"
-                for at, n, view, low in copies]
+        step = [f"    # {monitor}: this step's bond values into its ring"]
+        step += [f"    {ring}[{fill} + {at}:{fill} + {at + n}] = {bind(view[low:low + n], f'{monitor}_values_{i}')}"
+                 for i, (at, n, view, low) in enumerate(copies)]
         step += [f"    {fill} += {width}", f"    if {fill} == {self.ring_rows * width}: {fill} = {evaluate}({fill})"]
         before = [f"    {fill} = 0", f"    {monitor}._ring_step = k + 1"]
         return before, step, [f"    {evaluate}({fill})"]

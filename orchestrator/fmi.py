@@ -51,6 +51,8 @@ class Buffer:
     # buffers the master samples together lie next to each other in memory.
     storage: ctypes.Array | None = None
     offset: int = 0
+    # what generated code calls it (``crane_outputs_real``; see orchestrator.codegen)
+    label: str = "buffer"
 
     def __post_init__(self) -> None:
         n = len(self.vrs)

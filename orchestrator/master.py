@@ -15,8 +15,17 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from orchestrator.codegen import (
+    GET_FAILED,
+    NON_FINITE,
+    SET_FAILED,
+    GeneratedCode,
+    failure_text,
+    identifier,
+    step_failed,
+)
 from orchestrator.errors import SimulationError
-from orchestrator.fmi import C_TYPES, FMI_WARNING, STATUS_NAMES, Buffer, FmiCallError, SlaveInstance
+from orchestrator.fmi import C_TYPES, FMI_WARNING, Buffer, FmiCallError, SlaveInstance
 from orchestrator.system import LoadedSystem, ResolvedConnection, UnitInstance
 
 _FMI_TYPES = ("Real", "Integer", "Boolean")
@@ -105,15 +114,17 @@ class UnitRuntime:
                     groups.setdefault(in_periods.get(v.name, dec), []).append(v)
             # the outputs and the inputs written every step in one block (see above)
             block = (C_TYPES[type_name] * (len(outs) + len(groups.get(dec, []))))()
+            kind = type_name.lower()
             if outs:
-                buf = Buffer(type_name, [v.vr for v in outs], storage=block)
+                buf = Buffer(type_name, [v.vr for v in outs], storage=block, label=f"{self.name}_outputs_{kind}")
                 self.outputs[type_name] = buf
                 self._out_names[type_name] = [v.name for v in outs]
                 for i, v in enumerate(outs):
                     self.out_index[v.name] = (buf, i)
             for period, ins in sorted(groups.items(), key=lambda item: (item[0] != dec, item[0])):
                 storage = dict(storage=block, offset=len(outs)) if period == dec else {}
-                buf = Buffer(type_name, [v.vr for v in ins], **storage)
+                written = "" if period == dec else "_unconnected" if period == 0 else f"_every_{period}_steps"
+                buf = Buffer(type_name, [v.vr for v in ins], label=f"{self.name}_inputs_{kind}{written}", **storage)
                 self.inputs[(type_name, period)] = buf
                 for i, v in enumerate(ins):
                     self.in_index[v.name] = (buf, i)
@@ -133,6 +144,8 @@ class UnitRuntime:
         self._get_slices: list[tuple[Buffer, int, int]] = []
         self._get_slices_frequent: list[tuple[Buffer, int, int]] = []
         self._do_step = None
+        # generated code's names of the buffers' values, for transfers that hold only those
+        self.labels = {id(b.values): b.label for b in (*self.outputs.values(), *self.inputs.values())}
 
     def _slices(self, every_step: bool) -> list[tuple[Buffer, int, int]]:
         """Per output buffer, the smallest contiguous slice holding what is read (after every
@@ -201,12 +214,12 @@ class UnitRuntime:
         start = _time.perf_counter()
         for call in self._set_calls_in_step:
             if call() > FMI_WARNING:
-                return -1
+                return SET_FAILED
         status = self._do_step(t, h)
         if 0 <= status <= FMI_WARNING:
             for call in self._get_calls_in_step:
                 if call() > FMI_WARNING:
-                    return -2
+                    return GET_FAILED
         spent = _time.perf_counter() - start
         stats = self.stats
         stats.steps += 1
@@ -264,7 +277,8 @@ class Transfer:
     def apply(self) -> None:
         value = self.source_buffer[self.source_index]
         if self.linear:
-            value = value * self.factor + self.offset + self.bias
+            # offset and bias added as one number, as the generated transfer does (_transfer_lines)
+            value = value * self.factor + (self.offset + self.bias)
         self.target_buffer[self.target_index] = value
 
     def set_bias(self, bias: float) -> None:
@@ -311,10 +325,14 @@ def _transfer_lines(transfers: list, bind: Callable[[Any, str], str]) -> list[st
     plain: dict[tuple[int, int], list[Transfer]] = {}
     for tr in transfers:
         if not isinstance(tr, Transfer):
-            lines.append(f"    {bind(tr, 'x')}.apply()")
+            total = tr.connection
+            lines.append(f"    {bind(tr, f'{tr.target.name}_{total.target_variable}_sum')}.apply()"
+                         f"  # {tr.target.name}.{total.target_variable} = a sum of outputs")
         elif tr.linear:
-            value = f"{bind(tr.source_buffer, 'b')}[{tr.source_index}] * {tr.factor!r} + {tr.offset + tr.bias!r}"
-            lines.append(f"    {bind(tr.target_buffer, 'b')}[{tr.target_index}] = {value}")
+            value = f"{_values(tr.source, tr.source_buffer, bind)}[{tr.source_index}] * {tr.factor!r} + " \
+                    f"{tr.offset + tr.bias!r}"
+            lines.append(f"    {_values(tr.target, tr.target_buffer, bind)}[{tr.target_index}] = {value}"
+                         f"  # {_names(tr)}")
         else:
             plain.setdefault((id(tr.source_buffer), id(tr.target_buffer)), []).append(tr)
     for group in plain.values():
@@ -335,46 +353,35 @@ def _transfer_lines(transfers: list, bind: Callable[[Any, str], str]) -> list[st
                 n = len(run)
                 # views of just the two runs, made once: copying between them costs 40 ns, where
                 # slicing both views at each copy costs 110
-                lines.append(f"    {bind(_view(dst)[b:b + n], 'm')}[:] = {bind(_view(src)[a:a + n], 'm')}")
+                target = bind(_view(dst)[b:b + n], f"{first.target.labels[id(dst)]}_{b}_to_{b + n}")
+                source = bind(_view(src)[a:a + n], f"{first.source.labels[id(src)]}_{a}_to_{a + n}")
+                lines.append(f"    {target}[:] = {source}  # {_names(first)} .. {_names(run[-1])}")
                 continue
             for tr in run:
-                lines.append(f"    {bind(tr.target_buffer, 'b')}[{tr.target_index}] = "
-                             f"{bind(tr.source_buffer, 'b')}[{tr.source_index}]")
+                lines.append(f"    {_values(tr.target, tr.target_buffer, bind)}[{tr.target_index}] = "
+                             f"{_values(tr.source, tr.source_buffer, bind)}[{tr.source_index}]  # {_names(tr)}")
     return lines
+
+
+def _values(rt: UnitRuntime, values: Any, bind: Callable[[Any, str], str]) -> str:
+    """The generated code's name of one of ``rt``'s buffers (given by its values)."""
+    return bind(values, rt.labels.get(id(values), f"{rt.name}_values"))
+
+
+def _names(tr: Transfer) -> str:
+    c = tr.connection
+    return f"{c.source}.{c.source_variable} -> {c.target}.{c.target_variable}"
 
 
 def _view(values: Any) -> memoryview:
     return memoryview(values).cast("B").cast(values._type_._type_)
 
 
-class GeneratedCode:
-    """Objects bound by name as default arguments (fast locals) of one generated function."""
-
-    def __init__(self, **fixed: Any) -> None:
-        self._names: dict[int, str] = {}
-        self.args: dict[str, Any] = dict(fixed)
-
-    def bind(self, obj: Any, prefix: str) -> str:
-        key = id(obj)
-        if key not in self._names:
-            self._names[key] = f"{prefix}{len(self._names)}"
-            self.args[self._names[key]] = obj
-        return self._names[key]
-
-    def function(self, name: str, parameters: list[str], lines: list[str]) -> Callable[..., Any]:
-        signature = ", ".join(parameters + [f"{n}={n}" for n in self.args])
-        source = f"def {name}({signature}):\n" + ("\n".join(lines) or "    pass") + "\n"
-        namespace: dict[str, Any] = dict(self.args)
-        exec(compile(source, f"<cranesim {name}>", "exec"), namespace)  # noqa: S102 - our own generated code
-        function = namespace[name]
-        function.source = source
-        return function
-
-
-def compile_transfers(transfers: list) -> Callable[[], None]:
+def compile_transfers(transfers: list, dump: Callable[[str, str, dict[str, Any]], None] | None = None,
+                      ) -> Callable[[], None]:
     """A function doing ``transfer.apply()`` for each transfer, as generated straight-line code
     with the buffers bound as default arguments (locals)."""
-    code = GeneratedCode()
+    code = GeneratedCode("transfer", dump)
     return code.function("transfer", [], _transfer_lines(transfers, code.bind))
 
 
@@ -389,6 +396,15 @@ def _return_failure(index: int, status: str) -> str:
     return f"return ({index}, {status})"
 
 
+def _apply_each(transfers: list) -> Callable[[], None]:
+    """The transfers one after the other through :meth:`Transfer.apply` (no generated code)."""
+    def transfer() -> None:
+        for tr in transfers:
+            tr.apply()
+
+    return transfer
+
+
 class JacobiAlgorithm:
     """libcosim's fixed-step algorithm: every due unit steps from the same held inputs; a unit's
     outputs pass on when source and target have both completed a step (lcm of their decimations).
@@ -400,7 +416,8 @@ class JacobiAlgorithm:
     each distinct phase of that cycle runs as one generated straight-line function (the due
     units' set/doStep/get calls, their timing, the finite check of what was fetched, the due
     transfers).
-    ``compiled=False`` keeps the plain loop, the reference the generated code is tested against.
+    ``compiled=False``, or an execution made with ``codegen=False``, keeps the plain loop, the
+    reference the generated code is tested against (``cranesim run --no-codegen``).
     """
 
     name = "jacobi"
@@ -427,12 +444,15 @@ class JacobiAlgorithm:
 
     def recompile(self) -> None:
         """Regenerate after transfers or bound calls changed (biases, resets, newly exposed outputs)."""
+        execution = self._execution
+        generate = self.compiled and execution.codegen
         # One generated function per period: straight-line assignments between the buffers
         # cost a third of calling Transfer.apply per connection.
-        self._compiled = {period: compile_transfers(trs) for period, trs in self._by_period.items()}
+        self._compiled = {period: compile_transfers(trs, execution.dump_generated) if execution.codegen
+                          else _apply_each(trs) for period, trs in self._by_period.items()}
         self._phases: list[Callable[[float], Any]] | None = None
         self._cycle = 0
-        if self.compiled:
+        if generate:
             cycle = 1
             for rt in self._execution.runtimes:
                 for n in [rt.decimation] + rt.slow_periods:
@@ -459,9 +479,9 @@ class JacobiAlgorithm:
         for j in range(self._cycle):
             signature = self._phase_plan(j)
             if signature not in by_signature:
-                # one base step: returns None, or (unit index, status) for a failed FMI call (-1
-                # set, -2 get, else the doStep status) or (unit index, None) for a non-finite output
-                code = GeneratedCode(perf=_time.perf_counter)
+                # one base step: returns None, or (unit index, status) for a failed FMI call
+                # (SET_FAILED, GET_FAILED, else the doStep status) or a non-finite output (NON_FINITE)
+                code = GeneratedCode("phase", self._execution.dump_generated, perf=_time.perf_counter)
                 by_signature[signature] = code.function("phase", ["t", "k"],
                                                         self.phase_lines(self._execution, j, code.bind))
             phases.append(by_signature[signature])
@@ -487,7 +507,10 @@ class JacobiAlgorithm:
         # the phase's first base step: ``k`` of a per-step phase function, k + j in a batch
         first = f"k + {j}" if batched and j else "k"
         lines = _due_units_code(execution, due, bind, j, fail, local_stats, held_checks, first) if due else []
-        return lines + _transfer_lines([tr for p in periods for tr in self._by_period[p]], bind)
+        transfers = _transfer_lines([tr for p in periods for tr in self._by_period[p]], bind)
+        if transfers:
+            lines.append(f"    # the transfers due after this step (periods {', '.join(map(str, periods))})")
+        return lines + transfers
 
     def step(self, execution: Execution) -> None:
         k = execution.step_index
@@ -507,7 +530,7 @@ class JacobiAlgorithm:
                 if self._extrapolated:
                     self._extrapolate_into(unit, k, unit.decimation)
                 status = unit.step(t, execution.time_at(k + unit.decimation) - t)
-                if status > FMI_WARNING or status < 0:
+                if step_failed(status):
                     execution.fail_step(unit, status, t)
         k += 1
         execution.step_index = k
@@ -524,11 +547,11 @@ class JacobiAlgorithm:
 
     def step_failed(self, execution: Execution, k: int, index: int, status: int | None) -> None:
         """Raise for what a generated phase reported at base step ``k`` (the step counter is at
-        k + 1): ``status`` None for a non-finite output, else the failed call's (see
+        k + 1): ``status`` NON_FINITE for a non-finite output, else the failed call's (see
         :meth:`_build_phases`)."""
         rt = execution.runtimes[index]
         t = execution.time_at(k)
-        if status is None:
+        if status is NON_FINITE:
             end = execution.time_at(k + rt.decimation)
             execution.raise_non_finite(rt, end)
             # finite values whose sum overflows: near 1e308, no physical quantity in SI
@@ -554,10 +577,13 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str],
     are not sent at all (a batched run's phases after its first: no action can have changed
     them since)."""
     slave = rt.slave
+    name = rt.name
     inline = getattr(slave, "inline_step", None) is not None and rt._set_calls_in_step is rt._set_calls
     before: list[str] = []
-    calls: list[str] = []
+    calls: list[str] = [f"    # {name}: " + ("set inputs, doStep, get outputs, inlined (the Python slave object)"
+                                             if inline else "set inputs, doStep, get outputs")]
     after: list[str] = []
+    finite = f"    if total - total != 0.0: {fail(i, 'NON_FINITE')}"  # NaN or Inf anywhere makes the sum so
     # an isolated unit moves its values inside its step call: no separate set/get calls then
     set_buffers = list(rt.inputs.values()) if rt._set_calls_in_step else []
     # Outputs read only by slower connections are fetched only when one of them reads next,
@@ -568,44 +594,48 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str],
         get_slices, get_calls = [], []
         if getattr(slave, "combined_step", False) and rt.real_out is not None:
             # an isolated unit's outputs came back with its step call: checked all the same
-            fetched = bind(rt.real_out.view, "v")
-            after += [f"    total = sum({fetched})", f"    if total - total != 0.0: {fail(i, 'None')}"]
+            fetched = bind(rt.real_out.view, f"{rt.real_out.label}_view")
+            after += [f"    # {name}: are its outputs finite?", f"    total = sum({fetched})", finite]
     keys = list(rt.inputs) if set_buffers else []
-    acted = f"acted{i}"
+    acted = f"{identifier(name)}_acted"
     for (_type, period), buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
         code = slave.inline_set(buffer, bind) if inline else None
-        code = code if code is not None else [f"    if {bind(call, 's')}() > 1: {fail(i, '-1')}"]
+        code = code if code is not None else \
+            [f"    if {bind(call, f'{name}_set_{buffer.label[len(name) + 8:]}')}() > FMI_WARNING: "
+             f"{fail(i, 'SET_FAILED')}"]
         if period != rt.decimation and not (period and phase % period == 0):
             # Held since this unit's last step (a slower source between its transfers, or no
             # connection): sent only if a scenario action may have changed it since.
             if not held_checks:
                 continue
             if not before:
-                count, seen = bind(execution, "x"), bind(rt.sent_at_manipulation, "c")
-                before += [f"    {acted} = {count}.manipulations != {seen}[0]",
+                count, seen = bind(execution, "execution"), bind(rt.sent_at_manipulation, f"{name}_sent_at")
+                before += [f"    # {name}: has a scenario action come since its held inputs were last sent?",
+                           f"    {acted} = {count}.manipulations != {seen}[0]",
                            f"    if {acted}: {seen}[0] = {count}.manipulations"]
             code = [f"    if {acted}:"] + ["    " + line for line in code]
         calls += code
     if inline:
         calls += slave.inline_step(bind, h, i, fail)
     else:
-        calls += [f"    st = {bind(rt._do_step, 'd')}(t, {h})", f"    if st > 1 or st < 0: {fail(i, 'st')}"]
+        calls += [f"    st = {bind(rt._do_step, f'{name}_do_step')}(t, {h})",
+                  f"    if st > FMI_WARNING or st < 0: {fail(i, 'st')}"]
     for n, (piece, call) in enumerate(zip(get_slices, get_calls, strict=True)):
         buffer, start, stop = piece
-        kept = f"got{i}_{n}" if buffer.type_name == "Real" else None
+        kept = f"{identifier(name)}_got_{n}" if buffer.type_name == "Real" else None
         code = slave.inline_get(*piece, bind, kept) if inline else None
         if code is not None and kept is not None:
             # the values the slave handed over, still as Python floats: summing them costs
             # 2/3 of summing the buffer
             total = kept if stop - start == 1 else f"sum({kept})"
-            after += [f"    total = {total}", f"    if total - total != 0.0: {fail(i, 'None')}"]
+            after += [f"    # {name}: are its outputs finite?", f"    total = {total}", finite]
             calls += code
             continue
-        calls += code if code is not None else [f"    if {bind(call, 'g')}() > 1: {fail(i, '-2')}"]
+        got = bind(call, f"{name}_get_{buffer.label[len(name) + 9:]}_{start}_to_{stop}")
+        calls += code if code is not None else [f"    if {got}() > FMI_WARNING: {fail(i, 'GET_FAILED')}"]
         if buffer.type_name == "Real":
-            # NaN or Inf anywhere in what was fetched makes the sum non-finite
-            fetched = bind(buffer.view[start:stop], "v")
-            after += [f"    total = sum({fetched})", f"    if total - total != 0.0: {fail(i, 'None')}"]
+            fetched = bind(buffer.view[start:stop], f"{buffer.label}_{start}_to_{stop}")
+            after += [f"    # {name}: are its outputs finite?", f"    total = sum({fetched})", finite]
     return before, calls, after
 
 
@@ -633,12 +663,13 @@ def _due_units_code(execution: Execution, due: list[int] | tuple[int, ...], bind
     parts = [_unit_step_parts(runtimes[i], i, f"{end} - t", bind, phase, execution, fail, held_checks)
              for i, end in zip(due, ends, strict=True)]
     lines = [line for before, _calls, _after in parts for line in before]
-    lines.append("    p0 = perf()")
+    lines.append("    p0 = perf()  # each unit's calls lie between two clock readings")
     for n, (_before, calls, _after) in enumerate(parts):
         lines += calls + [f"    p{n + 1} = perf()"]
+    lines.append("    # the units' statistics: steps, seconds, longest step")
     for n, i in enumerate(due):
         if local_stats is None:
-            stats = bind(runtimes[i].stats, "u")
+            stats = bind(runtimes[i].stats, f"{runtimes[i].name}_stats")
             steps, seconds, longest = f"{stats}.steps", f"{stats}.seconds", f"{stats}.max_step_seconds"
         else:
             steps, seconds, longest = local_stats[i]
@@ -669,7 +700,7 @@ class GaussSeidelAlgorithm:
                     tr.apply()
                 execution.apply_manipulations_for(unit)
                 status = unit.step(t, execution.time_at(k + unit.decimation) - t)
-                if status > FMI_WARNING or status < 0:
+                if step_failed(status):
                     execution.fail_step(unit, status, t)
         execution.step_index = k + 1
 
@@ -739,7 +770,7 @@ class EccoAlgorithm:
             saved = [rt.slave.get_state() for rt in execution.runtimes] if p.rollback else None
             for unit in execution.runtimes:
                 status = unit.step(t, h)
-                if status > FMI_WARNING or status < 0:
+                if step_failed(status):
                     execution.fail_step(unit, status, t)
             error = self._error(h)
             if saved is None or error <= 1.0 or h <= p.min_step * (1 + 1e-9) or retries >= p.max_retries:
@@ -840,7 +871,12 @@ class Execution:
                  observers: Iterable[Observer] = (), manipulators: Iterable[Manipulator] = (),
                  start_time: float | None = None, stop_time: float | None = None,
                  init_max_iterations: int = 50, init_tolerance: float = 1e-12, isolate: bool = False,
-                 direct: bool = False, step_timeout: float | None = None) -> None:
+                 direct: bool = False, step_timeout: float | None = None, codegen: bool = True,
+                 dump_generated: Callable[[str, str, dict[str, Any]], None] | None = None) -> None:
+        """``codegen`` False runs the plain interpreted path: no generated phases, batches or
+        transfers (``cranesim run --no-codegen``; results are the same bit for bit, tested).
+        ``dump_generated`` receives every function the engine generates
+        (:class:`orchestrator.codegen.GeneratedDump`, ``--dump-generated DIR``)."""
         if isolate and direct:
             from orchestrator.errors import InputError
 
@@ -850,6 +886,9 @@ class Execution:
         self.isolate = isolate
         self.direct = direct
         self.step_timeout = step_timeout  # isolated units: see orchestrator.isolation
+        self.codegen = codegen
+        self.dump_generated = dump_generated
+        self.batches = 0  # batches run (see simulate_until)
         self.algorithm = algorithm or JacobiAlgorithm()
         self.observers = list(observers)
         self.manipulators = list(manipulators)
@@ -1055,9 +1094,7 @@ class Execution:
 
     # ------------------------------------------------------------------ stepping
     def fail_step(self, rt: UnitRuntime, status: int, t: float) -> None:
-        what = {-1: "setting inputs failed", -2: "getting outputs failed",
-                -3: "the unit's process died", -4: "doStep did not return in time"}.get(
-            status, f"doStep returned {STATUS_NAMES.get(status, status)}")
+        what = failure_text(status)
         detail = rt.slave.last_error_message()
         first_line = detail.strip().splitlines()[0] if detail.strip() else ""
         raise SimulationError(f"{what} at t={t:g} s" + (f": {first_line}" if first_line else ""), instance=rt.name,
@@ -1241,7 +1278,7 @@ class Execution:
     def _batch_cycle(self) -> int:
         """Base steps per cycle of a batched run; 0 when this run must go step by step."""
         cycle = getattr(self.algorithm, "batch_cycle", None)
-        if cycle is None or self.clock is not None or not self.algorithm_checks_finite:
+        if cycle is None or not self.codegen or self.clock is not None or not self.algorithm_checks_finite:
             return 0
         if any(getattr(m, "next_action_step", None) is None for m in self.manipulators):
             return 0
@@ -1256,6 +1293,7 @@ class Execution:
         batch = self._batch
         if batch is None:
             batch = self._batch = self._build_batch()
+        self.batches += 1
         failed = batch(self.step_index, end)
         if failed is not None:
             self.algorithm.step_failed(self, *failed)
@@ -1265,23 +1303,25 @@ class Execution:
         function ``batch(k, end)``, returning None or (step, unit index, status) of a failure."""
         algorithm = self.algorithm
         cycle = algorithm.batch_cycle()
-        code = GeneratedCode(ex=self, start=self.clock_origin, base=self.clock_step, scale=self.clock_scale,
-                             perf=_time.perf_counter)
+        code = GeneratedCode("batch", self.dump_generated, execution=self, start=self.clock_origin,
+                             base=self.clock_step, scale=self.clock_scale, perf=_time.perf_counter)
         bind = code.bind
-        before: list[str] = []
-        after: list[str] = []
+        before: list[str] = ["    # the units' statistics live in locals while the batch runs"]
+        after: list[str] = ["    # the units' statistics back into their objects"]
         local_stats = []
-        for i, rt in enumerate(self.runtimes):
-            names = (f"n{i}_", f"sec{i}_", f"max{i}_")
+        for rt in self.runtimes:
+            unit = identifier(rt.name)
+            names = (f"{unit}_steps", f"{unit}_seconds", f"{unit}_longest")
             local_stats.append(names)
-            stats = bind(rt.stats, "u")
+            stats = bind(rt.stats, f"{rt.name}_stats")
             fields = f"{stats}.steps, {stats}.seconds, {stats}.max_step_seconds"
             before.append(f"    {', '.join(names)} = {fields}")
             after.append(f"    {fields} = {', '.join(names)}")
         # the overrides in force (making or releasing one drops the batch), each read from its
         # slot: a scenario may change its value between batches
-        overrides = [f"    {bind(slot[0], 'b')}[{slot[1]}] = {bind(slot, 'o')}[2]"
-                     for per_unit in self.overrides.values() for slot in per_unit.values()]
+        overrides = [f"    {_values(self.by_name[inst], slot[0], bind)}[{slot[1]}] = "
+                     f"{bind(slot, f'{inst}_{var}_override')}[2]  # the override of {inst}.{var}"
+                     for per_unit in self.overrides.values() for (inst, var), slot in per_unit.items()]
         inline = []
         for obs in self.observers:
             hook = getattr(obs, "inline_observe", None)
@@ -1291,15 +1331,18 @@ class Execution:
                 after += last
                 inline.append((None, each))
             else:
-                inline.append((obs.every, f"{bind(obs.observe, 'o')}(ex, k + {{j}}, t)"))
+                observe = bind(obs.observe, f"{type(obs).__name__}_observe")
+                inline.append((obs.every, f"{observe}(execution, k + {{j}}, t)"))
         body: list[str] = []
         for j in range(cycle):
-            body.append(f"    ex.step_index = k + {j + 1}")
+            body += [f"    # base step k + {j}: phase {j} of the cycle", f"    execution.step_index = k + {j + 1}"]
             body += algorithm.phase_lines(self, j, bind,
                                           lambda i, status, j=j: f"fail = (k + {j}, {i}, {status}); break",
                                           local_stats, batched=True)
             body += overrides
             body.append(f"    t = (start + (k + {j + 1}) * base) / scale")
+            if inline:
+                body.append("    # the observers")
             for every, each in inline:
                 if every is None:
                     body += each
@@ -1307,8 +1350,9 @@ class Execution:
                     body.append(f"    if (k + {j + 1}) % {every} == 0: " + each.format(j=j + 1))
                 elif (j + 1) % every == 0:  # a batch starts at a cycle boundary
                     body.append("    " + each.format(j=j + 1))
-        body += [f"    k += {cycle}", "    if ex.stop_reason is not None: break"]
-        lines = before + ["    fail = None", "    t = (start + k * base) / scale", "    try:", "        while k < end:"]
+        body += [f"    k += {cycle}", "    if execution.stop_reason is not None: break  # honoured once a cycle"]
+        lines = before + ["    fail = None", "    t = (start + k * base) / scale", "    try:",
+                          f"        while k < end:  # whole cycles of {cycle} base steps"]
         lines += ["        " + line for line in body]
         lines += ["    finally:"] + ["    " + line for line in after]
         lines += ["    return fail"]

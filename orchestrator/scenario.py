@@ -269,13 +269,16 @@ class Scenario:
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
             direct: bool = False, realtime: Any = None, start_time: float | None = None,
-            step_timeout: float | None = None):  # noqa: ANN201
+            step_timeout: float | None = None, codegen: bool = True,
+            dump_generated: str | Path | None = None):  # noqa: ANN201
         """Run the scenario into ``out_dir``; the result has ``arrays``, ``kpis``, ``assertions``,
-        ``summary`` and ``to_pandas()`` (:class:`orchestrator.simulation.RunResult`)."""
+        ``summary`` and ``to_pandas()`` (:class:`orchestrator.simulation.RunResult`). ``codegen``
+        and ``dump_generated``: see :class:`orchestrator.simulation.Simulation`."""
         from orchestrator import outdir
 
         outdir.check_out_dir(out_dir, make=False)
         sim = self.simulation(overrides, isolate, direct, step_timeout)
+        sim.codegen, sim.dump_generated = codegen, dump_generated
         # the folder stays this run's until its summary, KPIs and plots are written
         outdir.claim(out_dir)
         try:
@@ -578,7 +581,9 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
     result = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
                           isolate=getattr(args, "isolate", False), direct=getattr(args, "direct", False),
                           realtime=realtime_from_args(args), start_time=getattr(args, "start_time", None),
-                          step_timeout=getattr(args, "step_timeout", None))
+                          step_timeout=getattr(args, "step_timeout", None),
+                          codegen=not getattr(args, "no_codegen", False),
+                          dump_generated=getattr(args, "dump_generated", None))
     from orchestrator.cli import _report
 
     code = _report(result)

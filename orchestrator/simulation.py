@@ -128,7 +128,12 @@ class Simulation:
 
     def __init__(self, system: LoadedSystem, algorithm: str = "jacobi", extrapolate: bool = False,
                  isolate: bool = False, direct: bool = False, ecco: dict[str, float] | None = None,
-                 step_timeout: float | None = None) -> None:
+                 step_timeout: float | None = None, codegen: bool = True,
+                 dump_generated: str | Path | None = None) -> None:
+        """``codegen`` False runs the engine's plain interpreted path instead of its generated
+        code (the same results bit for bit; ``cranesim run --no-codegen``); ``dump_generated``
+        a folder that receives every generated function as a ``.py`` file (``--dump-generated``;
+        docs/architecture.md#a-generated-phase)."""
         if algorithm not in ALGORITHMS:
             raise InputError(f"unknown algorithm {algorithm!r}", expected="one of " + ", ".join(ALGORITHMS))
         if extrapolate and algorithm != "jacobi":
@@ -142,6 +147,8 @@ class Simulation:
         self.ecco = dict(ecco or {})  # EccoParameters fields; step limits default from the base step
         # seconds an isolated unit may take for one doStep before its process is killed
         self.step_timeout = step_timeout
+        self.codegen = codegen
+        self.dump_generated = dump_generated
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
@@ -149,7 +156,8 @@ class Simulation:
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
                  direct: bool = False, ecco: dict[str, float] | None = None,
                  parameter_origins: dict[str, tuple[str | None, int | None]] | None = None,
-                 step_timeout: float | None = None, parameter_set: str | None = None) -> Simulation:
+                 step_timeout: float | None = None, parameter_set: str | None = None, codegen: bool = True,
+                 dump_generated: str | Path | None = None) -> Simulation:
         """Load and check the system at ``path`` with ``parameters`` (``{"crane.load.mass": 20000.0}``)
         on top of its own values; a wrong parameter is blamed on ``parameter_origins[name]``
         (file, line) when given, else on ``parameter_source``.
@@ -166,7 +174,7 @@ class Simulation:
         apply_holding_efforts(system, set(parameters or {}))  # the same start equilibrium on every route
         chosen = algorithm or system.structure.algorithm or "jacobi"
         return cls(system, chosen, extrapolate, isolate, direct, {**system.structure.ecco, **(ecco or {})},
-                   step_timeout)
+                   step_timeout, codegen, dump_generated)
 
     def _make_algorithm(self):  # noqa: ANN202
         if self.algorithm == "gauss-seidel":
@@ -243,9 +251,14 @@ class Simulation:
             all_observers.append(energy)
         if progress is not None:
             all_observers.append(progress)
+        dump = None
+        if self.dump_generated is not None:
+            from orchestrator.codegen import GeneratedDump, prepare_dump_folder
+
+            dump = GeneratedDump(prepare_dump_folder(self.dump_generated))
         execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
                               start_time=start, stop_time=stop, isolate=self.isolate, direct=self.direct,
-                              step_timeout=self.step_timeout)
+                              step_timeout=self.step_timeout, codegen=self.codegen, dump_generated=dump)
         status, error = "completed", None
         started = _time.perf_counter()
 
@@ -310,6 +323,8 @@ class Simulation:
             error = {"message": f"cannot write results.csv: {csv.write_error}", "instance": None, "variable": None,
                      "time": execution.time, "detail": None}
         summary = self._summary(execution, status, error, stop, wall, csv)
+        summary["generated_code"] = {"enabled": self.codegen, "batches": execution.batches,
+                                     "dumped": [p.name for p in dump.written] if dump is not None else None}
         summary.update(execution.unit_log.summary())
         if energy is not None:
             summary.update(energy.summary())

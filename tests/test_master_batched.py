@@ -1,5 +1,6 @@
 """Batched runs (whole cycles of generated phases, observers included, in one generated
-function) give exactly what the same run gives one base step at a time."""
+function) give exactly what the same run gives on the plain interpreted path, one base step
+at a time (``codegen=False``)."""
 
 from __future__ import annotations
 
@@ -16,29 +17,31 @@ PARAMETERS = {"ship.sea.kind": 1, "ship.heave.amplitude": 1.0, "ship.heave.perio
 
 
 def _run(ssd, monkeypatch, batched: bool, stop: float, parameters=None, **run_options):
-    """Run, counting the batches; with ``batched`` False the execution goes step by step."""
+    """Run, noting where each batch starts and ends; with ``batched`` False the run takes the
+    plain interpreted path (``codegen=False``: no batches, no generated phases)."""
     batches = []
     original = Execution._run_batch
 
-    def counting(self, end):
+    def noting(self, end):
         batches.append((self.step_index, end))
         return original(self, end)
 
     with monkeypatch.context() as patch:
-        patch.setattr(Execution, "_run_batch", counting)
-        if not batched:
-            patch.setattr(Execution, "_batch_cycle", lambda self: 0)
-        result = Simulation.from_ssd(ssd, parameters, direct=run_options.pop("direct", False)).run(
-            stop_time=stop, **run_options)
+        patch.setattr(Execution, "_run_batch", noting)  # it only looks: the batch runs as it would
+        result = Simulation.from_ssd(ssd, parameters, direct=run_options.pop("direct", False),
+                                     codegen=batched).run(stop_time=stop, **run_options)
+    assert result.summary["generated_code"]["batches"] == len(batches)
     return result, batches
 
 
-def _assert_same(a, b):
+def _assert_same(a, b, failed: bool = False):
+    """``failed``: the runs end in a failed step, which the plain path (``a``) counts as its
+    units' step and generated code (``b``) leaves uncounted (it returns at the failure)."""
     assert a.arrays.keys() == b.arrays.keys()
     for name, values in a.arrays.items():
         assert np.array_equal(values, b.arrays[name]), name
     for unit, stats in a.summary["units"].items():
-        assert b.summary["units"][unit]["steps"] == stats["steps"], unit
+        assert stats["steps"] - b.summary["units"][unit]["steps"] in ((0, 1) if failed else (0,)), unit
     for key in ("status", "end_time", "power_bonds", "worst_bond_energy_residual_J"):
         assert a.summary.get(key) == b.summary.get(key), key
 
@@ -143,7 +146,7 @@ def test_a_unit_failing_inside_a_batch_is_reported_as_step_by_step(system_builde
     batched, batches = _run(ssd, monkeypatch, True, 2.0)
     assert batches and batched.status == "failed"
     assert batched.summary["error"] == stepped.summary["error"]
-    _assert_same(stepped, batched)
+    _assert_same(stepped, batched, failed=True)
 
 
 class _BreaksAt(_StopAt):
@@ -264,21 +267,21 @@ def test_timeline_steady_until_is_where_its_value_may_first_change():
 
 
 def _scenario_run(path, out, batched: bool, monkeypatch, **options):
-    """(results.csv bytes, summary, batch ends) of a scenario run, batched or step by step."""
+    """(results.csv bytes, summary, batch ends) of a scenario run, batched or on the plain
+    interpreted path (``codegen=False``)."""
     from orchestrator.scenario import Scenario
 
     batches = []
     original = Execution._run_batch
 
-    def counting(self, end):
+    def noting(self, end):
         batches.append(end)
         return original(self, end)
 
     with monkeypatch.context() as patch:
-        patch.setattr(Execution, "_run_batch", counting)
-        if not batched:
-            patch.setattr(Execution, "_batch_cycle", lambda self: 0)
-        summary = Scenario.load(path).run(out, plots=False, **options)[0].summary
+        patch.setattr(Execution, "_run_batch", noting)  # it only looks: the batch runs as it would
+        summary = Scenario.load(path).run(out, plots=False, codegen=batched, **options)[0].summary
+    assert summary["generated_code"] == {"enabled": batched, "batches": len(batches), "dumped": None}
     return (out / "results.csv").read_bytes(), summary, batches
 
 

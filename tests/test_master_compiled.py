@@ -6,16 +6,14 @@ import numpy as np
 import pytest
 from conftest import oscillator_pair
 
-import orchestrator.simulation as simulation
 from orchestrator.master import JacobiAlgorithm
 from orchestrator.shipped import SYSTEMS_DIR, available
 from orchestrator.simulation import Simulation
 
 
 def _run(ssd, stop: float, compiled: bool, monkeypatch, **options):
-    monkeypatch.setattr(simulation, "JacobiAlgorithm",
-                        lambda extrapolate=False: JacobiAlgorithm(extrapolate=extrapolate, compiled=compiled))
-    result = Simulation.from_ssd(ssd, **options).run(stop_time=stop)
+    """A run on the generated code (``compiled``) or on the plain interpreted path."""
+    result = Simulation.from_ssd(ssd, codegen=compiled, **options).run(stop_time=stop)
     assert result.ok, result.summary["error"]
     assert result.summary["algorithm"] == "jacobi"
     return result
