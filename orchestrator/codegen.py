@@ -26,14 +26,14 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.errors import InputError
-from orchestrator.fmi import FMI_DISCARD, FMI_WARNING, STATUS_NAMES
+from orchestrator.fmi import FMI_DISCARD, FMI_WARNING, PROCESS_DIED, STATUS_NAMES, STEP_TIMED_OUT
 
 # What a unit's step reports besides an FMI status (which is 0..5). A step whose status is
 # above FMI_WARNING or below 0 failed (:func:`step_failed`).
 SET_FAILED = -1  # fmi2Set* of the step's inputs returned above FMI_WARNING
 GET_FAILED = -2  # fmi2Get* of the step's outputs returned above FMI_WARNING
-PROCESS_DIED = -3  # an isolated unit's process ended (orchestrator.isolation)
-STEP_TIMED_OUT = -4  # an isolated unit did not answer within its step timeout
+# PROCESS_DIED (an isolated unit's process ended) and STEP_TIMED_OUT (it did not answer within
+# its step timeout) come from orchestrator.fmi, where orchestrator.isolation takes them too
 NON_FINITE = None  # a generated phase's report for a non-finite output (a status is an int)
 
 FAILURES = {SET_FAILED: "setting inputs failed", GET_FAILED: "getting outputs failed",

@@ -26,6 +26,9 @@ from fmpy.model_description import ModelDescription
 
 STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending", -3: "process died"}
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = 0, 1, 2, 3, 4
+# what a unit in another process returns for a step when there is no FMI status to return
+# (orchestrator.isolation; the engine's other codes are in orchestrator.codegen)
+PROCESS_DIED, STEP_TIMED_OUT = -3, -4
 
 C_TYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 

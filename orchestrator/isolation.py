@@ -19,10 +19,10 @@ from typing import Any
 
 from fmpy.model_description import ModelDescription
 
-from orchestrator.fmi import FMI_WARNING, Buffer, FmiCallError, LogRecord
+from orchestrator.fmi import FMI_WARNING, PROCESS_DIED, STEP_TIMED_OUT, Buffer, FmiCallError, LogRecord
 
-DIED = -3
-TIMED_OUT = -4
+DIED = PROCESS_DIED
+TIMED_OUT = STEP_TIMED_OUT
 DEFAULT_STEP_TIMEOUT = 60.0  # s: no unit of a real-time crane model needs a minute for one step
 OTHER_CALL_TIMEOUT = 300.0  # s
 
