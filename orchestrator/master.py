@@ -25,7 +25,7 @@ from orchestrator.codegen import (
     step_failed,
 )
 from orchestrator.errors import SimulationError
-from orchestrator.fmi import C_TYPES, FMI_WARNING, Buffer, FmiCallError, SlaveInstance
+from orchestrator.fmi import C_TYPES, FMI_WARNING, Buffer, FmiCallError, LogRecord, SlaveInstance
 from orchestrator.system import LoadedSystem, ResolvedConnection, UnitInstance
 
 _FMI_TYPES = ("Real", "Integer", "Boolean")
@@ -240,6 +240,17 @@ class UnitRuntime:
             if not math.isfinite(value):
                 return name
         return None
+
+
+def _unknown(message: str, name: str, known: Iterable[str], expected: str, prefix: str = "") -> Exception:
+    """An :class:`InputError` for an unknown ``name``, with the known names closest to it."""
+    import difflib
+
+    from orchestrator.errors import InputError
+
+    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
+    hint = f" (closest: {', '.join(prefix + c for c in close)})" if close else ""
+    return InputError(message + hint, expected=expected)
 
 
 def _as_c_value(type_name: str, value: Any) -> Any:
@@ -719,8 +730,20 @@ class EccoParameters:
     i_gain: float = 0.15
     min_change_rate: float = 0.2
     max_change_rate: float = 1.5
-    rollback: float = 0.0  # 1: a step that misses the tolerance is undone (FMU state) and retaken smaller
-    max_retries: float = 8
+    rollback: bool = False  # a step that misses the tolerance is undone (FMU state) and retaken smaller
+    max_retries: int = 8  # retakes of one step at most
+
+    def __post_init__(self) -> None:
+        # a YAML or Python 0/1 is a yes/no; anything else that is no bool is a mistake
+        if not isinstance(self.rollback, bool):
+            if not (isinstance(self.rollback, (int, float)) and self.rollback in (0, 1)):
+                raise TypeError(f"rollback is {self.rollback!r}, not true or false")
+            self.rollback = bool(self.rollback)
+        retries = self.max_retries
+        if isinstance(retries, bool) or not isinstance(retries, (int, float)) or retries != int(retries) \
+                or retries < 0:
+            raise TypeError(f"max_retries is {retries!r}, not a whole number >= 0")
+        self.max_retries = int(retries)
 
 
 class EccoAlgorithm:
@@ -906,11 +929,11 @@ class Execution:
         self.init_report: InitReport | None = None
         # Overrides per unit: (instance, variable) -> [buffer, index, value]; re-applied before every step.
         self.overrides: dict[int, dict[tuple[str, str], list]] = {}
-        self._biases: dict[tuple[str, str], float] = {}
         # counts the scenario actions on inputs: a manipulator can tell whether others acted
         self.manipulations = 0
         self.wall_seconds = 0.0
         self.stop_reason: str | None = None
+        self.close_problems: list[str] = []  # what failed while terminate() closed the observers
         self._finite_checks: list = []
         self.algorithm_checks_finite = False
         self._initialized = False
@@ -1105,13 +1128,19 @@ class Execution:
         for buffer, index, value in self.overrides.get(id(unit), {}).values():
             buffer[index] = value
 
-    def _input_slot(self, instance: str, variable: str) -> tuple[UnitRuntime, Buffer, int]:
+    def _runtime(self, instance: str, variable: str, what: str) -> UnitRuntime:
+        """The unit ``instance``, or an error naming ``instance.variable`` and the closest names."""
         rt = self.by_name.get(instance)
-        if rt is None or variable not in rt.in_index:
-            from orchestrator.errors import InputError
+        if rt is None:
+            raise _unknown(f"{instance}.{variable}: the system has no instance {instance!r}", instance,
+                           self.by_name, f"an instance.variable with causality {what}")
+        return rt
 
-            raise InputError(f"{instance}.{variable} is not an input of the system",
-                             expected="an instance.variable with causality input")
+    def _input_slot(self, instance: str, variable: str) -> tuple[UnitRuntime, Buffer, int]:
+        rt = self._runtime(instance, variable, "input")
+        if variable not in rt.in_index:
+            raise _unknown(f"{instance}.{variable} is not an input of the system", variable, rt.in_index,
+                           "an instance.variable with causality input", f"{instance}.")
         buf, index = rt.in_index[variable]
         return rt, buf, index
 
@@ -1145,7 +1174,6 @@ class Execution:
                 self._transfers_changed()
                 return
         start = rt.unit.start_values.get(variable, rt.unit.variables[variable].start) or 0.0
-        self._biases[(instance, variable)] = float(bias)
         buf.values[index] = _as_c_value(buf.type_name, float(start) + float(bias))
 
     def _transfers_changed(self) -> None:
@@ -1167,20 +1195,19 @@ class Execution:
                 tr.apply()
                 self._transfers_changed()
                 return
-        self._biases.pop((instance, variable), None)
         start = rt.unit.start_values.get(variable, rt.unit.variables[variable].start)
         buf.values[index] = _as_c_value(buf.type_name, start)
 
     def set_input(self, instance: str, variable: str, value: Any) -> None:
         """Write an input once; the next transfer on its connection replaces it."""
-        buf, index = self.by_name[instance].in_index[variable]
+        _rt, buf, index = self._input_slot(instance, variable)
         self.manipulations += 1
         buf.values[index] = _as_c_value(buf.type_name, value)
 
     def expose(self, instance: str, variable: str, every: int = 1) -> None:
         """Make sure an output is fetched for reading after every ``every``-th base step
         (observers and events call this before they read a buffer)."""
-        rt = self.by_name[instance]
+        rt = self._runtime(instance, variable, "output")
         every = max(1, int(every))
         if variable not in rt.out_index:
             return  # inputs live in the master's own buffers
@@ -1192,11 +1219,14 @@ class Execution:
                 self._transfers_changed()
 
     def value(self, instance: str, variable: str) -> Any:
-        rt = self.by_name[instance]
+        rt = self._runtime(instance, variable, "output or input")
         if variable in rt.out_index:
             buf, index = rt.out_index[variable]
-        else:
+        elif variable in rt.in_index:
             buf, index = rt.in_index[variable]
+        else:
+            raise _unknown(f"{instance}.{variable} is no output or input of the system", variable,
+                           {**rt.out_index, **rt.in_index}, "an output or input of the instance", f"{instance}.")
         return buf.values[index]
 
     def step(self) -> None:
@@ -1364,21 +1394,27 @@ class Execution:
         self.stop_reason = reason
 
     def terminate(self) -> None:
+        """Finish the observers, terminate and free the units. A failure of one does not stop
+        the others from closing: an observer's goes to :attr:`close_problems` (the summary's
+        warnings), a unit's to its messages (``unit_messages`` in ``summary.json``)."""
         for obs in self.observers:
             try:
                 obs.finish(self)
-            except Exception:  # noqa: BLE001 - one observer must not stop the others from closing
-                pass
+            except Exception as exc:  # noqa: BLE001 - one observer must not stop the others from closing
+                self.close_problems.append(f"{type(obs).__name__} could not finish: {type(exc).__name__}: {exc}")
         for rt in self.runtimes:
-            try:
-                if self._initialized:
-                    rt.slave.terminate()
-            except Exception:  # noqa: BLE001 - the slave may already be in an error state
-                pass
-            try:
-                rt.slave.free()
-            except Exception:  # noqa: BLE001
-                pass
+            # the slave may be in an error state (the step that ended the run), or its process gone
+            if self._initialized:
+                self._close(rt, "fmi2Terminate", rt.slave.terminate)
+            self._close(rt, "fmi2FreeInstance", rt.slave.free)
+
+    def _close(self, rt: UnitRuntime, call: str, function: Callable[[], Any]) -> None:
+        try:
+            function()
+        except Exception as exc:  # noqa: BLE001 - reported, and the other units still close
+            detail = rt.slave.last_error_message() if isinstance(exc, FmiCallError) else ""
+            message = f"{call} failed after the run: {type(exc).__name__}: {exc}" + (f"; {detail}" if detail else "")
+            self.unit_log(LogRecord(rt.name, FMI_WARNING, "cranesim", message))
 
     def unit_statistics(self) -> dict[str, dict[str, Any]]:
         out = {}

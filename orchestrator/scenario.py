@@ -68,7 +68,7 @@ class Scenario:
     base_step: float | None = None
     step_sizes: dict[str, float] = field(default_factory=dict)
     algorithm: str | None = None  # None: what the system file asks for (an OSP <Algorithm>), else jacobi
-    ecco: dict[str, float] = field(default_factory=dict)
+    ecco: dict[str, float | bool | int] = field(default_factory=dict)
     parameter_set: str | None = None  # libcosim's reading of several ParameterBindings (Simulation.from_ssd)
     parameters: dict[str, Any] = field(default_factory=dict)
     timelines: list[Timeline] = field(default_factory=list)
@@ -138,7 +138,7 @@ class Scenario:
         if "ecco" in doc:
             ecco = v.mapping("ecco")
             check_keys(ecco, _ECCO_FIELDS, file, "ecco")
-            sc.ecco = {key: v.positive_in(ecco, key, "ecco") for key in ecco}
+            sc.ecco = {key: v.ecco_value(ecco, key) for key in ecco}
         for section in ("parameters", "initial"):
             if section in doc:
                 params = v.mapping(section)
@@ -464,6 +464,22 @@ class _Validator:
             raise InputError(f"{name} is {value!r}", file=self.file, line=mapping.lines[key],
                              expected="a positive number of seconds")
         return float(value)
+
+    def ecco_value(self, mapping: LineDict, key: str) -> float | bool | int:
+        """An ``ecco:`` entry: ``rollback`` true or false, ``max_retries`` a whole number >= 0,
+        every other one a positive number."""
+        value = mapping[key]
+        if key == "rollback":
+            if not isinstance(value, bool):
+                raise InputError(f"ecco.rollback is {value!r}", file=self.file, line=mapping.lines[key],
+                                 expected="true or false")
+            return value
+        if key == "max_retries":
+            if not _is_number(value) or value != int(value) or value < 0:
+                raise InputError(f"ecco.max_retries is {value!r}", file=self.file, line=mapping.lines[key],
+                                 expected="a whole number of retakes >= 0")
+            return int(value)
+        return self.positive_in(mapping, key, "ecco")
 
     def mapping(self, key: str) -> LineDict:
         value = self.doc[key]

@@ -196,7 +196,8 @@ class Simulation:
             except TypeError as exc:
                 raise InputError(f"ECCO parameters: {exc}", expected="initial_step, min_step, max_step, "
                                  "abs_tolerance, rel_tolerance, safety_factor, p_gain, i_gain, "
-                                 "min_change_rate, max_change_rate") from None
+                                 "min_change_rate, max_change_rate (positive numbers), rollback (true or "
+                                 "false), max_retries (a whole number >= 0)") from None
         return JacobiAlgorithm(extrapolate=self.extrapolate)
 
     def run(self, stop_time: float | None = None, out_dir: str | Path | None = None,
@@ -325,6 +326,7 @@ class Simulation:
         summary = self._summary(execution, status, error, stop, wall, csv)
         summary["generated_code"] = {"enabled": self.codegen, "batches": execution.batches,
                                      "dumped": [p.name for p in dump.written] if dump is not None else None}
+        summary["warnings"] += execution.close_problems
         summary.update(execution.unit_log.summary())
         if energy is not None:
             summary.update(energy.summary())

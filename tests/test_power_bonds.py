@@ -97,7 +97,7 @@ def test_crane_system_reports_the_worst_bond_and_ecco_keeps_every_step_within_to
               "rel_tolerance": 1e-3}
     plain = Simulation.from_ssd(ssd, parameters, algorithm="ecco", ecco=limits).run(stop_time=stop)
     rollback = Simulation.from_ssd(ssd, parameters, algorithm="ecco",
-                                   ecco={**limits, "rollback": 1}).run(stop_time=stop)
+                                   ecco={**limits, "rollback": True}).run(stop_time=stop)
     assert plain.ok and rollback.ok, (plain.summary["error"], rollback.summary["error"])
     print(f"crane: fixed 1 ms worst bond {worst_fixed:.3g} J; "
           f"ECCO {plain.summary['worst_bond_energy_residual_J']:.3g} J {plain.summary['macro_steps']}; "
