@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+from orchestrator.capabilities import steps_variably
+
 if TYPE_CHECKING:
     from orchestrator.master import Execution
 
@@ -18,7 +20,7 @@ if TYPE_CHECKING:
 def unit_period(execution: Execution, instance: str) -> int:
     """Base steps between the completed steps of a unit (1 under a variable-step algorithm,
     where every unit takes every macro step)."""
-    if getattr(execution.algorithm, "variable_step", False):
+    if steps_variably(execution.algorithm):
         return 1
     return max(1, int(execution.by_name[instance].decimation))
 

@@ -23,6 +23,7 @@ from typing import Any
 
 from fmpy.model_description import ModelDescription
 
+from orchestrator.capabilities import AttributeAccess
 from orchestrator.fmi import FMI_DISCARD, FMI_ERROR, FMI_FATAL, FMI_OK, Buffer, FmiCallError, LogRecord
 
 
@@ -85,8 +86,13 @@ class DirectSlave:
     def instantiate(self) -> None:
         self.slave = self._guard("fmi2Instantiate", lambda: self._cls(instance_name=self.name,
                                                                         resources=str(self._resources)))
-        self._attr = {vr: getattr(self.slave, "_real_attr", {}).get(vr) or getattr(self.slave, "_int_attr", {}).get(vr)
-                      or getattr(self.slave, "_bool_attr", {}).get(vr) for vr in self.slave.vars}
+        # a slave that declares its variables' attributes (a CranesimSlave) has the fast path;
+        # any other PythonFMU slave goes through its own get/set methods
+        access = self.slave.variable_attributes() if isinstance(self.slave, AttributeAccess) else None
+        names = access.names if access is not None else {}
+        self._attr = {vr: names.get(vr) for vr in self.slave.vars}
+        self._plain_get = access is not None and access.plain_get
+        self._plain_set = access is not None and access.plain_set
 
     def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
         self._guard("fmi2SetupExperiment", lambda: self.slave.setup_experiment(start_time, stop_time, None))
@@ -135,7 +141,7 @@ class DirectSlave:
         stop = len(buffer.vrs) if stop is None else stop
         attrs = self._attrs(buffer)
         values = buffer.values
-        if attrs is None or type(self.slave).get_real is not _base_get_real():
+        if attrs is None or not self._plain_get:
             getter = getattr(self.slave, self._GETTERS[buffer.type_name])
             vrs = list(buffer.vrs[start:stop])
 
@@ -163,7 +169,7 @@ class DirectSlave:
     def bind_set(self, buffer: Buffer) -> Callable[[], int]:
         attrs = self._attrs(buffer)
         values = buffer.values
-        if attrs is None or type(self.slave).set_real is not _base_set_real():
+        if attrs is None or not self._plain_set:
             # The unit does work when an input is set (direct feedthrough): keep its own setter.
             setter = getattr(self.slave, self._SETTERS[buffer.type_name])
             vrs = list(buffer.vrs)
@@ -208,7 +214,7 @@ class DirectSlave:
     # attribute traffic as the bound calls above, without a Python call per unit and buffer.
     def inline_set(self, buffer: Buffer, bind: Callable[[Any, str], str]) -> list[str] | None:
         attrs = self._attrs(buffer)
-        if attrs is None or not all(map(_plain_name, attrs)) or type(self.slave).set_real is not _base_set_real():
+        if attrs is None or not all(map(_plain_name, attrs)) or not self._plain_set:
             return None
         slave, values = bind(self.slave, f"{self.name}_slave"), bind(buffer.view, f"{buffer.label}_view")
         convert = _CONVERT[buffer.type_name]
@@ -219,7 +225,7 @@ class DirectSlave:
         """With ``keep``, the fetched value (one) or tuple of values (several) also stays in
         that local of the generated code."""
         attrs = self._attrs(buffer)
-        if attrs is None or type(self.slave).get_real is not _base_get_real():
+        if attrs is None or not self._plain_get:
             return None
         attrs = attrs[start:stop]
         values, slave = bind(buffer.values, buffer.label), bind(self.slave, f"{self.name}_slave")
@@ -254,15 +260,3 @@ _CONVERT = {"Real": "", "Integer": "int", "Boolean": "bool"}
 
 def _plain_name(attr: str) -> bool:
     return attr.isidentifier() and not keyword.iskeyword(attr)
-
-
-def _base_get_real():  # noqa: ANN202
-    from units.common.fmu_base import CranesimSlave
-
-    return CranesimSlave.get_real
-
-
-def _base_set_real():  # noqa: ANN202
-    from units.common.fmu_base import CranesimSlave
-
-    return CranesimSlave.set_real

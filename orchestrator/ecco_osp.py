@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from orchestrator.fmi import FMI_WARNING
+from orchestrator.codegen import step_failed
 from orchestrator.master import EccoAlgorithm, EccoParameters, Execution
 
 
@@ -44,15 +44,15 @@ class LibcosimEccoAlgorithm(EccoAlgorithm):
     def prepare(self, execution: Execution) -> None:
         super().prepare(execution)
         self._now_ns = round(execution.start_time * 1e9)
-        execution.clock = self._now_ns / 1e9
+        self.end_time = self._now_ns / 1e9
         self._sides = []
-        for bond in execution.system.bonds:
+        for bond in self.monitor.bonds:
             a, b = execution.by_name[bond.effort_side], execution.by_name[bond.flow_side]
             # (held input, new output) on each side: the flow into the effort side, the effort into the other
             self._sides.append((a.in_index[bond.flow_input], a.out_index[bond.effort_output],
                                 b.in_index[bond.effort_input], b.out_index[bond.flow_output]))
 
-    def step(self, execution: Execution) -> None:
+    def step(self, execution: Execution) -> int:
         start_ns = self._now_ns
         step_ns = self._step_ns
         stop = execution.stop_time
@@ -62,23 +62,24 @@ class LibcosimEccoAlgorithm(EccoAlgorithm):
         h = (start_ns + step_ns) / 1e9 - t
         for unit in execution.runtimes:
             status = unit.step(t, h)
-            if status > FMI_WARNING or status < 0:
+            if step_failed(status):
                 execution.fail_step(unit, status, t)
         self._taken += 1
         error = self._error(h)
         if self._taken >= 2:
             self._step_ns = self._adjust(h, error)
         self._now_ns = start_ns + step_ns
-        execution.step_index += 1
-        execution.clock = self._now_ns / 1e9
+        self.end_time = self._now_ns / 1e9
+        after = execution.step_index + 1
         for tr in execution.transfers:
-            tr.apply()
+            tr.apply(after)
         self.steps += 1
         self.step_sizes.append(h)
         if error > 1.0:
             self.over_tolerance += 1
             if h > self.params.min_step * (1 + 1e-9):
                 self.over_tolerance_above_min += 1
+        return 1
 
     def _error(self, h: float) -> float:
         p = self.params

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from orchestrator.capabilities import steps_variably
+
 if TYPE_CHECKING:
     from orchestrator.master import Execution
 
@@ -52,7 +54,7 @@ def _transfer_state(transfer: Any) -> dict[str, Any]:
 
 def save_execution(execution: Execution) -> ExecutionSnapshot:
     """A snapshot of ``execution`` that :func:`restore_execution` brings back exactly."""
-    if getattr(execution.algorithm, "variable_step", False):
+    if steps_variably(execution.algorithm):
         raise ValueError("saving a variable-step (ECCO) execution is not supported: use a fixed-step algorithm")
     units = []
     for rt, arrays in zip(execution.runtimes, _buffers(execution), strict=True):

@@ -13,8 +13,23 @@ import math
 import time as _time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
+from orchestrator.capabilities import (
+    Algorithm,
+    Batched,
+    BondResiduals,
+    ChecksFinite,
+    InlineObserver,
+    InlineStep,
+    Manipulator,
+    Observer,
+    Recompiles,
+    Scheduled,
+    periodic,
+    steps_combined,
+    steps_variably,
+)
 from orchestrator.codegen import (
     GET_FAILED,
     NON_FINITE,
@@ -29,33 +44,6 @@ from orchestrator.fmi import C_TYPES, FMI_WARNING, Buffer, FmiCallError, LogReco
 from orchestrator.system import LoadedSystem, ResolvedConnection, UnitInstance
 
 _FMI_TYPES = ("Real", "Integer", "Boolean")
-
-
-class Observer(Protocol):
-    """Called after every base step, unless it declares one of (optional; then the master may
-    run the steps between its calls in batches, see :meth:`Execution.simulate_until`):
-
-    - ``every``: an int, the observer only acts at steps that are multiples of it (it still
-      has to ignore the others: a run that cannot batch calls it at every step);
-    - ``inline_observe(execution, bind)``: its per-step work as generated code
-      (see :meth:`orchestrator.energy.EnergyMonitor.inline_observe`).
-
-    Such an observer only reads: acting on inputs is a manipulator's job, and a batched run
-    holds the scenario's actions fixed.
-    """
-
-    def start(self, execution: Execution) -> None: ...
-    def observe(self, execution: Execution, step_index: int, time: float) -> None: ...
-    def finish(self, execution: Execution) -> None: ...
-
-
-class Manipulator(Protocol):
-    """Acts on inputs before a base step. One that can tell when it will next act offers
-    ``next_action_step(execution) -> int | None`` (the first step index from the current one
-    at which ``before_step`` may change anything; None: never again): the master then runs
-    the steps before it in batches without calling it."""
-
-    def before_step(self, execution: Execution, step_index: int, time: float) -> None: ...
 
 
 @dataclass
@@ -94,7 +82,7 @@ class UnitRuntime:
         self.out_index: dict[str, tuple[Buffer, int]] = {}
         self.in_index: dict[str, tuple[Buffer, int]] = {}
         self._out_names: dict[str, list[str]] = {}
-        if getattr(slave, "combined_step", False):
+        if steps_combined(slave):
             # a unit in another process moves whole buffers, one per type, in each round trip
             input_periods = output_periods = None
         in_periods = input_periods or {}
@@ -171,7 +159,7 @@ class UnitRuntime:
         """
         self.slow_periods = sorted({p for periods in self.read_periods.values() for p in periods
                                     if p > self.decimation})
-        if everything or getattr(self.slave, "combined_step", False):
+        if everything or steps_combined(self.slave):
             self._get_slices = [(b, 0, len(b.vrs)) for b in self.outputs.values()]
             self._get_slices_frequent = self._get_slices
         else:
@@ -181,7 +169,7 @@ class UnitRuntime:
         self._get_calls = [self.slave.bind_get(*piece) for piece in self._get_slices]
         self._get_calls_frequent = [self.slave.bind_get(*piece) for piece in self._get_slices_frequent]
         self._set_calls = [self.slave.bind_set(b) for b in self.inputs.values()]
-        if getattr(self.slave, "combined_step", False):
+        if steps_combined(self.slave):
             # A unit in another process: inputs, doStep and outputs travel in one round trip.
             slave, ins, outs = self.slave, list(self.inputs.values()), self._get_buffers
             self._do_step = lambda t, h: slave.step_with_io(t, h, ins, outs)
@@ -285,7 +273,8 @@ class Transfer:
     history: list[tuple[int, float]] = field(default_factory=list)
     bias: float = 0.0  # a scenario's "bias" action on the target input
 
-    def apply(self) -> None:
+    def apply(self, k: int | None = None) -> None:
+        """Move the value (``k``, the step index the transfer happens at, matters to a sum only)."""
         value = self.source_buffer[self.source_index]
         if self.linear:
             # offset and bias added as one number, as the generated transfer does (_transfer_lines)
@@ -317,16 +306,20 @@ class SumTransfer:
         self._latched = [0.0] * len(sources)
         self.history: list[tuple[int, float]] = []
 
-    def apply(self) -> None:
-        k = self.execution.step_index
+    def apply(self, k: int | None = None) -> None:
+        """Latch the due sources and pass the sum on; ``k`` the step index the transfer happens
+        at (default: the execution's current one)."""
+        if k is None:
+            k = self.execution.step_index
         for i, ((_, buf, index, factor, offset), period) in enumerate(zip(self.sources, self._periods, strict=True)):
             if k % period == 0:
                 self._latched[i] = buf[index] * factor + offset
         self.target_buffer[self.target_index] = sum(self._latched)
 
 
-def _transfer_lines(transfers: list, bind: Callable[[Any, str], str]) -> list[str]:
-    """Generated assignments doing ``transfer.apply()`` for each transfer.
+def _transfer_lines(transfers: list, bind: Callable[[Any, str], str], after: str = "k") -> list[str]:
+    """Generated assignments doing ``transfer.apply(after)`` for each transfer (``after``: the
+    expression of the step index the transfers happen at, which a sum's latching reads).
 
     Plain copies between consecutive slots of the same two buffers become one memoryview
     slice copy (a memcpy): outputs are ordered by how often they are read and inputs grouped
@@ -337,7 +330,7 @@ def _transfer_lines(transfers: list, bind: Callable[[Any, str], str]) -> list[st
     for tr in transfers:
         if not isinstance(tr, Transfer):
             total = tr.connection
-            lines.append(f"    {bind(tr, f'{tr.target.name}_{total.target_variable}_sum')}.apply()"
+            lines.append(f"    {bind(tr, f'{tr.target.name}_{total.target_variable}_sum')}.apply({after})"
                          f"  # {tr.target.name}.{total.target_variable} = a sum of outputs")
         elif tr.linear:
             value = f"{_values(tr.source, tr.source_buffer, bind)}[{tr.source_index}] * {tr.factor!r} + " \
@@ -389,29 +382,22 @@ def _view(values: Any) -> memoryview:
 
 
 def compile_transfers(transfers: list, dump: Callable[[str, str, dict[str, Any]], None] | None = None,
-                      ) -> Callable[[], None]:
-    """A function doing ``transfer.apply()`` for each transfer, as generated straight-line code
-    with the buffers bound as default arguments (locals)."""
+                      ) -> Callable[[int], None]:
+    """A function ``transfer(k)`` doing ``transfer.apply(k)`` for each transfer, as generated
+    straight-line code with the buffers bound as default arguments (locals)."""
     code = GeneratedCode("transfer", dump)
-    return code.function("transfer", [], _transfer_lines(transfers, code.bind))
-
-
-class Algorithm(Protocol):
-    name: str
-
-    def prepare(self, execution: Execution) -> None: ...
-    def step(self, execution: Execution) -> None: ...
+    return code.function("transfer", ["k"], _transfer_lines(transfers, code.bind))
 
 
 def _return_failure(index: int, status: str) -> str:
     return f"return ({index}, {status})"
 
 
-def _apply_each(transfers: list) -> Callable[[], None]:
+def _apply_each(transfers: list) -> Callable[[int], None]:
     """The transfers one after the other through :meth:`Transfer.apply` (no generated code)."""
-    def transfer() -> None:
+    def transfer(k: int) -> None:
         for tr in transfers:
-            tr.apply()
+            tr.apply(k)
 
     return transfer
 
@@ -518,24 +504,24 @@ class JacobiAlgorithm:
         # the phase's first base step: ``k`` of a per-step phase function, k + j in a batch
         first = f"k + {j}" if batched and j else "k"
         lines = _due_units_code(execution, due, bind, j, fail, local_stats, held_checks, first) if due else []
-        transfers = _transfer_lines([tr for p in periods for tr in self._by_period[p]], bind)
+        transfers = _transfer_lines([tr for p in periods for tr in self._by_period[p]], bind, f"k + {j + 1}"
+                                    if batched else "k + 1")
         if transfers:
             lines.append(f"    # the transfers due after this step (periods {', '.join(map(str, periods))})")
         return lines + transfers
 
-    def step(self, execution: Execution) -> None:
+    def step(self, execution: Execution) -> int:
+        """One base step from ``execution.step_index``; returns 1, the base steps taken."""
         k = execution.step_index
         t = execution.time_at(k)
         if self._cycle:
             phases = self._phases
             if phases is None:
                 phases = self._phases = self._build_phases()
-            # transfers inside the phase (a Sum's latching) see the step counter after the step
-            execution.step_index = k + 1
             failed = phases[k % self._cycle](t, k)
             if failed is not None:
                 self.step_failed(execution, k, *failed)
-            return
+            return 1
         for unit in execution.runtimes:
             if k % unit.decimation == 0:
                 if self._extrapolated:
@@ -544,21 +530,21 @@ class JacobiAlgorithm:
                 if step_failed(status):
                     execution.fail_step(unit, status, t)
         k += 1
-        execution.step_index = k
         for period in self._periods:
             if k % period == 0:
                 if not self._extrapolated:
-                    self._compiled[period]()
+                    self._compiled[period](k)
                     continue
                 for tr in self._by_period[period]:
-                    tr.apply()
+                    tr.apply(k)
                     tr.history.append((k, tr.target_buffer[tr.target_index]))
                     if len(tr.history) > 2:
                         del tr.history[0]
+        return 1
 
     def step_failed(self, execution: Execution, k: int, index: int, status: int | None) -> None:
-        """Raise for what a generated phase reported at base step ``k`` (the step counter is at
-        k + 1): ``status`` NON_FINITE for a non-finite output, else the failed call's (see
+        """Raise for what a generated phase reported at base step ``k`` (the execution's step
+        index is k): ``status`` NON_FINITE for a non-finite output, else the failed call's (see
         :meth:`_build_phases`)."""
         rt = execution.runtimes[index]
         t = execution.time_at(k)
@@ -568,7 +554,6 @@ class JacobiAlgorithm:
             # finite values whose sum overflows: near 1e308, no physical quantity in SI
             raise SimulationError(f"outputs beyond the floating-point range at t={end:g} s", instance=rt.name,
                                   time=end)
-        execution.step_index = k
         execution.fail_step(rt, status, t)
 
     def _extrapolate_into(self, unit: UnitRuntime, k: int, decimation: int) -> None:
@@ -589,7 +574,7 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str],
     them since)."""
     slave = rt.slave
     name = rt.name
-    inline = getattr(slave, "inline_step", None) is not None and rt._set_calls_in_step is rt._set_calls
+    inline = isinstance(slave, InlineStep) and rt._set_calls_in_step is rt._set_calls
     before: list[str] = []
     calls: list[str] = [f"    # {name}: " + ("set inputs, doStep, get outputs, inlined (the Python slave object)"
                                              if inline else "set inputs, doStep, get outputs")]
@@ -603,7 +588,7 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str],
         (rt._get_slices_frequent, rt._get_calls_frequent)
     if not rt._get_calls_in_step:
         get_slices, get_calls = [], []
-        if getattr(slave, "combined_step", False) and rt.real_out is not None:
+        if steps_combined(slave) and rt.real_out is not None:
             # an isolated unit's outputs came back with its step call: checked all the same
             fetched = bind(rt.real_out.view, f"{rt.real_out.label}_view")
             after += [f"    # {name}: are its outputs finite?", f"    total = sum({fetched})", finite]
@@ -702,7 +687,8 @@ class GaussSeidelAlgorithm:
         execution.runtimes = order
         self._incoming = {id(u): [tr for tr in execution.transfers if tr.target is u] for u in order}
 
-    def step(self, execution: Execution) -> None:
+    def step(self, execution: Execution) -> int:
+        """One base step from ``execution.step_index``; returns 1, the base steps taken."""
         k = execution.step_index
         t = execution.time_at(k)
         for unit in execution.runtimes:
@@ -713,7 +699,7 @@ class GaussSeidelAlgorithm:
                 status = unit.step(t, execution.time_at(k + unit.decimation) - t)
                 if step_failed(status):
                     execution.fail_step(unit, status, t)
-        execution.step_index = k + 1
+        return 1
 
 
 @dataclass
@@ -749,7 +735,12 @@ class EccoParameters:
 class EccoAlgorithm:
     """Energy-conservation-based co-simulation (Sadjina et al. 2017): every unit takes the same
     macro step, whose size a PI controller sets from the energy residual of the power bonds in
-    the step just taken. Transfers happen after every step (Jacobi)."""
+    the step just taken. Transfers happen after every step (Jacobi).
+
+    The bonds are handed to it, as libcosim's ``add_power_bond`` does: :meth:`add_power_bonds`
+    with the run's :class:`orchestrator.energy.EnergyMonitor`, which samples them. Each step
+    counts as one step of the execution; ``end_time`` is where it ended (the execution's clock,
+    :class:`orchestrator.capabilities.VariableStep`)."""
 
     name = "ecco"
     variable_step = True
@@ -761,7 +752,8 @@ class EccoAlgorithm:
             raise InputError(f"ECCO step limits {params.min_step} <= {params.initial_step} <= {params.max_step} "
                              "do not hold", expected="0 < min_step <= initial_step <= max_step")
         self.params = params
-        self.monitor = None
+        self.monitor: BondResiduals | None = None
+        self.end_time = 0.0
         self.step_size = params.initial_step
         self._previous_error = 0.0
         self.steps = 0
@@ -770,21 +762,22 @@ class EccoAlgorithm:
         self.over_tolerance_above_min = 0
         self.rejected = 0
 
-    def prepare(self, execution: Execution) -> None:
-        from orchestrator.energy import EnergyMonitor
+    def add_power_bonds(self, monitor: BondResiduals) -> None:
+        """The power bonds whose energy residual sets the step, sampled by ``monitor`` (an
+        observer of the same execution: it must have seen the step before the one just taken)."""
+        self.monitor = monitor
 
-        if not execution.system.bonds:
+    def prepare(self, execution: Execution) -> None:
+        if self.monitor is None or not self.monitor.bonds:
             from orchestrator.errors import InputError
 
             raise InputError("the ECCO algorithm needs power bonds declared in the system",
                              file=execution.system.file, expected="cs:PowerBond annotations")
-        monitor = next((o for o in execution.observers if isinstance(o, EnergyMonitor)), None)
-        self.monitor = monitor or EnergyMonitor(execution.system.bonds)
-        if monitor is None:
-            self.monitor.start(execution)
-        execution.clock = execution.start_time
+        self.end_time = execution.start_time
 
-    def step(self, execution: Execution) -> None:
+    def step(self, execution: Execution) -> int:
+        """One macro step from ``execution.clock``, retaken smaller with ``rollback`` while it
+        misses the tolerance; returns 1 and leaves its end in :attr:`end_time`."""
         t = execution.clock
         p = self.params
         h = min(self.step_size, (execution.stop_time or math.inf) - t)
@@ -811,13 +804,14 @@ class EccoAlgorithm:
         if saved is not None:
             for rt, state in zip(execution.runtimes, saved, strict=True):
                 rt.slave.free_state(state)
-        execution.step_index += 1
-        execution.clock = t + h
+        self.end_time = t + h
+        after = execution.step_index + 1
         for tr in execution.transfers:
-            tr.apply()
+            tr.apply(after)
         self.steps += 1
         self.step_sizes.append(h)
         self.step_size = self._next_step(h, error)
+        return 1
 
     def _error(self, h: float) -> float:
         """RMS over the bonds of the step's energy residual relative to abs + rel * level."""
@@ -1069,6 +1063,8 @@ class Execution:
             tr.apply()
             tr.history.append((0, tr.target_buffer[tr.target_index]))
         self.algorithm.prepare(self)
+        if steps_variably(self.algorithm):
+            self.clock = self.algorithm.end_time  # a variable-step algorithm's time: the execution keeps it
         self._initialized = True
         for obs in self.observers:
             obs.start(self)
@@ -1178,10 +1174,9 @@ class Execution:
 
     def _transfers_changed(self) -> None:
         self._batch = None
-        recompile = getattr(self.algorithm, "recompile", None)
-        if recompile is not None:
-            recompile()
-        self.algorithm_checks_finite = bool(getattr(self.algorithm, "checks_finite", False))
+        if isinstance(self.algorithm, Recompiles):
+            self.algorithm.recompile()
+        self.algorithm_checks_finite = isinstance(self.algorithm, ChecksFinite) and bool(self.algorithm.checks_finite)
 
     def reset_input(self, instance: str, variable: str) -> None:
         """Undo overrides and biases on an input (libcosim's "reset")."""
@@ -1235,7 +1230,10 @@ class Execution:
             k, t = self.step_index, self.time
             for manipulator in self.manipulators:
                 manipulator.before_step(self, k, t)
-        self.algorithm.step(self)
+        k = self.step_index
+        self.step_index = k + self.algorithm.step(self)
+        if self.clock is not None:
+            self.clock = self.algorithm.end_time
         # Overrides win over the transfers just made, so recorders see what the units will see.
         if self.overrides:
             for per_unit in self.overrides.values():
@@ -1276,7 +1274,7 @@ class Execution:
         if not self._initialized:
             self.initialize()
         n_total = int(round((stop_time - self.start_time) / self.base_step))
-        variable_step = getattr(self.algorithm, "variable_step", False)
+        variable_step = steps_variably(self.algorithm)
         margin = 1e-9 * max(1.0, abs(stop_time))
         started = _time.perf_counter()
         try:
@@ -1307,16 +1305,15 @@ class Execution:
 
     def _batch_cycle(self) -> int:
         """Base steps per cycle of a batched run; 0 when this run must go step by step."""
-        cycle = getattr(self.algorithm, "batch_cycle", None)
-        if cycle is None or not self.codegen or self.clock is not None or not self.algorithm_checks_finite:
+        algorithm = self.algorithm
+        if not isinstance(algorithm, Batched) or not self.codegen or self.clock is not None \
+                or not self.algorithm_checks_finite:
             return 0
-        if any(getattr(m, "next_action_step", None) is None for m in self.manipulators):
+        if not all(isinstance(m, Scheduled) for m in self.manipulators):
             return 0
-        for obs in self.observers:
-            every = getattr(obs, "every", None)
-            if getattr(obs, "inline_observe", None) is None and not (isinstance(every, int) and every >= 1):
-                return 0
-        return cycle()
+        if not all(isinstance(obs, InlineObserver) or periodic(obs) for obs in self.observers):
+            return 0
+        return algorithm.batch_cycle()
 
     def _run_batch(self, end: int) -> None:
         """Whole cycles from the current step (at a cycle boundary) to step ``end``."""
@@ -1326,6 +1323,7 @@ class Execution:
         self.batches += 1
         failed = batch(self.step_index, end)
         if failed is not None:
+            self.step_index = failed[0]  # the batch had moved it on to the failed step's end
             self.algorithm.step_failed(self, *failed)
 
     def _build_batch(self) -> Callable[[int, int], Any]:
@@ -1354,9 +1352,8 @@ class Execution:
                      for per_unit in self.overrides.values() for (inst, var), slot in per_unit.items()]
         inline = []
         for obs in self.observers:
-            hook = getattr(obs, "inline_observe", None)
-            if hook is not None:
-                first, each, last = hook(self, bind)
+            if isinstance(obs, InlineObserver):
+                first, each, last = obs.inline_observe(self, bind)
                 before += first
                 after += last
                 inline.append((None, each))

@@ -23,9 +23,17 @@ from typing import Any
 import numpy as np
 
 from orchestrator import __version__
+from orchestrator.capabilities import steps_variably
 from orchestrator.errors import InputError, SimulationError
 from orchestrator.interrupts import EXIT_INTERRUPTED, StopHandlers
-from orchestrator.master import Execution, GaussSeidelAlgorithm, JacobiAlgorithm, Manipulator, Observer
+from orchestrator.master import (
+    EccoAlgorithm,
+    Execution,
+    GaussSeidelAlgorithm,
+    JacobiAlgorithm,
+    Manipulator,
+    Observer,
+)
 from orchestrator.recording import CsvRecorder, MemoryRecorder
 from orchestrator.system import LoadedSystem, load_system
 
@@ -180,7 +188,7 @@ class Simulation:
         if self.algorithm == "gauss-seidel":
             return GaussSeidelAlgorithm()
         if self.algorithm == "ecco":
-            from orchestrator.master import EccoAlgorithm, EccoParameters
+            from orchestrator.master import EccoParameters
 
             base = self.system.base_step
             fields = {"initial_step": base, "min_step": base, "max_step": 100 * base}
@@ -257,7 +265,11 @@ class Simulation:
             from orchestrator.codegen import GeneratedDump, prepare_dump_folder
 
             dump = GeneratedDump(prepare_dump_folder(self.dump_generated))
-        execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
+        algorithm = self._make_algorithm()
+        if isinstance(algorithm, EccoAlgorithm) and energy is not None:
+            # as libcosim's add_power_bond: the bonds it weighs (without any, its prepare refuses)
+            algorithm.add_power_bonds(energy)
+        execution = Execution(self.system, algorithm, all_observers, manipulators,
                               start_time=start, stop_time=stop, isolate=self.isolate, direct=self.direct,
                               step_timeout=self.step_timeout, codegen=self.codegen, dump_generated=dump)
         status, error = "completed", None
@@ -331,7 +343,7 @@ class Simulation:
         if energy is not None:
             summary.update(energy.summary())
         algorithm = execution.algorithm
-        if getattr(algorithm, "variable_step", False):
+        if steps_variably(algorithm):
             sizes = algorithm.step_sizes
             summary["macro_steps"] = {"count": len(sizes), "min": min(sizes, default=None),
                                       "max": max(sizes, default=None),

@@ -67,6 +67,20 @@ def attribute_name(variable_name: str) -> str:
     return variable_name.replace(".", "_").replace("[", "_").replace("]", "")
 
 
+@dataclass(frozen=True)
+class VariableAttributes:
+    """How a host in this interpreter may reach a slave's variables without its FMI calls (the
+    master's ``--direct`` path, orchestrator/direct.py; docs/architecture.md#fmus):
+    ``names`` maps each Real, Integer and Boolean value reference to the attribute that holds
+    it; ``plain_get``/``plain_set`` say whether reading/writing those attributes is all that
+    ``get_real``/``set_real`` do (a unit that overrides them does work on a get or a set, and
+    must be called)."""
+
+    names: dict[int, str]
+    plain_get: bool
+    plain_set: bool
+
+
 class CranesimSlave(Fmi2Slave):
     """Base class of every cranesim FMU slave.
 
@@ -294,6 +308,13 @@ class CranesimSlave(Fmi2Slave):
             if len(cache) < _CACHE_LIMIT:
                 cache[key] = names
         return names
+
+    def variable_attributes(self) -> VariableAttributes:
+        """This slave's variables as attributes, for a host that steps it directly
+        (:class:`VariableAttributes`)."""
+        cls = type(self)
+        return VariableAttributes({**self._bool_attr, **self._int_attr, **self._real_attr},
+                                  cls.get_real is CranesimSlave.get_real, cls.set_real is CranesimSlave.set_real)
 
     # Real values go through on every step: these two look their list up in the Real cache
     # directly (a tuple, not a method call) and compile it into one function the first time.
