@@ -56,7 +56,8 @@ def test_every_declared_capability_says_what_it_is_and_each_probed_one_is_runtim
 
 def test_the_engines_own_parts_offer_the_capabilities_the_engine_relies_on():
     params = EccoParameters(initial_step=0.01, min_step=0.01, max_step=0.1)
-    assert isinstance(JacobiAlgorithm(), capabilities.Batched) and isinstance(JacobiAlgorithm(), capabilities.ChecksFinite)
+    jacobi = JacobiAlgorithm()
+    assert isinstance(jacobi, capabilities.Batched) and isinstance(jacobi, capabilities.ChecksFinite)
     assert capabilities.steps_variably(EccoAlgorithm(params)) and not capabilities.steps_variably(JacobiAlgorithm())
     assert not isinstance(GaussSeidelAlgorithm(), capabilities.Batched)
     assert issubclass(DirectSlave, capabilities.InlineStep)
