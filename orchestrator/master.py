@@ -549,11 +549,13 @@ class JacobiAlgorithm:
         rt = execution.runtimes[index]
         t = execution.time_at(k)
         if status is NON_FINITE:
+            execution.reached(k + 1)  # the step completed, with outputs that are not finite
             end = execution.time_at(k + rt.decimation)
             execution.raise_non_finite(rt, end)
             # finite values whose sum overflows: near 1e308, no physical quantity in SI
             raise SimulationError(f"outputs beyond the floating-point range at t={end:g} s", instance=rt.name,
                                   time=end)
+        execution.reached(k)  # the step did not complete
         execution.fail_step(rt, status, t)
 
     def _extrapolate_into(self, unit: UnitRuntime, k: int, decimation: int) -> None:
@@ -1252,6 +1254,11 @@ class Execution:
             for obs in self.observers:
                 obs.observe(self, k, t_now)
 
+    def reached(self, step_index: int) -> None:
+        """Where a run ends that fails inside an algorithm's step (or a batch): the algorithm
+        says how far the step got, the execution keeps the clock."""
+        self.step_index = step_index
+
     def raise_non_finite(self, rt: UnitRuntime, time: float | None = None) -> None:
         """Raise for the unit's first non-finite output, if it has one (at ``time``, default now)."""
         bad = rt.first_non_finite_output()
@@ -1323,7 +1330,6 @@ class Execution:
         self.batches += 1
         failed = batch(self.step_index, end)
         if failed is not None:
-            self.step_index = failed[0]  # the batch had moved it on to the failed step's end
             self.algorithm.step_failed(self, *failed)
 
     def _build_batch(self) -> Callable[[int, int], Any]:

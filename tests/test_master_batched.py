@@ -43,12 +43,6 @@ def _assert_same(a, b, failed: bool = False):
     for unit, stats in a.summary["units"].items():
         assert stats["steps"] - b.summary["units"][unit]["steps"] in ((0, 1) if failed else (0,)), unit
     for key in ("status", "end_time", "power_bonds", "worst_bond_energy_residual_J"):
-        if failed and key == "end_time":
-            # A non-finite output: the plain path finds it after its step has moved the clock
-            # on, generated code inside the step (one base step of the faulty system, 0.01 s,
-            # earlier); the error's time is the same.
-            assert 0.0 <= a.summary[key] - b.summary[key] <= 0.01 + 1e-12
-            continue
         assert a.summary.get(key) == b.summary.get(key), key
 
 
