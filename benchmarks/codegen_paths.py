@@ -16,8 +16,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from orchestrator.shipped import SYSTEMS_DIR  # noqa: E402
-from orchestrator.simulation import Simulation  # noqa: E402
+from orchestrator.crane.shipped import SYSTEMS_DIR  # noqa: E402
+from orchestrator.scenario.simulation import Simulation  # noqa: E402
 
 
 def master_seconds_per_step(direct: bool, codegen: bool, stop: float) -> float:

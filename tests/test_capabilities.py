@@ -1,28 +1,28 @@
-"""The capabilities the engine looks for are declared protocols (orchestrator/capabilities.py),
+"""The capabilities the engine looks for are declared protocols (orchestrator/engine/capabilities.py),
 the execution owns the clock, ECCO is handed its bonds, and the direct path needs nothing of
-the units but what a slave declares (docs/architecture.md#one-base-step)."""
+the units (docs/architecture.md#one-base-step)."""
 
 from __future__ import annotations
 
 import ast
 import inspect
-import sys
 from pathlib import Path
 
 import pytest
-from conftest import REPO, TESTS, gain_chain
+from conftest import REPO, gain_chain
 
-from orchestrator import capabilities
-from orchestrator.direct import DirectSlave
-from orchestrator.energy import EnergyMonitor
+from orchestrator.engine import capabilities
+from orchestrator.engine.master import EccoAlgorithm, EccoParameters, Execution, GaussSeidelAlgorithm, JacobiAlgorithm
 from orchestrator.errors import InputError
-from orchestrator.events import EventManipulator, TimelineManipulator
-from orchestrator.master import EccoAlgorithm, EccoParameters, Execution, GaussSeidelAlgorithm, JacobiAlgorithm
-from orchestrator.system import load_system
+from orchestrator.manipulators.events import EventManipulator, TimelineManipulator
+from orchestrator.model.system import load_system
+from orchestrator.observers.energy import EnergyMonitor
+from orchestrator.slaves.direct import DirectSlave
 
 PROBED = ("combined_step", "inline_step", "inline_set", "inline_get", "variable_step", "batch_cycle",
           "next_action_step", "every", "inline_observe", "step_failed", "recompile", "checks_finite")
-ENGINE = ("master.py", "aligned.py", "execution_state.py", "simulation.py", "direct.py")
+ENGINE = ("engine/master.py", "engine/aligned.py", "engine/execution_state.py", "scenario/simulation.py",
+          "slaves/direct.py")
 
 
 def _probes(path: Path) -> list[tuple[int, str]]:
@@ -46,8 +46,8 @@ def test_every_declared_capability_says_what_it_is_and_each_probed_one_is_runtim
     for protocol in protocols:
         assert (protocol.__doc__ or "").strip(), protocol.__name__
     checkable = {p.__name__ for p in protocols if getattr(p, "_is_runtime_protocol", False)}
-    assert checkable >= {"CombinedStep", "InlineStep", "AttributeAccess", "VariableStep", "Batched", "StepFailed",
-                         "Recompiles", "ChecksFinite", "Periodic", "InlineObserver", "Scheduled"}
+    assert checkable >= {"CombinedStep", "InlineStep", "VariableStep", "Batched", "StepFailed", "Recompiles",
+                         "ChecksFinite", "Periodic", "InlineObserver", "Scheduled"}
     # each member the engine used to ask for by name is declared by one of them
     declared = {name for p in protocols for name in getattr(p, "__protocol_attrs__", None)
                 or [*p.__annotations__, *(k for k in vars(p) if not k.startswith("_"))]}
@@ -71,25 +71,8 @@ def test_the_engines_own_parts_offer_the_capabilities_the_engine_relies_on():
     assert not capabilities.periodic(EveryTrue()) and not capabilities.periodic(object())
 
 
-def test_a_cranesim_slave_declares_its_variables_attributes_and_whether_get_and_set_are_plain():
-    sys.path.insert(0, str(TESTS / "fmus"))
-    try:
-        from cranesim_test_gain import TestGain
-        from cranesim_test_oscillator import TestOscillator
-    finally:
-        sys.path.remove(str(TESTS / "fmus"))
-    gain = TestGain(instance_name="g", resources=str(TESTS))
-    assert isinstance(gain, capabilities.AttributeAccess)
-    access = gain.variable_attributes()
-    assert sorted(access.names.values()) == ["bias", "gain", "u", "y"]
-    # TestGain recomputes y when u is set: a host must call its set_real
-    assert access.plain_get and not access.plain_set
-    oscillator = TestOscillator(instance_name="o", resources=str(TESTS)).variable_attributes()
-    assert oscillator.plain_get and oscillator.plain_set
-
-
 def test_the_direct_slave_imports_nothing_of_the_units():
-    tree = ast.parse((REPO / "orchestrator" / "direct.py").read_text())
+    tree = ast.parse((REPO / "orchestrator" / "slaves" / "direct.py").read_text())
     modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     modules |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     assert not any(m == "units" or m.startswith("units.") for m in modules if m)

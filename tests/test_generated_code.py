@@ -14,11 +14,11 @@ import traceback
 import pytest
 from conftest import REPO, gain_chain
 
-from orchestrator.codegen import GeneratedCode, identifier
-from orchestrator.master import Execution
-from orchestrator.shipped import SYSTEMS_DIR, available
-from orchestrator.simulation import Simulation
-from orchestrator.system import load_system
+from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.engine.codegen import GeneratedCode, identifier
+from orchestrator.engine.master import Execution
+from orchestrator.model.system import load_system
+from orchestrator.scenario.simulation import Simulation
 
 
 def cranesim(*args: str) -> subprocess.CompletedProcess:

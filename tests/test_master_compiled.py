@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from conftest import oscillator_pair
 
-from orchestrator.master import JacobiAlgorithm
-from orchestrator.shipped import SYSTEMS_DIR, available
-from orchestrator.simulation import Simulation
+from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.engine.master import JacobiAlgorithm
+from orchestrator.scenario.simulation import Simulation
 
 
 def _run(ssd, stop: float, compiled: bool, monkeypatch, **options):

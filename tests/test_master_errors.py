@@ -7,12 +7,12 @@ from __future__ import annotations
 import pytest
 from conftest import gain_chain
 
-from orchestrator.direct import DirectSlave
+from orchestrator.engine.master import EccoParameters, Execution
 from orchestrator.errors import InputError
-from orchestrator.master import EccoParameters, Execution
-from orchestrator.scenario import Scenario
-from orchestrator.simulation import Simulation
-from orchestrator.system import load_system
+from orchestrator.model.system import load_system
+from orchestrator.scenario.scenario import Scenario
+from orchestrator.scenario.simulation import Simulation
+from orchestrator.slaves.direct import DirectSlave
 
 
 @pytest.fixture

@@ -67,20 +67,6 @@ def attribute_name(variable_name: str) -> str:
     return variable_name.replace(".", "_").replace("[", "_").replace("]", "")
 
 
-@dataclass(frozen=True)
-class VariableAttributes:
-    """How a host in this interpreter may reach a slave's variables without its FMI calls (the
-    master's ``--direct`` path, orchestrator/direct.py; docs/architecture.md#fmus):
-    ``names`` maps each Real, Integer and Boolean value reference to the attribute that holds
-    it; ``plain_get``/``plain_set`` say whether reading/writing those attributes is all that
-    ``get_real``/``set_real`` do (a unit that overrides them does work on a get or a set, and
-    must be called)."""
-
-    names: dict[int, str]
-    plain_get: bool
-    plain_set: bool
-
-
 class CranesimSlave(Fmi2Slave):
     """Base class of every cranesim FMU slave.
 
@@ -309,13 +295,6 @@ class CranesimSlave(Fmi2Slave):
                 cache[key] = names
         return names
 
-    def variable_attributes(self) -> VariableAttributes:
-        """This slave's variables as attributes, for a host that steps it directly
-        (:class:`VariableAttributes`)."""
-        cls = type(self)
-        return VariableAttributes({**self._bool_attr, **self._int_attr, **self._real_attr},
-                                  cls.get_real is CranesimSlave.get_real, cls.set_real is CranesimSlave.set_real)
-
     # Real values go through on every step: these two look their list up in the Real cache
     # directly (a tuple, not a method call) and compile it into one function the first time.
     def get_real(self, vrs: list[int]) -> list[float]:
@@ -323,6 +302,17 @@ class CranesimSlave(Fmi2Slave):
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         (self._real_set.get(tuple(vrs)) or self._real_put(vrs))(self, values)
+
+    def direct_attributes(self) -> tuple[dict[int, str], bool, bool]:
+        """What a master stepping this object in its own process (``--direct``,
+        orchestrator/slaves/direct.py) may do instead of calling it through FMI: the attribute of
+        each Real, Integer and Boolean value reference, and whether reading (``get_real``) and
+        writing (``set_real``) a variable is only that attribute access. A unit that overrides
+        either to do work on access (direct feedthrough) says False for it."""
+        cls = type(self)
+        # a value reference is unique across types here, so the order only settles ties
+        return ({**self._bool_attr, **self._int_attr, **self._real_attr},
+                cls.get_real is CranesimSlave.get_real, cls.set_real is CranesimSlave.set_real)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         if len(vrs) == 1:
