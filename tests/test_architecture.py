@@ -158,8 +158,8 @@ def graph() -> dict[str, set[str]]:
 
 
 def test_the_import_walk_sees_the_imports_it_should(graph):
-    # a function-level import (master's slaves) and a typing-only one (energy's Execution)
-    assert {"orchestrator.slaves.direct", "orchestrator.slaves.isolation"} <= graph["orchestrator.engine.master"]
+    # a function-level import (the execution's slaves) and a typing-only one (energy's Execution)
+    assert {"orchestrator.slaves.direct", "orchestrator.slaves.isolation"} <= graph["orchestrator.engine.execution"]
     assert "orchestrator.engine.master" in graph["orchestrator.observers.energy"]
     assert "orchestrator.scenario.outdir" in graph["orchestrator.scenario.simulation"]  # from pkg import module
 
