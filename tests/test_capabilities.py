@@ -21,8 +21,9 @@ from orchestrator.slaves.direct import DirectSlave
 
 PROBED = ("combined_step", "inline_step", "inline_set", "inline_get", "variable_step", "batch_cycle",
           "next_action_step", "every", "inline_observe", "step_failed", "recompile", "checks_finite")
-ENGINE = ("engine/master.py", "engine/aligned.py", "engine/execution_state.py", "scenario/simulation.py",
-          "slaves/direct.py")
+ORCHESTRATOR = REPO / "orchestrator"
+ENGINE = tuple(sorted(str(p.relative_to(ORCHESTRATOR)) for p in (ORCHESTRATOR / "engine").rglob("*.py"))) \
+    + ("scenario/simulation.py", "slaves/direct.py")
 
 
 def _probes(path: Path) -> list[tuple[int, str]]:
