@@ -15,7 +15,7 @@ import pytest
 from conftest import REPO, gain_chain
 
 from orchestrator.crane.shipped import SYSTEMS_DIR, available
-from orchestrator.engine.codegen import GeneratedCode, identifier
+from orchestrator.engine.codegen import GeneratedCode, comment, identifier
 from orchestrator.engine.master import Execution
 from orchestrator.model.system import load_system
 from orchestrator.scenario.simulation import Simulation
@@ -133,3 +133,11 @@ def test_the_plain_path_is_an_argument_of_the_python_api():
     sim = Simulation.from_ssd(SYSTEMS_DIR / "ideal" / "SystemStructure.ssd", codegen=False)
     result = sim.run(stop_time=0.01)
     assert result.ok and result.summary["generated_code"]["enabled"] is False
+
+
+def test_a_name_with_a_newline_stays_inside_the_comment_that_shows_it():
+    # a model description may name a variable "y\nimport os": as a comment it must stay one line
+    name = "g.y\nraise SystemExit(3)\u2028x"
+    assert "\n" not in comment(name) and "\u2028" not in comment(name)
+    function = GeneratedCode("phase").function("phase", [], [f"    # {comment(name)}", "    return 1"])
+    assert function() == 1

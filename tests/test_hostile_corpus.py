@@ -431,7 +431,7 @@ def test_an_integer_input_beyond_32_bits_in_a_scenario_is_refused(tmp_path, body
 
 
 def test_an_integer_beyond_32_bits_never_reaches_a_unit_cut_short():
-    from orchestrator.engine.master import _as_c_value
+    from orchestrator.engine.runtime import _as_c_value
     from orchestrator.errors import SimulationError
 
     assert _as_c_value("Integer", 2**31 - 1) == 2**31 - 1

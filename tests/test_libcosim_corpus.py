@@ -609,7 +609,7 @@ def test_a_scenario_on_an_osp_ecco_file_keeps_the_files_algorithm_unless_it_name
 
 
 def test_the_masters_clock_reads_whole_nanoseconds_as_libcosims_does():
-    from orchestrator.engine.master import _clock_of
+    from orchestrator.engine.execution import _clock_of
 
     origin, step, scale = _clock_of(0.01, 1e-4)
     assert (origin, step, scale) == (10_000_000, 100_000, 1e9)

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from typing import Any
 
 from orchestrator.engine.capabilities import InlineObserver
-from orchestrator.engine.codegen import GeneratedCode, identifier
+from orchestrator.engine.codegen import GeneratedCode, comment, identifier
 from orchestrator.engine.transfers import _values
 
 # orchestrator's Execution, not imported here: this module sits below it (even a typing import
@@ -38,7 +38,7 @@ def build_batch(execution: Execution) -> Callable[[int, int], Any]:
     # the overrides in force (making or releasing one drops the batch), each read from its
     # slot: a scenario may change its value between batches
     overrides = [f"    {_values(execution.by_name[inst], slot[0], bind)}[{slot[1]}] = "
-                 f"{bind(slot, f'{inst}_{var}_override')}[2]  # the override of {inst}.{var}"
+                 f"{bind(slot, f'{inst}_{var}_override')}[2]  # the override of {comment(f'{inst}.{var}')}"
                  for per_unit in execution.overrides.values() for (inst, var), slot in per_unit.items()]
     inline = []
     for obs in execution.observers:

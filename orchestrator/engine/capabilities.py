@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 if TYPE_CHECKING:
     from orchestrator.slaves.fmi import Buffer
 
-# orchestrator.engine.master.Execution, not imported: these declarations sit below the engine that
+# orchestrator.engine.execution.Execution, not imported: these declarations sit below the engine that
 # uses them (even a typing import would close a circle through it)
 Execution = Any
 
@@ -30,7 +30,7 @@ class Algorithm(Protocol):
 
     ``step`` takes one macro step from the execution's current step and returns how far it
     went, in base steps (a fixed-step algorithm: 1); the execution then moves its clock (see
-    :meth:`orchestrator.engine.master.Execution.step`)."""
+    :meth:`orchestrator.engine.execution.Execution.step`)."""
 
     name: str
 

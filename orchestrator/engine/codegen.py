@@ -66,6 +66,12 @@ def identifier(hint: str) -> str:
     return name
 
 
+def comment(text: str) -> str:
+    """``text`` (a name from a model description) safe inside a ``#`` comment of generated code:
+    a newline or any other control character in it would end the comment and become code."""
+    return text.encode("unicode_escape").decode("ascii")
+
+
 def register(kind: str, source: str) -> str:
     """A unique file name for generated ``source``, its lines put into :mod:`linecache` (a
     traceback through the code then shows them; see :func:`forget_with`)."""

@@ -1,5 +1,5 @@
 """ECCO as libcosim runs it, for OSP files that ask for ``<Algorithm>ecco</Algorithm>``
-(see docs/architecture.md; cranesim's own ECCO is :class:`orchestrator.engine.master.EccoAlgorithm`).
+(see docs/architecture.md; cranesim's own ECCO is :class:`orchestrator.engine.algorithms.ecco.EccoAlgorithm`).
 
 The controller is the same PI law on the same parameters; what libcosim does differently, and
 this class does the same way so that a file gives one trajectory in both tools:

@@ -7,7 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 from orchestrator.engine.capabilities import InlineStep, steps_combined
-from orchestrator.engine.codegen import identifier
+from orchestrator.engine.codegen import comment, identifier
 from orchestrator.engine.runtime import UnitRuntime
 
 # orchestrator's Execution, not imported here: this module sits below it (even a typing import
@@ -28,9 +28,10 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str],
     them since)."""
     slave = rt.slave
     name = rt.name
+    shown = comment(name)
     inline = isinstance(slave, InlineStep) and rt._set_calls_in_step is rt._set_calls
     before: list[str] = []
-    calls: list[str] = [f"    # {name}: " + ("set inputs, doStep, get outputs, inlined (the Python slave object)"
+    calls: list[str] = [f"    # {shown}: " + ("set inputs, doStep, get outputs, inlined (the Python slave object)"
                                              if inline else "set inputs, doStep, get outputs")]
     after: list[str] = []
     finite = f"    if total - total != 0.0: {fail(i, 'NON_FINITE')}"  # NaN or Inf anywhere makes the sum so
@@ -45,7 +46,7 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str],
         if steps_combined(slave) and rt.real_out is not None:
             # an isolated unit's outputs came back with its step call: checked all the same
             fetched = bind(rt.real_out.view, f"{rt.real_out.label}_view")
-            after += [f"    # {name}: are its outputs finite?", f"    total = sum({fetched})", finite]
+            after += [f"    # {shown}: are its outputs finite?", f"    total = sum({fetched})", finite]
     keys = list(rt.inputs) if set_buffers else []
     acted = f"{identifier(name)}_acted"
     for (_type, period), buffer, call in zip(keys, set_buffers, rt._set_calls_in_step, strict=True):
@@ -60,7 +61,7 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str],
                 continue
             if not before:
                 count, seen = bind(execution, "execution"), bind(rt.sent_at_manipulation, f"{name}_sent_at")
-                before += [f"    # {name}: has a scenario action come since its held inputs were last sent?",
+                before += [f"    # {shown}: has a scenario action come since its held inputs were last sent?",
                            f"    {acted} = {count}.manipulations != {seen}[0]",
                            f"    if {acted}: {seen}[0] = {count}.manipulations"]
             code = [f"    if {acted}:"] + ["    " + line for line in code]
@@ -78,14 +79,14 @@ def _unit_step_parts(rt: UnitRuntime, i: int, h: str, bind: Callable[[Any, str],
             # the values the slave handed over, still as Python floats: summing them costs
             # 2/3 of summing the buffer
             total = kept if stop - start == 1 else f"sum({kept})"
-            after += [f"    # {name}: are its outputs finite?", f"    total = {total}", finite]
+            after += [f"    # {shown}: are its outputs finite?", f"    total = {total}", finite]
             calls += code
             continue
         got = bind(call, f"{name}_get_{buffer.label[len(name) + 9:]}_{start}_to_{stop}")
         calls += code if code is not None else [f"    if {got}() > FMI_WARNING: {fail(i, 'GET_FAILED')}"]
         if buffer.type_name == "Real":
             fetched = bind(buffer.view[start:stop], f"{buffer.label}_{start}_to_{stop}")
-            after += [f"    # {name}: are its outputs finite?", f"    total = sum({fetched})", finite]
+            after += [f"    # {shown}: are its outputs finite?", f"    total = sum({fetched})", finite]
     return before, calls, after
 
 

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from orchestrator.engine.codegen import GeneratedCode
+from orchestrator.engine.codegen import GeneratedCode, comment
 from orchestrator.engine.runtime import UnitRuntime
 from orchestrator.model.system import LoadedSystem, ResolvedConnection
 
@@ -93,7 +93,7 @@ def _transfer_lines(transfers: list, bind: Callable[[Any, str], str], after: str
         if not isinstance(tr, Transfer):
             total = tr.connection
             lines.append(f"    {bind(tr, f'{tr.target.name}_{total.target_variable}_sum')}.apply({after})"
-                         f"  # {tr.target.name}.{total.target_variable} = a sum of outputs")
+                         f"  # {comment(f'{tr.target.name}.{total.target_variable}')} = a sum of outputs")
         elif tr.linear:
             value = f"{_values(tr.source, tr.source_buffer, bind)}[{tr.source_index}] * {tr.factor!r} + " \
                     f"{tr.offset + tr.bias!r}"
@@ -136,7 +136,7 @@ def _values(rt: UnitRuntime, values: Any, bind: Callable[[Any, str], str]) -> st
 
 def _names(tr: Transfer) -> str:
     c = tr.connection
-    return f"{c.source}.{c.source_variable} -> {c.target}.{c.target_variable}"
+    return comment(f"{c.source}.{c.source_variable} -> {c.target}.{c.target_variable}")
 
 
 def _view(values: Any) -> memoryview:

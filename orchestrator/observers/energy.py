@@ -196,7 +196,7 @@ class EnergyMonitor:
     def inline_observe(self, execution: Execution, bind: Callable[[Any, str], str]) -> tuple[list[str], list[str],
                                                                                               list[str]]:
         """The monitor as lines of a batched run's generated code (see
-        :meth:`orchestrator.engine.master.Execution.simulate_until`): (before the run, after each base
+        :meth:`orchestrator.engine.execution.Execution.simulate_until`): (before the run, after each base
         step, after the run).
 
         Each step copies the bond values as one memoryview slice per buffer into a ring; the
