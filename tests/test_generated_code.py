@@ -14,7 +14,7 @@ import traceback
 import pytest
 from conftest import REPO, gain_chain
 
-from orchestrator.crane.shipped import SYSTEMS_DIR, available
+from orchestrator.crane.shipped import SYSTEMS_DIR
 from orchestrator.engine.codegen import GeneratedCode, comment, identifier
 from orchestrator.engine.master import Execution
 from orchestrator.model.system import load_system
@@ -111,8 +111,6 @@ def test_a_dump_folder_that_is_a_file_is_refused_with_exit_code_2(system_builder
 def test_no_codegen_runs_a_shipped_scenario_to_a_byte_identical_results_csv(tmp_path):
     # the demo's first 1.5 s: timelines, the recorder, the energy monitor; the generated run
     # goes in batches between the scenario's actions, the plain one step by step
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
     runs = {}
     for flag in ("", "--no-codegen"):
         out = tmp_path / (flag or "generated")
@@ -128,8 +126,6 @@ def test_no_codegen_runs_a_shipped_scenario_to_a_byte_identical_results_csv(tmp_
 
 
 def test_the_plain_path_is_an_argument_of_the_python_api():
-    if "ideal" not in available():
-        pytest.skip("the ideal system's units are not in this checkout")
     sim = Simulation.from_ssd(SYSTEMS_DIR / "ideal" / "SystemStructure.ssd", codegen=False)
     result = sim.run(stop_time=0.01)
     assert result.ok and result.summary["generated_code"]["enabled"] is False

@@ -232,7 +232,7 @@ class Execution:
         for obs in self.observers:
             obs.observe(self, 0, self.start_time)
 
-    def guarded_call(self, rt: UnitRuntime, call) -> None:  # noqa: ANN001
+    def guarded_call(self, rt: UnitRuntime, call: Callable[[], Any]) -> None:
         try:
             call()
         except FmiCallError as exc:

@@ -16,7 +16,7 @@ import math
 import platform
 import time as _time
 import traceback
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -102,7 +102,7 @@ class RunResult:
                 self._kpis["worst_bond_energy_residual_J"] = residual
         return self._kpis
 
-    def to_pandas(self):  # noqa: ANN201 - pandas is an optional extra
+    def to_pandas(self) -> Any:  # a pandas.DataFrame: pandas is an optional extra, not imported for the hint
         """The recorded arrays as a ``pandas.DataFrame`` indexed by ``time`` (``pip install cranesim[pandas]``)."""
         try:
             import pandas as pd
@@ -113,7 +113,7 @@ class RunResult:
         time = arrays.pop("time", None)
         return pd.DataFrame(arrays, index=pd.Index(time, name="time") if time is not None else None)
 
-    def __iter__(self):  # noqa: ANN204 - the (result, kpis, assertions) tuple scenario runs returned
+    def __iter__(self) -> Iterator[Any]:  # the (result, kpis, assertions) tuple scenario runs returned
         return iter((self, self.kpis, self.assertions))
 
     def __getitem__(self, index: int) -> Any:
@@ -186,7 +186,7 @@ class Simulation:
         return cls(system, chosen, extrapolate, isolate, direct, {**system.structure.ecco, **(ecco or {})},
                    step_timeout, codegen, dump_generated)
 
-    def _make_algorithm(self):  # noqa: ANN202
+    def _make_algorithm(self):
         if self.algorithm == "gauss-seidel":
             return GaussSeidelAlgorithm()
         if self.algorithm == "ecco":
