@@ -32,7 +32,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep(args.target)
     if getattr(args, "dry_run", False):
         check_against_system(spec)
-        for case in spec.cases():
+        for case in spec.lazy_cases():
             print(f"{case.index:6d}  {case.id}  " + ", ".join(f"{k}={v}" for k, v in case.parameters.items()))
         print(f"{spec.case_count()} cases")
         return 0
@@ -42,7 +42,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     outcomes = [report.outcomes[i] for i in sorted(report.outcomes)]
     bad = [o for o in outcomes if not o.ok]
     # counted as sweep.csv lists them: a case never handed out is pending there too
-    listed = outcomes + [CaseOutcome(c.id, c.index, "pending") for c in report.cases if c.index not in report.outcomes]
+    unlisted = report.pending - sum(1 for o in outcomes if o.status == "pending")
+    listed = outcomes + [CaseOutcome("", -1, "pending")] * unlisted
     print(f"{'interrupted' if report.interrupted else 'done'}: {describe(listed) or 'no cases'}"
           + (f" ({report.skipped} finished earlier)" if report.skipped else "")
           + f" in {report.wall_time_s:.1f} s; table in {report.csv}")
