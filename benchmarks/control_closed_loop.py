@@ -26,11 +26,12 @@ sys.path.insert(0, str(REPO))
 from orchestrator.crane.resolver import PROJECT_UNITS  # noqa: E402
 from orchestrator.model.wiring import InstanceSpec, compose, write_system  # noqa: E402
 from orchestrator.scenario.simulation import Simulation  # noqa: E402
+from units.common.crane_geometry import DEFAULT_ATTITUDE  # noqa: E402
 from units.control.model import ControllerInputs, CraneControllerModel  # noqa: E402
 from units.mechanics.params import MultibodyParams  # noqa: E402
 from units.mechanics.statics import static_cylinder_forces  # noqa: E402
 
-ANGLES = (0.0, math.pi / 4, -math.pi / 3)
+ANGLES = DEFAULT_ATTITUDE
 OPERATOR = {"cmd.vx": 0.0, "cmd.vy": 0.0, "cmd.vz": 0.0, "cmd.winch_speed": 0.0, "mode.ahc": 0,
             "mode.antisway": False}
 
