@@ -75,7 +75,7 @@ def _master_frame_call(frame: FrameType, owner: Any, name: str, runtimes: list |
         return owner.name, _FMI_NAMES.get(name, name)
     if type(owner).__name__ == "UnitRuntime":
         return owner.name, _RUNTIME_CALLS.get(name, name)
-    if runtimes and frame.f_code.co_filename.startswith("<cranesim "):
+    if runtimes and frame.f_code.co_filename.startswith("<cranesim-generated "):  # orchestrator.engine.codegen
         return _generated_call(frame, runtimes)
     return None
 
