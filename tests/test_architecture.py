@@ -41,11 +41,7 @@ LAYERS: dict[str, frozenset[str]] = {
 # Imports that break the contract today, each with the work that removes it. A test fails
 # when one of them is gone, so this list cannot keep an exception nobody needs.
 KNOWN_EDGES: dict[tuple[str, str], str] = {}
-# units/bondgraph (branch s2-26) keeps a circle of its own: the graph builds its generated
-# code and its drawing (graph <-> codegen, ccode, dot, ...), and its catalogue imports the
-# hydraulic circuits that use it. Left out of the circle checks until that folder is reworked.
-KNOWN_CIRCLE_PREFIX = "units.bondgraph."
-KNOWN_PACKAGE_CIRCLES = {frozenset({"units.bondgraph", "units.hydraulics"})}
+KNOWN_PACKAGE_CIRCLES: set[frozenset[str]] = set()
 
 
 def module_graph(root: Path, packages: tuple[str, ...] = ("orchestrator", "units")) -> dict[str, set[str]]:
@@ -169,8 +165,7 @@ def test_every_sub_package_has_a_row_in_the_layer_table(graph):
 
 
 def test_no_module_import_circle_in_the_orchestrator_or_the_units(graph):
-    found = circles(without(graph, KNOWN_EDGES))
-    assert {c for c in found if not all(m.startswith(KNOWN_CIRCLE_PREFIX) for m in c)} == set()
+    assert circles(without(graph, KNOWN_EDGES)) == set()
 
 
 def test_no_import_circle_between_sub_packages(graph):
@@ -195,8 +190,6 @@ def test_units_never_import_the_orchestrator(graph):
 def test_every_known_exception_is_still_needed(graph):
     for (module, target), reason in KNOWN_EDGES.items():
         assert target in graph[module], f"{module} -> {target} is gone ({reason}): remove it from KNOWN_EDGES"
-    assert any(all(m.startswith(KNOWN_CIRCLE_PREFIX) for m in c) for c in circles(graph)), \
-        "units/bondgraph has no circle any more: drop KNOWN_CIRCLE_PREFIX"
     assert circles(package_graph(graph)) >= KNOWN_PACKAGE_CIRCLES
 
 

@@ -7,8 +7,8 @@ import re
 import pytest
 
 from units.bondgraph import BondGraph
-from units.bondgraph.catalog import GRAPHS
 from units.bondgraph.elements import C, Junction0, Se
+from units.catalog import GRAPHS
 
 _STMT = re.compile(
     r'^\s*(//.*|[a-z]+=("[^"]*"|\w+);(\s*[a-z]+=("[^"]*"|\w+);)*'

@@ -1,7 +1,8 @@
 """Named bond graphs of the project: ``cranesim bondgraph NAME`` prints ``GRAPHS[NAME]().to_dot()``.
 
-Each entry is a zero-argument factory (defaults from docs/physics.md#reference-crane); the hydraulic units
-register their graphs here too.
+Each entry is a zero-argument factory (defaults from docs/physics.md#reference-crane): the kernel's
+examples and the hydraulic units' circuits. It sits above both packages, so the kernel
+(``units/bondgraph``) never imports the units built from it.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from units.bondgraph.graph import BondGraph
 
 
 def _crane_hydraulics() -> BondGraph:
-    # imported when drawn: the kernel does not depend on the units built from it
+    # imported when drawn: listing the names costs no circuit module
     from units.hydraulics.crane_circuit import crane_hydraulics_graph
 
     return crane_hydraulics_graph()
