@@ -40,11 +40,7 @@ LAYERS: dict[str, frozenset[str]] = {
 
 # Imports that break the contract today, each with the work that removes it. A test fails
 # when one of them is gone, so this list cannot keep an exception nobody needs.
-KNOWN_EDGES: dict[tuple[str, str], str] = {
-    # issue 24 item 2 (branch s2-24e): ECCO is to be handed its power bonds, as libcosim's
-    # add_power_bond does, instead of looking for the EnergyMonitor among the observers.
-    ("orchestrator.engine.master", "orchestrator.observers.energy"): "ECCO finds its EnergyMonitor",
-}
+KNOWN_EDGES: dict[tuple[str, str], str] = {}
 KNOWN_PACKAGE_CIRCLES: set[frozenset[str]] = set()
 
 
@@ -158,8 +154,8 @@ def graph() -> dict[str, set[str]]:
 
 
 def test_the_import_walk_sees_the_imports_it_should(graph):
-    # a function-level import (master's slaves) and a typing-only one (energy's Execution)
-    assert {"orchestrator.slaves.direct", "orchestrator.slaves.isolation"} <= graph["orchestrator.engine.master"]
+    # a function-level import (the execution's slaves) and a typing-only one (energy's Execution)
+    assert {"orchestrator.slaves.direct", "orchestrator.slaves.isolation"} <= graph["orchestrator.engine.execution"]
     assert "orchestrator.engine.master" in graph["orchestrator.observers.energy"]
     assert "orchestrator.scenario.outdir" in graph["orchestrator.scenario.simulation"]  # from pkg import module
 

@@ -36,7 +36,9 @@ def run_scenario_file(path: Path, args: argparse.Namespace, overrides: dict[str,
     result = scenario.run(out_dir, stop_time=stop, overrides=overrides, progress=progress,
                           isolate=getattr(args, "isolate", False), direct=getattr(args, "direct", False),
                           realtime=realtime_from_args(args), start_time=getattr(args, "start_time", None),
-                          step_timeout=getattr(args, "step_timeout", None))
+                          step_timeout=getattr(args, "step_timeout", None),
+                          codegen=not getattr(args, "no_codegen", False),
+                          dump_generated=getattr(args, "dump_generated", None))
     code = report_run(result)
     for name, value in result.kpis.items():
         print(f"  {name:<32} {value:10.4g}")

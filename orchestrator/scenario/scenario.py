@@ -69,7 +69,7 @@ class Scenario:
     base_step: float | None = None
     step_sizes: dict[str, float] = field(default_factory=dict)
     algorithm: str | None = None  # None: what the system file asks for (an OSP <Algorithm>), else jacobi
-    ecco: dict[str, float] = field(default_factory=dict)
+    ecco: dict[str, float | bool | int] = field(default_factory=dict)
     parameter_set: str | None = None  # libcosim's reading of several ParameterBindings (Simulation.from_ssd)
     parameters: dict[str, Any] = field(default_factory=dict)
     timelines: list[Timeline] = field(default_factory=list)
@@ -142,7 +142,7 @@ class Scenario:
         if "ecco" in doc:
             ecco = section("ecco")
             v.known_keys(ecco, _ECCO_FIELDS, "ecco")
-            sc.ecco = {key: v.positive(ecco, key, f"ecco.{key}") for key in ecco}
+            sc.ecco = {key: _ecco_value(v, ecco, key) for key in ecco}
         for name in ("parameters", "initial"):
             if name in doc:
                 params = v.mapping(doc, name, f"{name}: {{name: value, ...}}")
@@ -267,13 +267,15 @@ class Scenario:
     def run(self, out_dir: Path, stop_time: float | None = None, overrides: dict[str, Any] | None = None,
             progress: Any = None, plots: bool = True, isolate: bool = False,
             direct: bool = False, realtime: Any = None, start_time: float | None = None,
-            step_timeout: float | None = None):
+            step_timeout: float | None = None, codegen: bool = True, dump_generated: str | Path | None = None):
         """Run the scenario into ``out_dir``; the result has ``arrays``, ``kpis``, ``assertions``,
-        ``summary`` and ``to_pandas()`` (:class:`orchestrator.scenario.simulation.RunResult`)."""
+        ``summary`` and ``to_pandas()`` (:class:`orchestrator.scenario.simulation.RunResult`). ``codegen``
+        and ``dump_generated``: see :class:`orchestrator.scenario.simulation.Simulation`."""
         from orchestrator.scenario import outdir
 
         outdir.check_out_dir(out_dir, make=False)
         sim = self.simulation(overrides, isolate, direct, step_timeout)
+        sim.codegen, sim.dump_generated = codegen, dump_generated
         # the folder stays this run's until its summary, KPIs and plots are written
         outdir.claim(out_dir)
         try:
@@ -431,6 +433,19 @@ def _window(window: Any, file: str, line: int, name: str) -> tuple[float, float 
         raise InputError(f"{name} must be [start, end] seconds with end > start", file=file, line=line,
                          expected="e.g. [20, 60] or [20, null]")
     return float(window[0]), None if window[1] is None else float(window[1])
+
+
+def _ecco_value(v: YamlCheck, ecco: LineDict, key: str) -> float | bool | int:
+    """An ``ecco:`` entry: ``rollback`` true or false, ``max_retries`` a whole number >= 0, every
+    other one a positive number."""
+    value, line = ecco[key], ecco.lines[key]
+    if key == "rollback":
+        if not isinstance(value, bool):
+            raise v.fail(f"ecco.rollback is {value!r}", line, "true or false")
+        return value
+    if key == "max_retries":
+        return v.whole(value, "ecco.max_retries", line, expected="a whole number of retakes >= 0")
+    return v.positive(ecco, key, f"ecco.{key}")
 
 
 def _timeline(v: YamlCheck, key: str, operator: LineDict) -> Timeline:

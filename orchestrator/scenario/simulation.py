@@ -26,8 +26,10 @@ from typing import Any
 import numpy as np
 
 from orchestrator import __version__
+from orchestrator.engine.capabilities import steps_variably
 from orchestrator.engine.interrupts import EXIT_INTERRUPTED, StopHandlers
 from orchestrator.engine.master import (
+    EccoAlgorithm,
     Execution,
     GaussSeidelAlgorithm,
     JacobiAlgorithm,
@@ -153,7 +155,13 @@ class Simulation:
 
     def __init__(self, system: LoadedSystem, algorithm: str = "jacobi", extrapolate: bool = False,
                  isolate: bool = False, direct: bool = False, ecco: dict[str, float] | None = None,
-                 step_timeout: float | None = None, slave_factory: SlaveFactory | None = None) -> None:
+                 step_timeout: float | None = None, codegen: bool = True,
+                 dump_generated: str | Path | None = None, slave_factory: SlaveFactory | None = None) -> None:
+        """``codegen`` False runs the engine's plain interpreted path instead of its generated
+        code (the same results bit for bit; ``cranesim run --no-codegen``); ``dump_generated``
+        a folder that receives every generated function as a ``.py`` file (``--dump-generated``;
+        docs/architecture.md#a-generated-phase); ``slave_factory`` slaves made by the caller
+        (see Execution; the tests' MockSlave)."""
         if algorithm not in ALGORITHMS:
             raise InputError(f"unknown algorithm {algorithm!r}", expected="one of " + ", ".join(ALGORITHMS))
         if extrapolate and algorithm != "jacobi":
@@ -167,7 +175,9 @@ class Simulation:
         self.ecco = dict(ecco or {})  # EccoParameters fields; step limits default from the base step
         # seconds an isolated unit may take for one doStep before its process is killed
         self.step_timeout = step_timeout
-        self.slave_factory = slave_factory  # see Execution: slaves made by the caller (tests' MockSlave)
+        self.codegen = codegen
+        self.dump_generated = dump_generated
+        self.slave_factory = slave_factory
 
     @classmethod
     def from_ssd(cls, path: str | Path, parameters: dict[str, Any] | None = None, base_step: float | None = None,
@@ -175,8 +185,8 @@ class Simulation:
                  extrapolate: bool = False, parameter_source: str = "--set", isolate: bool = False,
                  direct: bool = False, ecco: dict[str, float] | None = None,
                  parameter_origins: dict[str, tuple[str | None, int | None]] | None = None,
-                 step_timeout: float | None = None, parameter_set: str | None = None,
-                 slave_factory: SlaveFactory | None = None) -> Simulation:
+                 step_timeout: float | None = None, parameter_set: str | None = None, codegen: bool = True,
+                 dump_generated: str | Path | None = None, slave_factory: SlaveFactory | None = None) -> Simulation:
         """Load and check the system at ``path`` with ``parameters`` (``{"crane.load.mass": 20000.0}``)
         on top of its own values; a wrong parameter is blamed on ``parameter_origins[name]``
         (file, line) when given, else on ``parameter_source``.
@@ -195,13 +205,13 @@ class Simulation:
         apply_holding_efforts(system, set(parameters or {}))  # the same start equilibrium on every route
         chosen = algorithm or system.structure.algorithm or "jacobi"
         return cls(system, chosen, extrapolate, isolate, direct, {**system.structure.ecco, **(ecco or {})},
-                   step_timeout, slave_factory)
+                   step_timeout, codegen, dump_generated, slave_factory)
 
     def _make_algorithm(self):
         if self.algorithm == "gauss-seidel":
             return GaussSeidelAlgorithm()
         if self.algorithm == "ecco":
-            from orchestrator.engine.master import EccoAlgorithm, EccoParameters
+            from orchestrator.engine.master import EccoParameters
 
             base = self.system.base_step
             fields = {"initial_step": base, "min_step": base, "max_step": 100 * base}
@@ -217,7 +227,8 @@ class Simulation:
             except TypeError as exc:
                 raise InputError(f"ECCO parameters: {exc}", expected="initial_step, min_step, max_step, "
                                  "abs_tolerance, rel_tolerance, safety_factor, p_gain, i_gain, "
-                                 "min_change_rate, max_change_rate") from None
+                                 "min_change_rate, max_change_rate (positive numbers), rollback (true or "
+                                 "false), max_retries (a whole number >= 0)") from None
         return JacobiAlgorithm(extrapolate=self.extrapolate)
 
     def run(self, stop_time: float | None = None, out_dir: str | Path | None = None,
@@ -277,9 +288,19 @@ class Simulation:
             all_observers.append(mechanical)
         if progress is not None:
             all_observers.append(progress)
-        execution = Execution(self.system, self._make_algorithm(), all_observers, manipulators,
+        dump = None
+        if self.dump_generated is not None:
+            from orchestrator.engine.codegen import GeneratedDump, prepare_dump_folder
+
+            dump = GeneratedDump(prepare_dump_folder(self.dump_generated))
+        algorithm = self._make_algorithm()
+        if isinstance(algorithm, EccoAlgorithm) and energy is not None:
+            # as libcosim's add_power_bond: the bonds it weighs (without any, its prepare refuses)
+            algorithm.add_power_bonds(energy)
+        execution = Execution(self.system, algorithm, all_observers, manipulators,
                               start_time=start, stop_time=stop, isolate=self.isolate, direct=self.direct,
-                              step_timeout=self.step_timeout, slave_factory=self.slave_factory)
+                              step_timeout=self.step_timeout, codegen=self.codegen, dump_generated=dump,
+                              slave_factory=self.slave_factory)
         status, error = "completed", None
         started = _time.perf_counter()
 
@@ -349,13 +370,16 @@ class Simulation:
             error = {"message": f"cannot write results.csv: {csv.write_error}", "instance": None, "variable": None,
                      "time": execution.time, "detail": None}
         summary = self._summary(execution, status, error, stop, wall, csv)
+        summary["generated_code"] = {"enabled": self.codegen, "batches": execution.batches,
+                                     "dumped": [p.name for p in dump.written] if dump is not None else None}
+        summary["warnings"] += execution.close_problems
         summary.update(execution.unit_log.summary())
         if energy is not None:
             summary.update(energy.summary())
         if mechanical.instances:
             summary.update(mechanical.summary())
         algorithm = execution.algorithm
-        if getattr(algorithm, "variable_step", False):
+        if steps_variably(algorithm):
             sizes = algorithm.step_sizes
             summary["macro_steps"] = {"count": len(sizes), "min": min(sizes, default=None),
                                       "max": max(sizes, default=None),
