@@ -39,7 +39,7 @@ from units.bondgraph import BondGraph, CompiledModel, Stepper
 from units.bondgraph.cache import BoundedCache
 from units.bondgraph.elements import FlowPort, R
 from units.bondgraph.laws import coulomb_viscous_friction
-from units.bondgraph.native import COMPILE_CACHE_SIZE, CompilerMissing, NativeStepper
+from units.bondgraph.native import COMPILE_CACHE_SIZE, NativeStepper
 from units.common.crane_geometry import DEFAULT_GEOMETRY
 from units.hydraulics.circuit_solver import CircuitSolver
 from units.hydraulics.components import (
@@ -60,7 +60,7 @@ from units.hydraulics.components import (
     chamber_stiffness,
     spool_reference,
 )
-from units.hydraulics.native_unit import NativeUnit, UnitLayout, UnitProgram, unit_program
+from units.hydraulics.native_unit import NativeCircuitModel, NativeUnit, UnitLayout
 
 # Static cylinder forces of the default crane (units.mechanics.statics.static_cylinder_forces
 # with MultibodyParams() defaults, theta = (0, 45 deg, -60 deg), 10 t hook load); a test
@@ -334,8 +334,10 @@ class CraneHydraulicsState:
                 "outputs": {k: getattr(self.outputs, k) for k in OUTPUT_NAMES}, "h": [float(v) for v in h]}
 
 
-class CraneHydraulicsModel:
+class CraneHydraulicsModel(NativeCircuitModel):
     """Compiled crane circuit plus the valve driver; :meth:`step` advances one co-simulation step."""
+
+    C_LAYOUT = C_LAYOUT
 
     def __init__(self, params: CraneHydraulicsParams | None = None, energy_states: bool = False,
                  logic: str = "c") -> None:
@@ -366,20 +368,6 @@ class CraneHydraulicsModel:
         self._strokes = (p.boom.stroke, p.jib.stroke)
         self._set_point = (p.pump.ls_margin, p.pump.pressure_max)
 
-    def c_program(self) -> UnitProgram:
-        """The unit's whole C program (kernel and logic), as ``cranesim build`` and the native export build it."""
-        return unit_program(self.compiled, C_LAYOUT, self.params)
-
-    def _native_unit(self) -> NativeUnit | None:
-        if self._native_failed:
-            return None
-        try:
-            unit = NativeUnit(self.compiled, C_LAYOUT, self.params)
-        except CompilerMissing:  # the Python kernel's stepper (make_stepper) says so in one line
-            self._native_failed = True
-            return None
-        return unit
-
     def _native_state(self, unit: NativeUnit) -> CraneHydraulicsState:
         st = CraneHydraulicsState(unit.stepper, {}, native=unit)
         return st
@@ -393,7 +381,7 @@ class CraneHydraulicsModel:
             st = self._native_state(unit)
             i = inputs or CraneInputs()
             out = unit.start([getattr(i, n) for n in C_LAYOUT.inputs])
-            _publish_c(st.outputs, out)
+            self._publish_c(st.outputs, out)
             return st
         st = CraneHydraulicsState(self._stepper(), self._drivers())
         p0 = self.params.start_pressures()
@@ -491,29 +479,9 @@ class CraneHydraulicsModel:
         return o
 
     # ------------------------------------------------------------------ FMU state
-    def checkpoint(self, st: CraneHydraulicsState) -> dict[str, Any]:
-        """State for FMU get-state, JSON-serialisable.
-
-        The C kernel's whole integrator state (t, x, u and the proposed step size) is saved,
-        so a get-state changes nothing. VODE's multistep history cannot be saved, so on the
-        Python kernel it is restarted here: the run that continues after a get-state and the
-        one restored later both start the integrator afresh at this point and give
-        bit-identical results.
-        """
-        if not getattr(st.stepper, "exact_state", False):
-            st.stepper.reset()
-        return st.to_dict()
-
     def restore(self, data: dict[str, Any]) -> CraneHydraulicsState:
         if "block" in data:
-            unit = self._native_unit()
-            if unit is None:
-                raise RuntimeError(f"{self.compiled.name}: a state saved on the C kernel cannot be restored without it")
-            unit.load(data["block"])
-            unit.stepper.t = float(data["t"])
-            st = self._native_state(unit)
-            _publish_c(st.outputs, unit.out[:])
-            return st
+            return self._restore_native(data)
         st = CraneHydraulicsState(self._stepper(), self._drivers())
         for s, d in st.drivers.items():
             d.load(data["drivers"][s])
@@ -523,7 +491,3 @@ class CraneHydraulicsModel:
             setattr(st.outputs, k, data["outputs"][k])
         return st
 
-
-def _publish_c(o: CraneOutputs, out: list[float]) -> None:
-    o.__dict__.update(zip(OUTPUT_NAMES, out, strict=True))
-    o.cavitation = out[-1] != 0.0

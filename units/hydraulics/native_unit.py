@@ -29,7 +29,14 @@ import numpy as np
 from units.bondgraph.cache import BoundedCache
 from units.bondgraph.codegen import CompiledModel
 from units.bondgraph.errors import IntegrationError
-from units.bondgraph.native import COMPILE_CACHE_SIZE, NativeKernel, NativeStepper, load_library, model_c_source
+from units.bondgraph.native import (
+    COMPILE_CACHE_SIZE,
+    CompilerMissing,
+    NativeKernel,
+    NativeStepper,
+    load_library,
+    model_c_source,
+)
 
 CSRC = Path(__file__).resolve().parent / "csrc"
 UNIT_ABI = 1
@@ -213,3 +220,60 @@ class NativeUnit:
         if len(block) != len(self.S):
             raise ValueError(f"{self.layout.label}: a saved state of {len(block)} values, the unit has {len(self.S)}")
         self.S[:] = [float(v) for v in block]
+
+
+class NativeCircuitModel:
+    """What the two hydraulic circuit models share around their C program: building it, a unit
+    on it (None once the C path is off or the compiler is missing), the FMU state's checkpoint
+    and the restore of a saved C block (docs/physics.md). A model sets :attr:`C_LAYOUT`,
+    ``params``, ``compiled`` and ``_native_failed``, and provides ``_native_state(unit)``."""
+
+    C_LAYOUT: UnitLayout
+    params: Any
+    compiled: CompiledModel
+    _native_failed: bool
+
+    def c_program(self) -> UnitProgram:
+        """The unit's whole C program (kernel and logic), as ``cranesim build`` and the native export build it."""
+        return unit_program(self.compiled, self.C_LAYOUT, self.params)
+
+    def _native_unit(self) -> NativeUnit | None:
+        if self._native_failed:
+            return None
+        try:
+            return NativeUnit(self.compiled, self.C_LAYOUT, self.params)
+        except CompilerMissing:  # the Python kernel's stepper (make_stepper) says so in one line
+            self._native_failed = True
+            return None
+
+    def _native_state(self, unit: NativeUnit) -> Any:
+        raise NotImplementedError(f"{type(self).__name__} must say how a state sits on its C unit")
+
+    def _publish_c(self, outputs: Any, values: Sequence[float]) -> None:
+        """The C unit's output block into the outputs dataclass (its last slot: the cavitation flag)."""
+        outputs.__dict__.update(zip(self.C_LAYOUT.outputs, values, strict=True))
+        outputs.cavitation = values[-1] != 0.0
+
+    def checkpoint(self, st: Any) -> dict[str, Any]:
+        """State for FMU get-state, JSON-serialisable.
+
+        The C kernel's whole integrator state (t, x, u and the proposed step size) is saved,
+        so a get-state changes nothing. VODE's multistep history cannot be saved, so on the
+        Python kernel it is restarted here: the run that continues after a get-state and the
+        one restored later both start the integrator afresh at this point and give
+        bit-identical results.
+        """
+        if not getattr(st.stepper, "exact_state", False):
+            st.stepper.reset()
+        return st.to_dict()
+
+    def _restore_native(self, data: dict[str, Any]) -> Any:
+        """A state saved on the C kernel (its ``block``), restored whole."""
+        unit = self._native_unit()
+        if unit is None:
+            raise RuntimeError(f"{self.compiled.name}: a state saved on the C kernel cannot be restored without it")
+        unit.load(data["block"])
+        unit.stepper.t = float(data["t"])
+        st = self._native_state(unit)
+        self._publish_c(st.outputs, unit.out[:])
+        return st

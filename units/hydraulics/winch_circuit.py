@@ -47,7 +47,7 @@ import numpy as np
 from units.bondgraph import TF, BondGraph, CompiledModel, EffortPort, FlowSensor, I, Junction1, R, Stepper
 from units.bondgraph.cache import BoundedCache
 from units.bondgraph.laws import Law, coulomb_viscous_friction
-from units.bondgraph.native import COMPILE_CACHE_SIZE, CompilerMissing, NativeStepper
+from units.bondgraph.native import COMPILE_CACHE_SIZE, NativeStepper
 from units.hydraulics.circuit_solver import CircuitSolver
 from units.hydraulics.components import (
     Fluid,
@@ -65,7 +65,7 @@ from units.hydraulics.components import (
     chamber_stiffness,
     spool_reference,
 )
-from units.hydraulics.native_unit import NativeUnit, UnitLayout, UnitProgram, unit_program
+from units.hydraulics.native_unit import NativeCircuitModel, NativeUnit, UnitLayout
 
 G = 9.81
 
@@ -314,8 +314,10 @@ class WinchHydraulicsState:
                 "outputs": {k: getattr(self.outputs, k) for k in OUTPUT_NAMES}, "h": [float(v) for v in h]}
 
 
-class WinchHydraulicsModel:
+class WinchHydraulicsModel(NativeCircuitModel):
     """Compiled winch circuit, valve driver and brake logic; :meth:`step` advances one step."""
+
+    C_LAYOUT = C_LAYOUT
 
     def __init__(self, params: WinchHydraulicsParams | None = None, energy_states: bool = False,
                  logic: str = "c") -> None:
@@ -357,19 +359,6 @@ class WinchHydraulicsModel:
             st.driver.p_a = st.driver.now_a = need
         st.charged = True
 
-    def c_program(self) -> UnitProgram:
-        """The unit's whole C program (kernel and logic), as ``cranesim build`` and the native export build it."""
-        return unit_program(self.compiled, C_LAYOUT, self.params)
-
-    def _native_unit(self) -> NativeUnit | None:
-        if self._native_failed:
-            return None
-        try:
-            return NativeUnit(self.compiled, C_LAYOUT, self.params)
-        except CompilerMissing:  # the Python kernel's stepper (make_stepper) says so in one line
-            self._native_failed = True
-            return None
-
     def _native_state(self, unit: NativeUnit) -> WinchHydraulicsState:
         p = self.params
         return WinchHydraulicsState(unit.stepper, ValveDriver(p.valve(), p.fluid.tank_pressure), native=unit)
@@ -383,7 +372,7 @@ class WinchHydraulicsModel:
                                    f"graph's {list(self.compiled.x0)} (csrc/winch_unit.c start_state)")
             st = self._native_state(unit)
             i = inputs or WinchInputs()
-            _publish_c(st.outputs, unit.start([getattr(i, n) for n in C_LAYOUT.inputs]))
+            self._publish_c(st.outputs, unit.start([getattr(i, n) for n in C_LAYOUT.inputs]))
             return st
         st = WinchHydraulicsState(self._stepper(), ValveDriver(p.valve(), p.fluid.tank_pressure))
         st.driver.p_a = st.driver.p_b = p.line_pressure0
@@ -463,23 +452,10 @@ class WinchHydraulicsModel:
         return o
 
     # ------------------------------------------------------------------ FMU state
-    def checkpoint(self, st: WinchHydraulicsState) -> dict[str, Any]:
-        """State for FMU get-state; see :meth:`CraneHydraulicsModel.checkpoint`."""
-        if not getattr(st.stepper, "exact_state", False):
-            st.stepper.reset()
-        return st.to_dict()
-
     def restore(self, data: dict[str, Any]) -> WinchHydraulicsState:
         p = self.params
         if "block" in data:
-            unit = self._native_unit()
-            if unit is None:
-                raise RuntimeError(f"{self.compiled.name}: a state saved on the C kernel cannot be restored without it")
-            unit.load(data["block"])
-            unit.stepper.t = float(data["t"])
-            st = self._native_state(unit)
-            _publish_c(st.outputs, unit.out[:])
-            return st
+            return self._restore_native(data)
         st = WinchHydraulicsState(self._stepper(), ValveDriver(p.valve(), p.fluid.tank_pressure),
                                   BrakeState(float(data["brake"])), charged=bool(data["charged"]))
         st.driver.load(data["driver"])
@@ -489,7 +465,3 @@ class WinchHydraulicsModel:
             setattr(st.outputs, k, data["outputs"][k])
         return st
 
-
-def _publish_c(o: WinchOutputs, out: list[float]) -> None:
-    o.__dict__.update(zip(OUTPUT_NAMES, out, strict=True))
-    o.cavitation = out[-1] != 0.0
