@@ -25,8 +25,9 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 
-def write_chain(folder: Path, n: int) -> Path:
-    """An SSD of ``n`` TestGain components, each feeding the next (the FMU beside it)."""
+def write_chain(folder: Path, n: int, fmu: Path | None = None) -> Path:
+    """An SSD of ``n`` TestGain components, each feeding the next (the FMU beside it; built
+    from tests/fmus unless ``fmu`` names one)."""
     import shutil
 
     from orchestrator.crane.build import ensure_fmu_for_script
@@ -41,7 +42,8 @@ def write_chain(folder: Path, n: int) -> Path:
         write_ssd,
     )
 
-    fmu = ensure_fmu_for_script(REPO / "tests" / "fmus" / "cranesim_test_gain.py")
+    if fmu is None:
+        fmu = ensure_fmu_for_script(REPO / "tests" / "fmus" / "cranesim_test_gain.py")
     shutil.copy2(fmu, folder / "TestGain.fmu")
     comps, conns = [], []
     for i in range(n):

@@ -6,35 +6,20 @@ timeouts here are only generous guards against a hang."""
 from __future__ import annotations
 
 import shutil
+import sys
 
 from conftest import REPO
 from test_hostile_corpus import cranesim
 
 
 def _chain(folder, fmu, n: int):
-    from orchestrator.formats.ssp import (
-        Component,
-        Connection,
-        Connector,
-        Parameter,
-        ParameterBinding,
-        ParameterSet,
-        SystemStructure,
-        write_ssd,
-    )
-
-    shutil.copy2(fmu, folder / "TestGain.fmu")
-    comps, conns = [], []
-    for i in range(n):
-        c = Component(f"g{i}", "TestGain.fmu", step_size=0.01)
-        c.connectors = [Connector("u", "input", "Real", None), Connector("y", "output", "Real", None)]
-        c.bindings = [ParameterBinding(ParameterSet(f"g{i}_p", [Parameter("gain", "Real", 1.0)]))]
-        comps.append(c)
-        if i:
-            conns.append(Connection(f"g{i - 1}", "y", f"g{i}", "u"))
-    path = folder / "SystemStructure.ssd"
-    write_ssd(SystemStructure("chain", "chain", comps, conns, 0.0, 0.02, 0.01), path)
-    return path
+    # the system the load benchmark measures (benchmarks/system_load.py), with the session's FMU
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        from system_load import write_chain
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
+    return write_chain(folder, n, fmu)
 
 
 def test_a_system_of_ten_thousand_components_loads_with_progress_on_stderr(test_fmus, tmp_path):
